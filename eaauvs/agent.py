@@ -1,0 +1,187 @@
+"""The agent base and the context an agent gets.
+
+An agent is an asyncio task with a small lifecycle: ``setup``, then either a
+periodic ``step`` (on the fast loop, the slow loop, or its own rate) or an
+event-driven ``run``, then ``teardown``. Its parameters are a pydantic model
+with ``extra="forbid"``. It sees the world only through its
+:class:`AgentContext`: the bus, the representation database, the clock, a
+logger and a seeded random generator. Agents never hold references to each
+other.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Awaitable, ClassVar, Literal, TypeVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, JsonValue
+
+from .clock import Clock
+from .keys import check_name
+from .messages import AcquisitionContext, Event, Message, Representation, Severity
+
+if TYPE_CHECKING:
+    from .bus import Bus, Subscription
+    from .representations import RepresentationDB
+
+__all__ = ["Agent", "AgentContext", "AgentStats", "NoParams", "Params", "Vehicle", "LoopName", "Overrun"]
+
+LoopName = Literal["fast", "slow", "event"]
+Overrun = Literal["skip", "catch_up"]
+M = TypeVar("M", bound=Message)
+
+
+class Params(BaseModel):
+    """Base for agent and vehicle parameters: frozen, unknown keys refused."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class NoParams(Params):
+    """For agents that take no parameters."""
+
+
+@dataclass
+class AgentStats:
+    state: str = "starting"
+    steps: int = 0
+    deadline_misses: int = 0
+    restarts: int = 0
+    last_step_t: float | None = None
+    step_wall_total_s: float = 0.0
+    error: str = ""
+
+
+class AgentContext:
+    """Everything an agent may touch. Keys are relative to ``eaauvs/<vehicle>/``."""
+
+    def __init__(
+        self,
+        *,
+        name: str,
+        type_name: str,
+        vehicle_root: str,
+        bus: "Bus",
+        reps: "RepresentationDB",
+        clock: Clock,
+        rng: np.random.Generator,
+        period: float | None,
+        stats: AgentStats,
+    ) -> None:
+        self.name = check_name(name, "agent name")
+        self.type = type_name
+        self.root = vehicle_root
+        self.vehicle = vehicle_root.rsplit("/", 1)[-1]
+        self.bus = bus
+        self.reps = reps
+        self.clock = clock
+        self.rng = rng
+        self.period = period
+        self.stats = stats
+        self.log = logging.getLogger(f"eaauvs.agent.{name}")
+        self._subs: list["Subscription[Any]"] = []
+        self._seq = 0
+
+    def key(self, suffix: str) -> str:
+        return f"{self.root}/{suffix}"
+
+    def now(self) -> float:
+        return self.clock.now()
+
+    def publish(self, suffix: str, msg: Message) -> None:
+        self.bus.publish(f"{self.root}/{suffix}", msg)
+
+    def subscribe(self, suffix: str, model: type[M], **options: Any) -> "Subscription[M]":
+        """Subscribe to ``eaauvs/<vehicle>/<suffix>``; closed for you when the agent stops."""
+        sub = self.bus.subscribe(f"{self.root}/{suffix}", model, owner=self.name, **options)
+        self._subs.append(sub)
+        return sub
+
+    def event(self, kind: str, text: str, severity: Severity = "info", **data: JsonValue) -> None:
+        """Publish an event on ``event/<first part of kind>``."""
+        self.publish(f"event/{kind.split('.', 1)[0]}",
+                     Event(t=self.clock.now(), kind=kind, severity=severity, source=self.name, text=text, data=data))
+
+    def represent(
+        self,
+        kind: str,
+        value: dict[str, JsonValue],
+        confidence: float,
+        context: AcquisitionContext | None = None,
+        *,
+        valid: bool = True,
+        reason: str = "",
+    ) -> Representation:
+        """Publish a representation on ``rep/<kind>/<this agent>`` and return it."""
+        now = self.clock.now()
+        rep = Representation(
+            kind=kind, source=self.name, stamp=now, seq=self._seq, value=value,
+            confidence=confidence, context=context or AcquisitionContext(stamp=now),
+            valid=valid, reason=reason,
+        )
+        self._seq += 1
+        self.bus.publish(f"{self.root}/rep/{kind}/{self.name}", rep)
+        return rep
+
+    def _close_subscriptions(self) -> None:
+        for sub in self._subs:
+            sub.close()
+        self._subs.clear()
+
+
+class Agent:
+    """Subclass this to write an agent.
+
+    Class attributes declare what the runtime needs to know:
+
+    - ``Params``: the pydantic parameter model (``extra="forbid"``);
+    - ``loop``: ``"fast"``, ``"slow"``, ``"event"``, or a rate in Hz;
+    - ``overrun``: what a periodic loop does when a step ends after the next
+      tick was due: ``"skip"`` the missed ticks (each counts as a deadline
+      miss) or ``"catch_up"`` (run them back to back, each late one counted).
+
+    A periodic agent overrides :meth:`step` (plain or ``async``); an
+    event-driven one overrides :meth:`run`. :meth:`safe` puts actuators in
+    their safe state; the runtime calls it when the agent stops for any reason.
+    """
+
+    Params: ClassVar[type[BaseModel]] = NoParams
+    loop: ClassVar[LoopName | float] = "fast"
+    overrun: ClassVar[Overrun] = "skip"
+    description: ClassVar[str] = ""
+
+    def __init__(self, ctx: AgentContext, params: BaseModel) -> None:
+        self.ctx = ctx
+        self.params = params
+
+    async def setup(self) -> None:
+        """Called once before the first step (and again after a restart)."""
+
+    def step(self) -> None | Awaitable[None]:
+        """One periodic step, at t0 + k*dt on the clock."""
+
+    async def run(self) -> None:
+        """For event-driven agents: run until cancelled."""
+        raise NotImplementedError(f"{type(self).__name__} declares loop='event' but does not override run()")
+
+    async def teardown(self) -> None:
+        """Called once when the agent stops, whatever the reason."""
+
+    def safe(self) -> None:
+        """Put what this agent commands into its safe state (synchronous)."""
+
+
+class Vehicle(Agent):
+    """A plant or hardware driver: publishes sensor samples and truth, takes commands.
+
+    It is one more participant on the bus, registered under ``eaauvs.vehicles``.
+    ``environment`` is the mission's environment section.
+    """
+
+    loop: ClassVar[LoopName | float] = 100.0
+
+    def __init__(self, ctx: AgentContext, params: BaseModel, environment: Any = None) -> None:
+        super().__init__(ctx, params)
+        self.environment = environment

@@ -1,0 +1,417 @@
+"""The bus: typed publish/subscribe of pydantic messages over Eclipse Zenoh.
+
+In-process delivery is direct: ``publish`` hands the (frozen, already
+validated) message object to every matching local subscription, in order, on
+the event loop, without serialising it. Zenoh carries the same message to
+remote participants: each key gets a publisher restricted to
+``Locality.REMOTE`` whose matching listener tells whether anybody outside this
+session listens, so the JSON is produced only when someone (a remote peer or
+the recorder) needs it.
+
+Remote samples arrive on Zenoh's threads. The callback only appends the raw
+bytes to a bounded buffer (drop-oldest for streams, blocking FIFO for
+lossless categories) and schedules a drain on the loop with
+``call_soon_threadsafe``. Decoding happens on the loop, in the bus, never in
+an agent: a malformed payload is dropped, counted per key and reported as a
+``bus.malformed_payload`` event.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import queue
+import threading
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any, Callable, Generic, Protocol, TypeVar
+
+import pydantic
+import zenoh
+
+from .clock import Clock
+from .errors import BusError
+from .keys import LOSSLESS_CATEGORIES, category_of
+from .mailbox import Mailbox
+from .messages import Event, Message
+
+__all__ = ["Bus", "Subscription", "BusStats", "RecorderLike"]
+
+log = logging.getLogger("eaauvs.bus")
+
+M = TypeVar("M", bound=Message)
+
+
+class RecorderLike(Protocol):
+    def write(self, topic: str, model: type[Any], data: bytes, log_time_ns: int) -> None: ...
+
+
+@dataclass
+class BusStats:
+    published: int = 0
+    delivered: int = 0
+    remote_sent: int = 0
+    remote_received: int = 0
+    malformed: dict[str, int] = field(default_factory=dict)
+    type_mismatch: int = 0
+    callback_errors: int = 0
+
+
+class Subscription(Generic[M]):
+    """What one subscriber receives: a mailbox, the latest message, or a callback.
+
+    ``latest``/``latest_key`` always hold the newest message. Messages also go
+    to the mailbox (``get``, ``drain``, ``async for``) unless the subscription
+    was made with a ``callback``, which the bus calls synchronously instead.
+    """
+
+    def __init__(
+        self,
+        bus: "Bus",
+        pattern: str,
+        model: type[M],
+        mailbox: Mailbox[tuple[str, M]] | None,
+        callback: Callable[[str, M], None] | None,
+        owner: str,
+    ) -> None:
+        self.bus = bus
+        self.pattern = pattern
+        self.model = model
+        self.mailbox = mailbox
+        self.callback = callback
+        self.owner = owner
+        self.latest: M | None = None
+        self.latest_key: str | None = None
+        self.closed = False
+
+    def _deliver(self, key: str, msg: M) -> None:
+        self.latest = msg
+        self.latest_key = key
+        cb = self.callback
+        if cb is not None:
+            try:
+                cb(key, msg)
+            except Exception:  # a subscriber's bug must not reach the publisher
+                self.bus.stats.callback_errors += 1
+                log.exception("subscription callback of %s on %s failed", self.owner, self.pattern)
+            return
+        mb = self.mailbox
+        if mb is not None and not mb.put((key, msg)) and mb._lossless:
+            self.bus._overflow(self, key)
+
+    async def get(self) -> tuple[str, M]:
+        if self.mailbox is None:
+            raise BusError("this subscription delivers to a callback; it has no mailbox")
+        return await self.mailbox.get()
+
+    def drain(self) -> list[tuple[str, M]]:
+        return self.mailbox.drain() if self.mailbox is not None else []
+
+    def __aiter__(self) -> "Subscription[M]":
+        return self
+
+    async def __anext__(self) -> tuple[str, M]:
+        return await self.get()
+
+    @property
+    def dropped(self) -> int:
+        return self.mailbox.dropped if self.mailbox is not None else 0
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self.bus._unsubscribe(self)
+
+
+class _Outlet:
+    """The remote side of one key: a Zenoh publisher and whether anyone listens."""
+
+    __slots__ = ("publisher", "matching", "listener", "encoding")
+
+    def __init__(self, session: zenoh.Session, key: str, model: type[Message]) -> None:
+        lossless = category_of(key) in LOSSLESS_CATEGORIES
+        self.publisher = session.declare_publisher(
+            key,
+            allowed_destination=zenoh.Locality.REMOTE,
+            congestion_control=zenoh.CongestionControl.BLOCK if lossless else zenoh.CongestionControl.DROP,
+            encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(model.schema_id()),
+        )
+        self.matching = bool(self.publisher.matching_status.matching)
+        self.listener = self.publisher.declare_matching_listener(self._on_matching)
+        self.encoding = model
+
+    def _on_matching(self, status: Any) -> None:  # Zenoh thread: a bool store is atomic
+        self.matching = bool(status.matching)
+
+    def close(self) -> None:
+        for thing in (self.listener, self.publisher):
+            try:
+                thing.undeclare()
+            except zenoh.ZError:
+                pass
+
+
+class _Inlet:
+    """The remote side of one (pattern, model): a Zenoh subscriber feeding the loop."""
+
+    def __init__(self, bus: "Bus", pattern: str, model: type[Message], capacity: int) -> None:
+        self.bus = bus
+        self.pattern = pattern
+        self.model = model
+        self.lossless = category_of(pattern) in LOSSLESS_CATEGORIES
+        self.buffer: deque[tuple[str, bytes]] | queue.Queue[tuple[str, bytes]]
+        if self.lossless:
+            self.buffer = queue.Queue(maxsize=capacity)  # blocks Zenoh's thread when full
+        else:
+            self.buffer = deque(maxlen=capacity)  # drop-oldest, thread-safe appends
+        self.dropped = 0
+        self._scheduled = False
+        self._lock = threading.Lock()
+        self.subscriber = bus.session.declare_subscriber(
+            pattern, self._on_sample, allowed_origin=zenoh.Locality.REMOTE
+        )
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # runs on a Zenoh thread
+        item = (str(sample.key_expr), sample.payload.to_bytes())
+        if self.lossless:
+            self.buffer.put(item)  # type: ignore[union-attr]
+        else:
+            buf = self.buffer
+            if len(buf) == buf.maxlen:  # type: ignore[union-attr]
+                self.dropped += 1
+            buf.append(item)  # type: ignore[union-attr]
+        with self._lock:
+            if self._scheduled:
+                return
+            self._scheduled = True
+        try:
+            self.bus.loop.call_soon_threadsafe(self._drain)
+        except RuntimeError:  # the loop has closed: the process is stopping
+            pass
+
+    def _pop_all(self) -> list[tuple[str, bytes]]:
+        items: list[tuple[str, bytes]] = []
+        if self.lossless:
+            q: queue.Queue[tuple[str, bytes]] = self.buffer  # type: ignore[assignment]
+            while True:
+                try:
+                    items.append(q.get_nowait())
+                except queue.Empty:
+                    return items
+        buf: deque[tuple[str, bytes]] = self.buffer  # type: ignore[assignment]
+        while buf:
+            items.append(buf.popleft())
+        return items
+
+    def _drain(self) -> None:  # on the loop
+        with self._lock:
+            self._scheduled = False
+        for key, data in self._pop_all():
+            self.bus._receive_remote(self, key, data)
+
+    def close(self) -> None:
+        try:
+            self.subscriber.undeclare()
+        except zenoh.ZError:
+            pass
+
+
+class Bus:
+    """Typed publish/subscribe, local on the loop and remote over Zenoh.
+
+    ``event_key`` is where the bus reports its own problems (malformed
+    payloads, overflowing lossless mailboxes).
+    """
+
+    def __init__(
+        self,
+        session: zenoh.Session | None,
+        clock: Clock,
+        *,
+        event_key: str,
+        recorder: RecorderLike | None = None,
+        remote_capacity: int = 256,
+    ) -> None:
+        self.session = session
+        self.clock = clock
+        self.event_key = event_key
+        self.recorder = recorder
+        self.remote_capacity = remote_capacity
+        self.loop = asyncio.get_running_loop()
+        self.stats = BusStats()
+        self._subs: list[Subscription[Any]] = []
+        self._routes: dict[str, tuple[Subscription[Any], ...]] = {}
+        self._outlets: dict[str, _Outlet | None] = {}
+        self._inlets: dict[tuple[str, type[Message]], _Inlet] = {}
+        self._inlet_users: dict[tuple[str, type[Message]], int] = {}
+        self._keyexprs: dict[str, zenoh.KeyExpr] = {}
+        self._malformed_reported: dict[str, float] = {}
+        self._closed = False
+
+    # -- publishing -------------------------------------------------------
+
+    def publish(self, key: str, msg: Message) -> None:
+        """Deliver ``msg`` to local subscribers now, in order, and to remote ones."""
+        if self._closed:
+            return
+        stats = self.stats
+        stats.published += 1
+        subs = self._routes.get(key)
+        if subs is None:
+            subs = self._route(key)
+        for sub in subs:
+            if isinstance(msg, sub.model):
+                sub._deliver(key, msg)
+                stats.delivered += 1
+            else:
+                stats.type_mismatch += 1
+        try:
+            outlet = self._outlets[key]
+        except KeyError:
+            outlet = self._outlet(key, type(msg))
+        recorder = self.recorder
+        if recorder is None and (outlet is None or not outlet.matching):
+            return
+        data = msg.__pydantic_serializer__.to_json(msg)
+        if recorder is not None:
+            recorder.write(key, type(msg), data, self.clock.now_ns())
+        if outlet is not None and outlet.matching:
+            try:
+                outlet.publisher.put(data)
+                stats.remote_sent += 1
+            except zenoh.ZError as exc:
+                log.warning("could not send %s to remote peers: %s", key, exc)
+
+    def _outlet(self, key: str, model: type[Message]) -> _Outlet | None:
+        self._check_key(key, wildcards=False)
+        outlet = _Outlet(self.session, key, model) if self.session is not None else None
+        self._outlets[key] = outlet
+        return outlet
+
+    # -- subscribing ------------------------------------------------------
+
+    def subscribe(
+        self,
+        pattern: str,
+        model: type[M],
+        *,
+        owner: str = "",
+        maxlen: int | None = None,
+        lossless: bool | None = None,
+        callback: Callable[[str, M], None] | None = None,
+        remote: bool = True,
+    ) -> Subscription[M]:
+        """Receive every ``model`` message on keys matching ``pattern``.
+
+        Streams keep the newest ``maxlen`` messages (default 64); lossless
+        categories (operator, control, validity, event) keep up to ``maxlen``
+        (default 4096) and report an overflow instead of dropping silently.
+        """
+        if self._closed:
+            raise BusError("the bus is closed")
+        self._check_key(pattern, wildcards=True)
+        if lossless is None:
+            lossless = category_of(pattern) in LOSSLESS_CATEGORIES
+        mailbox = None
+        if callback is None:
+            mailbox = Mailbox(self.clock.activity, maxlen or (4096 if lossless else 64), lossless)
+        sub = Subscription(self, pattern, model, mailbox, callback, owner)
+        self._subs.append(sub)
+        self._routes.clear()
+        if remote and self.session is not None:
+            ident = (pattern, model)
+            if ident not in self._inlets:
+                self._inlets[ident] = _Inlet(self, pattern, model, self.remote_capacity)
+            self._inlet_users[ident] = self._inlet_users.get(ident, 0) + 1
+            sub._inlet_ident = ident  # type: ignore[attr-defined]
+        return sub
+
+    def _unsubscribe(self, sub: Subscription[Any]) -> None:
+        if sub in self._subs:
+            self._subs.remove(sub)
+            self._routes.clear()
+        ident = getattr(sub, "_inlet_ident", None)
+        if ident is not None:
+            self._inlet_users[ident] -= 1
+            if self._inlet_users[ident] == 0:
+                del self._inlet_users[ident]
+                self._inlets.pop(ident).close()
+
+    def _keyexpr(self, key: str) -> zenoh.KeyExpr:
+        ke = self._keyexprs.get(key)
+        if ke is None:
+            ke = self._keyexprs[key] = zenoh.KeyExpr(key)
+        return ke
+
+    def _route(self, key: str) -> tuple[Subscription[Any], ...]:
+        ke = self._keyexpr(key)
+        subs = tuple(s for s in self._subs if self._keyexpr(s.pattern).intersects(ke))
+        self._routes[key] = subs
+        return subs
+
+    def _check_key(self, key: str, *, wildcards: bool) -> None:
+        if not wildcards and "*" in key:
+            raise BusError(f"cannot publish on {key!r}: a published key has no wildcards")
+        try:
+            self._keyexpr(key)
+        except zenoh.ZError:
+            raise BusError(
+                f"{key!r} is not a valid key expression: chunks are separated by single '/',"
+                " with no empty chunk and no leading or trailing '/'"
+            ) from None
+
+    # -- remote input -----------------------------------------------------
+
+    def _receive_remote(self, inlet: _Inlet, key: str, data: bytes) -> None:
+        self.stats.remote_received += 1
+        try:
+            msg = inlet.model.model_validate_json(data)
+        except pydantic.ValidationError as exc:
+            self._malformed(key, inlet.model, exc)
+            return
+        for sub in self._subs:
+            if getattr(sub, "_inlet_ident", None) == (inlet.pattern, inlet.model):
+                sub._deliver(key, msg)
+        if self.recorder is not None:
+            self.recorder.write(key, inlet.model, data, self.clock.now_ns())
+
+    def _malformed(self, key: str, model: type[Message], exc: pydantic.ValidationError) -> None:
+        stats = self.stats
+        stats.malformed[key] = stats.malformed.get(key, 0) + 1
+        first = exc.errors()[0]
+        where = ".".join(str(p) for p in first.get("loc", ())) or "payload"
+        text = f"dropped a malformed {model.__name__} from a remote peer on {key}: {where}: {first['msg']}"
+        now = self.clock.now()
+        last = self._malformed_reported.get(key)
+        if last is not None and now - last < 1.0:
+            return  # counted; at most one event per key per second
+        self._malformed_reported[key] = now
+        log.warning("%s", text)
+        self.publish(
+            self.event_key,
+            Event(t=now, kind="bus.malformed_payload", severity="warning", source="bus",
+                  text=text, data={"key": key, "count": stats.malformed[key]}),
+        )
+
+    def _overflow(self, sub: Subscription[Any], key: str) -> None:
+        text = (f"mailbox of {sub.owner or 'a subscriber'} on {sub.pattern} is full;"
+                f" a message on {key} was refused ({sub.dropped} so far)")
+        log.error("%s", text)
+        if category_of(key) != "event":  # never recurse on the event stream itself
+            self.publish(self.event_key, Event(t=self.clock.now(), kind="bus.overflow",
+                                               severity="error", source="bus", text=text))
+
+    # -- lifecycle --------------------------------------------------------
+
+    def close(self) -> None:
+        """Undeclare every Zenoh entity (the session itself belongs to the caller)."""
+        if self._closed:
+            return
+        self._closed = True
+        for inlet in self._inlets.values():
+            inlet.close()
+        for outlet in self._outlets.values():
+            if outlet is not None:
+                outlet.close()
+        self._inlets.clear()
+        self._outlets.clear()

@@ -1,0 +1,240 @@
+"""The ``eaauvs`` command line.
+
+Exit codes: 0 the mission succeeded (or the command did what was asked),
+1 the mission failed or was aborted, 2 bad input (a mission file, an
+argument, a plug-in, a recording). Bad input is reported as a sentence, never
+a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import logging
+import sys
+from pathlib import Path
+from typing import Any, Sequence
+
+from .errors import EaauvsError, MissionError, PluginError
+from .mission import Mission, load_mission
+from .recording import RecordingError, format_summary, summarize
+from .registry import GROUPS, Registry
+
+__all__ = ["main", "build_parser"]
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _positive_seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of seconds, got {text!r}") from None
+    if not value > 0 or value == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a positive, finite number of seconds, got {text!r}")
+    return value
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a seed of 0 or more, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="eaauvs", description="EAAUVS: multi-agent control for underwater vehicles.")
+    p.add_argument("-v", "--verbose", action="store_true", help="debug logging, with tracebacks of agent crashes")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="run a mission (simulated clock unless --realtime)")
+    r.add_argument("mission", type=Path, help="the mission YAML file")
+    r.add_argument("--record", type=Path, metavar="PATH", help="write every bus message to this MCAP file")
+    r.add_argument("--seed", type=_seed, metavar="N", help="random seed (overrides environment.seed)")
+    r.add_argument("--until", type=_positive_seconds, metavar="SECONDS", help="mission end time (overrides clock.until)")
+    r.add_argument("--realtime", action="store_true", help="run on the wall clock instead of the simulated clock")
+    r.add_argument("--listen", action="append", metavar="ENDPOINT",
+                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; overrides network.listen)")
+    r.add_argument("--connect", action="append", metavar="ENDPOINT",
+                   help="Zenoh endpoint to connect to (repeatable; overrides network.connect)")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--json", action="store_true", help="print the summary as JSON")
+
+    v = sub.add_parser("validate", help="check mission files without running them")
+    v.add_argument("missions", type=Path, nargs="+", metavar="FILE")
+
+    s = sub.add_parser("schema", help="print the mission file's JSON Schema (for yaml-language-server)")
+    s.add_argument("--output", "-o", type=Path, metavar="FILE", help="write to FILE instead of standard output")
+
+    a = sub.add_parser("agents", help="list registered plug-ins and their parameter schemas")
+    a.add_argument("name", nargs="?", help="show one plug-in's parameter schema")
+    a.add_argument("--json", action="store_true", help="machine-readable output")
+
+    i = sub.add_parser("inspect", help="show a recording's channels and message counts")
+    i.add_argument("recording", type=Path)
+    i.add_argument("--json", action="store_true")
+    return p
+
+
+def _fail(message: str, code: int = EXIT_BAD_INPUT) -> int:
+    print(f"eaauvs: {message}", file=sys.stderr)
+    return code
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
+    try:
+        return _dispatch(args)
+    except MissionError as exc:
+        for line in exc.problems:
+            print(line, file=sys.stderr)
+        n = len(exc.problems)
+        return _fail(f"the mission file is invalid ({n} problem{'s' if n != 1 else ''}); nothing was started")
+    except (PluginError, RecordingError) as exc:
+        return _fail(str(exc))
+    except EaauvsError as exc:
+        return _fail(str(exc), EXIT_FAILED if isinstance(exc, EaauvsError) and args.command == "run" else EXIT_BAD_INPUT)
+    except KeyboardInterrupt:
+        return _fail("interrupted", EXIT_FAILED)
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    if args.command == "schema":
+        return _schema(args)
+    if args.command == "inspect":
+        return _inspect(args)
+    registry = Registry.from_entry_points()
+    if args.command == "agents":
+        return _agents(registry, args)
+    if args.command == "validate":
+        return _validate(registry, args.missions)
+    return _run(registry, args)
+
+
+def mission_schema() -> dict[str, Any]:
+    schema = Mission.model_json_schema()
+    schema["$schema"] = "http://json-schema.org/draft-07/schema#"
+    schema["title"] = "EAAUVS mission"
+    return schema
+
+
+def _schema(args: argparse.Namespace) -> int:
+    text = json.dumps(mission_schema(), indent=2) + "\n"
+    if args.output is None:
+        sys.stdout.write(text)
+    else:
+        try:
+            args.output.write_text(text)
+        except OSError as exc:
+            return _fail(f"cannot write {args.output}: {exc.strerror}")
+    return EXIT_OK
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    s = summarize(args.recording)
+    if args.json:
+        print(json.dumps({"path": str(s.path), "messages": s.message_count, "start_ns": s.start_ns,
+                          "end_ns": s.end_ns, "complete": s.complete,
+                          "channels": [{"topic": c.topic, "schema": c.schema_name, "count": c.count}
+                                       for c in s.channels]}, indent=2))
+    else:
+        print(format_summary(s))
+    return EXIT_OK
+
+
+def _agents(registry: Registry, args: argparse.Namespace) -> int:
+    if args.name:
+        found = [p for g in GROUPS for p in registry.all(g) if p.name == args.name]
+        if not found:
+            names = sorted({p.name for g in GROUPS for p in registry.all(g)})
+            return _fail(f"no plug-in is named {args.name!r}; registered: {', '.join(names)}")
+        out = {f"{p.group}/{p.name}": {"origin": p.origin, "summary": p.summary(),
+                                       "params": p.params_model.model_json_schema() if p.params_model else None}
+               for p in found}
+        print(json.dumps(out, indent=2))
+        return EXIT_OK
+    if args.json:
+        print(json.dumps({g: {p.name: {"origin": p.origin, "summary": p.summary(),
+                                       "loop": getattr(p.obj, "loop", None),
+                                       "params": p.params_model.model_json_schema() if p.params_model else None}
+                              for p in registry.all(g)} for g in GROUPS}, indent=2))
+        return EXIT_OK
+    for group in GROUPS:
+        print(f"{group}:")
+        plugins = registry.all(group)
+        if not plugins:
+            print("  (none)")
+        for p in plugins:
+            fields = ", ".join(p.params_model.model_fields) if p.params_model else ""
+            loop = getattr(p.obj, "loop", None)
+            loop_text = f" [{loop if isinstance(loop, str) else f'{loop:g} Hz'}]" if loop is not None else ""
+            print(f"  {p.name}{loop_text}: {p.summary()}")
+            if fields:
+                print(f"      params: {fields}")
+    print("\n'eaauvs agents NAME' prints a plug-in's parameter schema.")
+    return EXIT_OK
+
+
+def _validate(registry: Registry, paths: list[Path]) -> int:
+    bad = 0
+    for path in paths:
+        try:
+            mission = load_mission(path, registry)
+        except MissionError as exc:
+            bad += 1
+            for line in exc.problems:
+                print(line, file=sys.stderr)
+            continue
+        print(f"{path}: valid mission '{mission.name}' ({mission.vehicle.type}, {len(mission.agents)} agents)")
+    if bad:
+        return _fail(f"{bad} of {len(paths)} mission file{'s are' if bad != 1 else ' is'} invalid")
+    return EXIT_OK
+
+
+def _run(registry: Registry, args: argparse.Namespace) -> int:
+    from .console import ProgressDisplay, format_result  # rich is only needed to run
+
+    mission = load_mission(args.mission, registry)
+    if args.record is not None and args.record.is_dir():
+        return _fail(f"--record {args.record} is a directory; give a file path such as {args.record}/run.mcap")
+    from .runtime import Runtime
+
+    display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name)
+    runtime = Runtime(mission, registry, seed=args.seed, until=args.until, realtime=args.realtime or None,
+                      record=args.record, listen=args.listen, connect=args.connect,
+                      on_progress=display.update if display.enabled else None,
+                      on_started=lambda rt: print(f"eaauvs: mission '{mission.name}' started "
+                                                  f"({'wall' if rt.realtime else 'simulated'} clock)",
+                                                  file=sys.stderr, flush=True))
+    try:
+        with display:
+            result = asyncio.run(runtime.run())
+    except OSError as exc:
+        return _fail(f"cannot run the mission: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), EXIT_FAILED)
+    if args.json:
+        print(json.dumps(result_json(result), indent=2))
+    else:
+        print(format_result(result))
+    return EXIT_OK if result.status == "succeeded" else EXIT_FAILED
+
+
+def result_json(result: Any) -> dict[str, Any]:
+    return {
+        "mission": result.mission, "status": result.status, "reasons": result.reasons,
+        "sim_time_s": result.sim_time, "wall_time_s": result.wall_time,
+        "real_time_factor": result.real_time_factor, "deadline_misses": result.deadline_misses,
+        "events": result.events, "recorded": result.recorded,
+        "record_path": str(result.record_path) if result.record_path else None,
+        "criteria": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in result.criteria],
+        "agents": [vars(a) for a in result.agents],
+    }
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

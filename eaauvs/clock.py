@@ -1,0 +1,196 @@
+"""Clocks: a deterministic simulated clock and the wall clock.
+
+All agent timing comes from the clock injected into the runtime; nothing in the
+framework reads ``time.time()`` behind its back. Times are integer nanoseconds
+since mission start internally (``now_ns``) so that periodic schedules
+``t0 + k*dt`` are exact and reproducible; ``now()`` gives float seconds.
+
+The simulated clock advances only when every participant is waiting on it or
+on an empty mailbox and nothing is in flight. Participants are the agent tasks
+(and the runtime's own periodic tasks). Each framework wait point (a clock
+sleep, a mailbox get) marks its task idle; whoever wakes it (the clock driver,
+or a mailbox put) marks it busy again *before* it runs, so the driver never
+races ahead of a woken task. A task that awaits anything else (I/O, a thread)
+simply stays busy, and simulated time waits for it.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from abc import ABC, abstractmethod
+
+from .errors import ClockError
+
+__all__ = ["Clock", "SimClock", "WallClock", "Activity", "NS_PER_S", "to_ns"]
+
+NS_PER_S = 1_000_000_000
+
+
+def to_ns(seconds: float) -> int:
+    """Seconds to integer nanoseconds, rounded to the nearest nanosecond."""
+    return int(round(seconds * NS_PER_S))
+
+
+class Activity:
+    """Counts busy participants; the simulated clock may advance at zero.
+
+    The wall clock uses a no-op subclass, so mailboxes and sleeps can call it
+    unconditionally.
+    """
+
+    __slots__ = ("busy", "_idle")
+
+    def __init__(self) -> None:
+        self.busy = 0
+        self._idle: asyncio.Event | None = None
+
+    def enter(self) -> None:
+        self.busy += 1
+
+    def leave(self) -> None:
+        self.busy -= 1
+        if self.busy <= 0 and self._idle is not None:
+            self._idle.set()
+
+    async def wait_idle(self) -> None:
+        if self._idle is None:
+            self._idle = asyncio.Event()
+        while self.busy > 0:
+            self._idle.clear()
+            await self._idle.wait()
+
+
+class _NoActivity(Activity):
+    __slots__ = ()
+
+    def enter(self) -> None:  # noqa: D102 - nothing to count on the wall clock
+        pass
+
+    def leave(self) -> None:  # noqa: D102
+        pass
+
+
+class Clock(ABC):
+    """What agents see of time: ``now``, ``now_ns`` and sleeping until a time."""
+
+    simulated: bool
+    activity: Activity
+
+    @abstractmethod
+    def now_ns(self) -> int:
+        """Nanoseconds since mission start."""
+
+    def now(self) -> float:
+        """Seconds since mission start."""
+        return self.now_ns() / NS_PER_S
+
+    @abstractmethod
+    async def sleep_until_ns(self, t_ns: int) -> None:
+        """Return once the clock reads at least ``t_ns``."""
+
+    async def sleep(self, seconds: float) -> None:
+        await self.sleep_until_ns(self.now_ns() + to_ns(max(0.0, seconds)))
+
+    async def sleep_until(self, t: float) -> None:
+        await self.sleep_until_ns(to_ns(t))
+
+    def wall_time(self) -> float:
+        """Monotonic wall seconds, for measuring cost (never for agent timing)."""
+        return time.perf_counter()
+
+
+class WallClock(Clock):
+    """Real time, from the monotonic clock, starting at zero when created."""
+
+    simulated = False
+
+    def __init__(self) -> None:
+        self.activity = _NoActivity()
+        self._t0 = time.monotonic_ns()
+
+    def now_ns(self) -> int:
+        return time.monotonic_ns() - self._t0
+
+    async def sleep_until_ns(self, t_ns: int) -> None:
+        delay = (t_ns - self.now_ns()) / NS_PER_S
+        await asyncio.sleep(delay if delay > 0 else 0)
+
+
+class SimClock(Clock):
+    """Discrete-event simulated time, as fast as the participants allow.
+
+    Run :meth:`drive` as a task; it advances to the earliest pending wake-up
+    whenever :attr:`activity` reports no busy participant. Wake-ups at the same
+    instant are released in the order they were requested, which is what makes
+    a seeded mission reproducible byte for byte.
+    """
+
+    simulated = True
+
+    def __init__(self) -> None:
+        self.activity = Activity()
+        self._now = 0
+        self._heap: list[tuple[int, int, asyncio.Future[None]]] = []
+        self._seq = itertools.count()
+        self._stopped = False
+        self.advances = 0
+
+    def now_ns(self) -> int:
+        return self._now
+
+    def now(self) -> float:
+        return self._now / NS_PER_S
+
+    async def sleep_until_ns(self, t_ns: int) -> None:
+        if self._stopped:
+            raise ClockError("the simulated clock has stopped; nothing can wait on it")
+        if t_ns <= self._now:
+            return
+        fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._heap, (t_ns, next(self._seq), fut))
+        activity = self.activity
+        activity.leave()
+        try:
+            await fut
+        except asyncio.CancelledError:
+            if fut.cancelled():  # the driver did not wake us, so it did not count us busy
+                activity.enter()
+            raise
+
+    async def drive(self) -> None:
+        """Advance time forever (until cancelled or :meth:`stop`)."""
+        heap = self._heap
+        activity = self.activity
+        while not self._stopped:
+            await activity.wait_idle()
+            # One pass through the loop lets callbacks scheduled from other
+            # threads (remote Zenoh samples) land before time moves on.
+            await asyncio.sleep(0)
+            if activity.busy > 0:
+                continue
+            while heap and heap[0][2].cancelled():
+                heapq.heappop(heap)
+            if not heap:
+                # Everyone waits on a mailbox and no timer is pending: time can
+                # only move if something arrives from outside. Wait for it.
+                activity.enter()
+                try:
+                    await asyncio.sleep(0.001)
+                finally:
+                    activity.leave()
+                continue
+            t = heap[0][0]
+            self._now = t
+            self.advances += 1
+            while heap and heap[0][0] == t:
+                fut = heapq.heappop(heap)[2]
+                if not fut.done():
+                    activity.enter()
+                    fut.set_result(None)
+
+    def stop(self) -> None:
+        """Stop advancing and release nobody; pending sleepers stay pending."""
+        self._stopped = True

@@ -1,0 +1,94 @@
+"""Success criteria, checked live like a headless mission evaluation.
+
+Each criterion watches one signal (a truth field or a field of a
+representation's value) and fails as soon as a sample inside its time window
+falls outside [min, max]; it also fails if no sample fell in the window.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from .bus import Bus
+from .clock import Clock
+from .mission import TRUTH_FIELDS, Criterion
+from .messages import Representation, Truth
+
+__all__ = ["CriteriaEvaluator", "CriterionResult"]
+
+
+@dataclass
+class CriterionResult:
+    name: str
+    passed: bool
+    detail: str
+
+
+class _Check:
+    def __init__(self, spec: Criterion, until: float) -> None:
+        self.spec = spec
+        self.t1 = spec.to if spec.to is not None else until
+        self.samples = 0
+        self.failure: str | None = None
+        self.lo = math.inf
+        self.hi = -math.inf
+
+    def sample(self, t: float, value: float) -> None:
+        s = self.spec
+        if t < s.from_ or t > self.t1 or self.failure is not None:
+            return
+        self.samples += 1
+        self.lo = min(self.lo, value)
+        self.hi = max(self.hi, value)
+        if not math.isfinite(value) or (s.min is not None and value < s.min) or (s.max is not None and value > s.max):
+            self.failure = f"{value:.4g} at t={t:.2f} s is outside [{s.min}, {s.max}]"
+
+    def result(self) -> CriterionResult:
+        s = self.spec
+        if self.failure is not None:
+            return CriterionResult(s.name, False, self.failure)
+        if self.samples == 0:
+            return CriterionResult(s.name, False, f"no sample between t={s.from_:g} s and t={self.t1:g} s")
+        return CriterionResult(s.name, True, f"{self.samples} samples within [{self.lo:.4g}, {self.hi:.4g}]")
+
+
+class CriteriaEvaluator:
+    def __init__(self, bus: Bus, clock: Clock, root: str, criteria: list[Criterion], until: float) -> None:
+        self.clock = clock
+        self.checks = [_Check(c, until) for c in criteria]
+        self._truth = [(c, c.spec.truth) for c in self.checks if c.spec.truth is not None]
+        self._subs = []
+        if self._truth:
+            self._subs.append(bus.subscribe(f"{root}/truth", Truth, owner="criteria", callback=self._on_truth))
+        for kind in sorted({c.spec.rep for c in self.checks if c.spec.rep is not None}):
+            checks = [c for c in self.checks if c.spec.rep == kind]
+            self._subs.append(bus.subscribe(
+                f"{root}/rep/{kind}/*", Representation, owner="criteria",
+                callback=lambda key, rep, checks=checks: self._on_rep(checks, rep)))
+
+    def _on_truth(self, key: str, msg: Truth) -> None:
+        for check, name in self._truth:
+            if name.startswith("state."):
+                value = msg.state.get(name[6:])
+                if value is None:
+                    continue
+            else:
+                i = TRUTH_FIELDS.index(name)
+                value = msg.eta[i] if i < 6 else msg.nu[i - 6]
+            check.sample(msg.t, value)
+
+    def _on_rep(self, checks: list[_Check], rep: Representation) -> None:
+        if not rep.valid:
+            return
+        for check in checks:
+            value = rep.value.get(check.spec.field or "")
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                check.sample(rep.stamp, float(value))
+
+    def results(self) -> list[CriterionResult]:
+        return [c.result() for c in self.checks]
+
+    def close(self) -> None:
+        for s in self._subs:
+            s.close()

@@ -1,0 +1,177 @@
+"""The typed messages of the bus.
+
+Every message is a frozen pydantic model with ``extra="forbid"``. Its wire
+form is JSON; the Zenoh encoding is ``application/json`` with the schema
+``eaauvs/<Name>@<version>`` so that a client in any language knows what it
+holds, and recordings carry the model's JSON Schema per channel.
+
+Times ``t`` and ``stamp`` are seconds since mission start on the clock in use
+(simulated or wall). Units are SI; angles in radians unless a name says
+otherwise.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, JsonValue, field_validator
+
+__all__ = [
+    "Message",
+    "Event",
+    "Severity",
+    "AcquisitionContext",
+    "Representation",
+    "Validity",
+    "Health",
+    "ActuatorCommand",
+    "ScalarSample",
+    "Truth",
+    "Counter",
+]
+
+Severity = Literal["debug", "info", "warning", "error", "critical"]
+
+
+class Message(BaseModel):
+    """Base of all bus messages: frozen, strict about unknown fields, versioned."""
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=False)
+    schema_version: ClassVar[int] = 1
+
+    @classmethod
+    def schema_id(cls) -> str:
+        return f"eaauvs/{cls.__name__}@{cls.schema_version}"
+
+
+class Event(Message):
+    """Something an agent, the bus or the runtime wants everyone to know.
+
+    ``kind`` is dotted, most general first (``sensor.stuck``, ``agent.crashed``,
+    ``bus.malformed_payload``); ``text`` is a sentence for a person.
+    """
+
+    t: float
+    kind: str = Field(min_length=1)
+    severity: Severity = "info"
+    source: str
+    text: str
+    data: dict[str, JsonValue] = Field(default_factory=dict)
+
+
+class AcquisitionContext(Message):
+    """Where and how the vehicle was when a representation was acquired.
+
+    ``position`` is NED (m), ``attitude`` is (phi, theta, psi) in rad, ZYX.
+    """
+
+    stamp: float
+    position: tuple[float, float, float] | None = None
+    depth: float | None = None
+    attitude: tuple[float, float, float] | None = None
+    altitude: float | None = None
+
+
+class Representation(Message):
+    """One instance of a perception model, with its confidence in [0, 1].
+
+    ``valid`` and ``reason`` are the producer's own verdict; the database also
+    applies invalidations (``Validity``) from the diagnostic agent.
+    """
+
+    kind: str = Field(min_length=1)
+    source: str = Field(min_length=1)
+    stamp: float
+    seq: int = Field(ge=0)
+    value: dict[str, JsonValue]
+    confidence: float = Field(ge=0.0, le=1.0)
+    context: AcquisitionContext
+    valid: bool = True
+    reason: str = ""
+
+
+class Validity(Message):
+    """Invalidate (``valid=False``) or restore representations by kind, source, or both.
+
+    ``None`` matches any kind or source; at least one of them is given.
+    """
+
+    t: float
+    kind: str | None = None
+    source: str | None = None
+    valid: bool
+    reason: str
+    by: str
+
+    @field_validator("source")
+    @classmethod
+    def _one_given(cls, v: str | None, info: Any) -> str | None:
+        if v is None and info.data.get("kind") is None:
+            raise ValueError("a validity change names a kind, a source, or both")
+        return v
+
+
+class Health(Message):
+    """An agent's health, published by the supervisor once a second.
+
+    Wall-clock costs (``step_wall_mean_s``) are present only on the wall clock
+    or when the mission asks for them, so simulated recordings stay
+    reproducible byte for byte.
+    """
+
+    t: float
+    agent: str
+    type: str
+    state: Literal["starting", "running", "restarting", "crashed", "stopped", "failed"]
+    steps: int
+    restarts: int
+    deadline_misses: int
+    last_step_t: float | None
+    error: str = ""
+    step_wall_mean_s: float | None = None
+
+
+class ActuatorCommand(Message):
+    """A setpoint for one actuator (``actuator/<name>``), in ``unit``."""
+
+    t: float
+    value: float
+    unit: str = ""
+    source: str = ""
+
+
+class ScalarSample(Message):
+    """A single-valued sensor sample (``sensor/<name>``), in ``unit``."""
+
+    t: float
+    value: float
+    unit: str = ""
+
+    @field_validator("value")
+    @classmethod
+    def _finite(cls, v: float) -> float:
+        if not math.isfinite(v):
+            raise ValueError("a sensor sample must be finite")
+        return v
+
+
+class Truth(Message):
+    """Simulation ground truth (evaluation only): eta in NED, nu in body frame.
+
+    eta = (x, y, z, phi, theta, psi) [m, m, m, rad, rad, rad];
+    nu = (u, v, w, p, q, r) [m/s, m/s, m/s, rad/s, rad/s, rad/s];
+    ``state`` holds vehicle-specific quantities, named with their units.
+    """
+
+    t: float
+    eta: tuple[float, float, float, float, float, float]
+    nu: tuple[float, float, float, float, float, float]
+    state: dict[str, float] = Field(default_factory=dict)
+
+
+class Counter(Message):
+    """A sequence number and its time: for benchmarks and liveness checks."""
+
+    t: float
+    n: int

@@ -1,0 +1,497 @@
+"""The runtime and its supervisor.
+
+The runtime builds the agents of a mission, owns every task in one
+``TaskGroup``, supervises them (restart with backoff, fail the mission, or
+ignore, by each agent's policy), and stops cleanly: on the mission's end, on
+a failure, or on SIGINT/SIGTERM, within 2 s, with actuators in their safe
+state, the recording flushed and Zenoh closed.
+
+One agent's exception never kills the process silently nor stops unrelated
+agents: it is caught at the agent task's root, logged as a sentence, and
+published as an ``agent.crashed`` event.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import inspect
+import logging
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+import numpy as np
+import zenoh
+
+from .agent import Agent, AgentContext, AgentStats, Vehicle
+from .bus import Bus
+from .clock import NS_PER_S, Clock, SimClock, WallClock, to_ns
+from .criteria import CriteriaEvaluator, CriterionResult
+from .errors import EaauvsError
+from .keys import vehicle_root
+from .messages import Event, Health
+from .mission import AgentSpec, Mission, NetworkSpec
+from .network import open_session
+from .recording import Recorder
+from .registry import Registry
+from .representations import RepresentationDB
+
+__all__ = ["Runtime", "MissionResult", "AgentReport"]
+
+log = logging.getLogger("eaauvs.runtime")
+
+Status = Literal["succeeded", "failed", "aborted"]
+
+TEARDOWN_TIMEOUT_S = 0.5
+BACKOFF_INITIAL_S = 0.1
+BACKOFF_MAX_S = 5.0
+HEALTH_PERIOD_S = 1.0
+
+
+@dataclass
+class AgentReport:
+    name: str
+    type: str
+    state: str
+    steps: int
+    restarts: int
+    deadline_misses: int
+    error: str
+
+
+@dataclass
+class MissionResult:
+    mission: str
+    status: Status
+    reasons: list[str]
+    sim_time: float
+    wall_time: float
+    agents: list[AgentReport]
+    events: dict[str, int]
+    criteria: list[CriterionResult]
+    record_path: Path | None = None
+    recorded: int | None = None
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time / self.wall_time if self.wall_time > 0 else float("inf")
+
+    @property
+    def deadline_misses(self) -> int:
+        return sum(a.deadline_misses for a in self.agents)
+
+
+class _Slot:
+    """One agent (or the vehicle) as the supervisor sees it."""
+
+    def __init__(self, name: str, cls: type[Agent], params: Any, spec: AgentSpec | None,
+                 period_ns: int | None, overrun: str, ctx: AgentContext, environment: Any = None) -> None:
+        self.name = name
+        self.cls = cls
+        self.params = params
+        self.spec = spec
+        self.period_ns = period_ns
+        self.overrun = overrun
+        self.ctx = ctx
+        self.stats = ctx.stats
+        self.environment = environment
+        self.instance: Agent | None = None
+        self.task: asyncio.Task[None] | None = None
+        self.token: Any = None
+
+    @property
+    def policy(self) -> str:
+        return self.spec.on_crash if self.spec is not None else "fail"
+
+    @property
+    def max_restarts(self) -> int:
+        return self.spec.max_restarts if self.spec is not None else 0
+
+
+class Runtime:
+    """Runs one mission in this process.
+
+    Overrides (``seed``, ``until``, ``realtime``, ``record``, ``listen``,
+    ``connect``) take precedence over the mission file, as the CLI flags do.
+    ``on_progress(sim_t, until, rtf)`` is called about five times a second of
+    wall time.
+    """
+
+    def __init__(
+        self,
+        mission: Mission,
+        registry: Registry,
+        *,
+        seed: int | None = None,
+        until: float | None = None,
+        realtime: bool | None = None,
+        record: Path | None = None,
+        listen: list[str] | None = None,
+        connect: list[str] | None = None,
+        on_progress: Callable[[float, float, float], None] | None = None,
+        on_started: Callable[["Runtime"], None] | None = None,
+    ) -> None:
+        self.mission = mission
+        self.registry = registry
+        self.seed = mission.environment.seed if seed is None else seed
+        self.until = mission.clock.until if until is None else until
+        self.realtime = (mission.clock.mode == "realtime") if realtime is None else realtime
+        self.record_path = record if record is not None else (mission.record.path if mission.record else None)
+        self.wall_stats = self.realtime or bool(mission.record and mission.record.include_wall_stats)
+        net = mission.network
+        self.network = NetworkSpec(
+            mode=net.mode, multicast_scouting=net.multicast_scouting,
+            listen=list(listen) if listen is not None else net.listen,
+            connect=list(connect) if connect is not None else net.connect,
+        )
+        self.on_progress = on_progress
+        self.on_started = on_started
+        self.root = vehicle_root(mission.vehicle.name)
+        self.clock: Clock = WallClock() if self.realtime else SimClock()
+        self.session: zenoh.Session | None = None
+        self.bus: Bus | None = None
+        self.reps: RepresentationDB | None = None
+        self.recorder: Recorder | None = None
+        self._slots: list[_Slot] = []
+        self._stop = asyncio.Event()
+        self._stopping = False
+        self._status: Status | None = None
+        self._reasons: list[str] = []
+        self._events: dict[str, int] = {}
+        self._criteria: CriteriaEvaluator | None = None
+
+    # -- public control ----------------------------------------------------
+
+    def request_stop(self, reason: str = "", status: Status | None = "aborted") -> None:
+        """Stop the mission now; ``status`` None means it ended normally."""
+        if self._stopping:
+            return
+        self._stopping = True
+        if status is not None:
+            self._status = status
+        if reason:
+            self._reasons.append(reason)
+        if isinstance(self.clock, SimClock):
+            self.clock.stop()  # time stands still from here: the recording ends where the mission did
+        self._stop.set()
+
+    @property
+    def agents(self) -> list[str]:
+        return [s.name for s in self._slots]
+
+    def stats(self, name: str) -> AgentStats:
+        return next(s.stats for s in self._slots if s.name == name)
+
+    # -- running -----------------------------------------------------------
+
+    async def run(self) -> MissionResult:
+        loop = asyncio.get_running_loop()
+        wall0 = time.perf_counter()
+        installed: list[int] = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, self.request_stop, f"interrupted by {signal.Signals(sig).name}")
+                installed.append(sig)
+            except (NotImplementedError, RuntimeError, ValueError):  # not the main thread
+                pass
+        try:
+            self.session = open_session(self.network)
+            try:
+                await self._run_in_session()
+            finally:
+                self._close()
+        finally:
+            for sig in installed:
+                loop.remove_signal_handler(sig)
+        wall = time.perf_counter() - wall0
+        return self._result(wall)
+
+    async def _run_in_session(self) -> None:
+        if self.record_path is not None:
+            self.recorder = Recorder(Path(self.record_path), profile="eaauvs",
+                                     metadata={"mission": self.mission.name, "seed": str(self.seed)})
+        self.bus = Bus(self.session, self.clock, event_key=f"{self.root}/event/runtime", recorder=self.recorder)
+        self.reps = RepresentationDB(self.bus, self.clock, self.root)
+        self.bus.subscribe(f"{self.root}/event/**", Event, owner="runtime", callback=self._on_event)
+        self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
+        self._build_slots()
+        async with asyncio.TaskGroup() as tg:
+            if isinstance(self.clock, SimClock):
+                driver = tg.create_task(self.clock.drive(), name="clock")
+            else:
+                driver = None
+            # Participants start busy: the clock waits for each to reach its first wait.
+            vehicle_slots = [s for s in self._slots if issubclass(s.cls, Vehicle)]
+            agent_slots = [s for s in self._slots if not issubclass(s.cls, Vehicle)]
+            for slot in vehicle_slots + agent_slots:
+                self.clock.activity.enter()
+                slot.task = tg.create_task(self._supervise(slot), name=f"agent:{slot.name}")
+            self.clock.activity.enter()
+            housekeeping = tg.create_task(self._housekeeping(), name="health")
+            progress = tg.create_task(self._progress(), name="progress") if self.on_progress else None
+            if self.on_started is not None:
+                self.on_started(self)
+            await self._stop.wait()
+            await self._shutdown(agent_slots, vehicle_slots)
+            for task in (housekeeping, progress, driver):
+                if task is not None:
+                    task.cancel()
+
+    def _build_slots(self) -> None:
+        m = self.mission
+        assert self.bus is not None and self.reps is not None
+        seeds = np.random.SeedSequence(self.seed).spawn(len(m.agents) + 1)
+        vplug = self.registry.get("vehicles", m.vehicle.type)
+        assert vplug is not None, "load_mission checks vehicle types"
+        vcls = vplug.obj
+        vrate = m.vehicle.rate_hz or float(vcls.loop)
+        specs: list[tuple[str, type[Agent], Any, AgentSpec | None, float | None, str, Any]] = [
+            (m.vehicle.name, vcls, vcls.Params.model_validate(m.vehicle.params), None, vrate,
+             vcls.overrun, m.environment)
+        ]
+        for spec in m.agents:
+            plug = self.registry.get("agents", spec.type)
+            assert plug is not None, "load_mission checks agent types"
+            cls = plug.obj
+            loop = spec.rate_hz or spec.loop or cls.loop
+            rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
+            specs.append((spec.agent_name, cls, cls.Params.model_validate(spec.params), spec,
+                          None if rate is None else float(rate), spec.overrun or cls.overrun, None))
+        for (name, cls, params, spec, rate, overrun, env), ss in zip(specs, seeds):
+            period_ns = None if rate is None else max(1, to_ns(1.0 / rate))
+            ctx = AgentContext(
+                name=name, type_name=spec.type if spec else m.vehicle.type, vehicle_root=self.root,
+                bus=self.bus, reps=self.reps, clock=self.clock, rng=np.random.default_rng(ss),
+                period=None if period_ns is None else period_ns / NS_PER_S, stats=AgentStats(),
+            )
+            self._slots.append(_Slot(name, cls, params, spec, period_ns, overrun, ctx, env))
+
+    # -- supervision -------------------------------------------------------
+
+    async def _supervise(self, slot: _Slot) -> None:
+        """The root of an agent's task: runs it, and handles its crashes by policy."""
+        activity = self.clock.activity
+        try:
+            while not self._stopping:
+                try:
+                    await self._run_once(slot)
+                    slot.stats.state = "stopped"
+                    return
+                except asyncio.CancelledError:
+                    raise
+                except Exception as exc:  # the root of the task: every agent failure lands here
+                    if self._stopping:
+                        return
+                    if not await self._crashed(slot, exc):
+                        return
+        except asyncio.CancelledError:
+            slot.stats.state = "stopped" if slot.stats.state != "failed" else "failed"
+            raise
+        finally:
+            activity.leave()
+
+    async def _crashed(self, slot: _Slot, exc: Exception) -> bool:
+        """Report a crash; True when the agent is to be started again."""
+        stats = slot.stats
+        stats.error = f"{type(exc).__name__}: {exc}"
+        policy = slot.policy
+        if policy == "restart" and stats.restarts >= slot.max_restarts:
+            policy = "fail"
+            why = f"after {stats.restarts} restarts"
+        else:
+            why = ""
+        delay = min(BACKOFF_MAX_S, BACKOFF_INITIAL_S * (2 ** stats.restarts))
+        action = {"restart": f"restarting it in {delay:g} s (restart {stats.restarts + 1} of {slot.max_restarts})",
+                  "fail": f"failing the mission{(' ' + why) if why else ''}",
+                  "ignore": "leaving it stopped (policy: ignore)"}[policy]
+        text = f"agent {slot.name!r} crashed: {stats.error}; {action}"
+        log.error("%s", text)
+        log.debug("traceback of the crash of %s", slot.name, exc_info=exc)
+        assert self.bus is not None
+        self.bus.publish(f"{self.root}/event/agent", Event(
+            t=self.clock.now(), kind="agent.crashed", severity="critical" if policy == "fail" else "error",
+            source=slot.name, text=text, data={"error": stats.error, "policy": policy}))
+        if policy == "restart":
+            stats.state = "restarting"
+            stats.restarts += 1
+            await self.clock.sleep(delay)
+            return not self._stopping
+        if policy == "fail":
+            stats.state = "failed"
+            self.request_stop(text, "failed")
+        else:
+            stats.state = "crashed"
+        return False
+
+    async def _run_once(self, slot: _Slot) -> None:
+        ctx = slot.ctx
+        if issubclass(slot.cls, Vehicle):
+            agent: Agent = slot.cls(ctx, slot.params, slot.environment)
+        else:
+            agent = slot.cls(ctx, slot.params)
+        slot.instance = agent
+        stats = slot.stats
+        stats.state = "starting"
+        try:
+            await agent.setup()
+            if self.session is not None:
+                slot.token = self.session.liveliness().declare_token(f"{self.root}/alive/{slot.name}")
+            stats.state = "running"
+            if slot.period_ns is None:
+                await agent.run()
+            else:
+                await self._periodic(slot, agent)
+        finally:
+            await self._finish(slot, agent)
+
+    async def _periodic(self, slot: _Slot, agent: Agent) -> None:
+        """Steps at t0 + k*dt on the clock; overruns are skipped or caught up, and counted."""
+        clock = self.clock
+        stats = slot.stats
+        period = slot.period_ns
+        assert period is not None
+        skip = slot.overrun == "skip"
+        step = agent.step
+        is_async = inspect.iscoroutinefunction(step)
+        perf = time.perf_counter
+        t0 = clock.now_ns()
+        k = 0
+        while True:
+            target = t0 + k * period
+            if clock.now_ns() < target:
+                await clock.sleep_until_ns(target)
+            w0 = perf()
+            if is_async:
+                await step()  # type: ignore[misc]
+            else:
+                step()
+            stats.step_wall_total_s += perf() - w0
+            stats.steps += 1
+            k += 1
+            now = clock.now_ns()
+            stats.last_step_t = now / NS_PER_S
+            late = now - (t0 + k * period)
+            if late > 0:
+                if skip:
+                    missed = late // period + 1
+                    k += missed
+                    stats.deadline_misses += missed
+                else:
+                    stats.deadline_misses += 1
+
+    async def _finish(self, slot: _Slot, agent: Agent) -> None:
+        """Safe state, teardown (bounded in time), subscriptions and token released."""
+        try:
+            agent.safe()
+        except Exception as exc:
+            log.error("agent %r failed to reach its safe state: %s: %s", slot.name, type(exc).__name__, exc)
+        try:
+            await asyncio.wait_for(agent.teardown(), TEARDOWN_TIMEOUT_S)
+        except asyncio.TimeoutError:
+            log.error("agent %r did not finish its teardown within %g s", slot.name, TEARDOWN_TIMEOUT_S)
+        except Exception as exc:
+            log.error("agent %r failed in teardown: %s: %s", slot.name, type(exc).__name__, exc)
+        slot.ctx._close_subscriptions()
+        if slot.token is not None:
+            try:
+                slot.token.undeclare()
+            except zenoh.ZError:
+                pass
+            slot.token = None
+
+    async def _shutdown(self, agents: list[_Slot], vehicles: list[_Slot]) -> None:
+        """Agents first (their safe commands still reach the vehicle), then the vehicle."""
+        for group, budget in ((agents, 0.9), (vehicles, 0.5)):
+            tasks = [s.task for s in group if s.task is not None and not s.task.done()]
+            for t in tasks:
+                t.cancel()
+            if tasks:
+                done, pending = await asyncio.wait(tasks, timeout=budget)
+                for t in pending:
+                    log.error("task %s did not stop within %g s", t.get_name(), budget)
+
+    async def _housekeeping(self) -> None:
+        """Health once a second, and the mission's end at ``until``."""
+        clock = self.clock
+        assert self.bus is not None
+        try:
+            t = 0
+            end = to_ns(self.until)
+            step = to_ns(HEALTH_PERIOD_S)
+            while True:
+                self._publish_health()
+                t += step
+                if t >= end:
+                    await clock.sleep_until_ns(end)
+                    self.request_stop(status=None)
+                    return
+                await clock.sleep_until_ns(t)
+        finally:
+            clock.activity.leave()
+
+    def _publish_health(self) -> None:
+        assert self.bus is not None
+        now = self.clock.now()
+        for s in self._slots:
+            st = s.stats
+            mean = (st.step_wall_total_s / st.steps) if (self.wall_stats and st.steps) else None
+            self.bus.publish(f"{self.root}/health/{s.name}", Health(
+                t=now, agent=s.name, type=s.ctx.type, state=st.state, steps=st.steps, restarts=st.restarts,
+                deadline_misses=st.deadline_misses, last_step_t=st.last_step_t, error=st.error,
+                step_wall_mean_s=mean))
+
+    async def _progress(self) -> None:
+        assert self.on_progress is not None
+        w0 = time.perf_counter()
+        while True:
+            await asyncio.sleep(0.2)
+            wall = time.perf_counter() - w0
+            sim = self.clock.now()
+            self.on_progress(sim, self.until, sim / wall if wall > 0 else 0.0)
+
+    def _on_event(self, key: str, ev: Event) -> None:
+        self._events[ev.severity] = self._events.get(ev.severity, 0) + 1
+
+    # -- ending --------------------------------------------------------------
+
+    def _close(self) -> None:
+        if self._criteria is not None:
+            self._criteria.close()
+        if self.reps is not None:
+            self.reps.close()
+        if self.bus is not None:
+            self.bus.close()
+        if self.recorder is not None:
+            self.recorder.close()
+        if self.session is not None:
+            try:
+                self.session.close()
+            except zenoh.ZError as exc:
+                log.warning("closing the Zenoh session: %s", exc)
+
+    def _result(self, wall: float) -> MissionResult:
+        criteria = self._criteria.results() if self._criteria is not None else []
+        status: Status = self._status or "succeeded"
+        reasons = list(self._reasons)
+        if status == "succeeded":
+            failed = [c for c in criteria if not c.passed]
+            if failed:
+                status = "failed"
+                reasons += [f"criterion '{c.name}' failed: {c.detail}" for c in failed]
+        return MissionResult(
+            mission=self.mission.name, status=status, reasons=reasons, sim_time=self.clock.now(), wall_time=wall,
+            agents=[AgentReport(s.name, s.ctx.type, s.stats.state, s.stats.steps, s.stats.restarts,
+                                s.stats.deadline_misses, s.stats.error) for s in self._slots],
+            events=dict(self._events), criteria=criteria, record_path=self.record_path,
+            recorded=self.recorder.count if self.recorder is not None else None,
+        )
+
+
+async def run_mission(mission: Mission, registry: Registry, **overrides: Any) -> MissionResult:
+    """Convenience: ``await Runtime(mission, registry, **overrides).run()``."""
+    return await Runtime(mission, registry, **overrides).run()
+
+
+__all__ += ["run_mission", "EaauvsError"]

@@ -1,0 +1,1 @@
+"""Built-in vehicles (plants), registered under the ``eaauvs.vehicles`` entry point."""
