@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import Any, Sequence
 
-from .errors import EaauvsError, MissionError, PluginError
+from .errors import EaauvsError, MissionError
 from .mission import Mission, load_mission
 from .recording import RecordingError, format_summary, summarize
 from .registry import GROUPS, Registry
@@ -96,10 +96,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(line, file=sys.stderr)
         n = len(exc.problems)
         return _fail(f"the mission file is invalid ({n} problem{'s' if n != 1 else ''}); nothing was started")
-    except (PluginError, RecordingError) as exc:
+    except (EaauvsError, RecordingError) as exc:  # plug-ins, network settings, recordings
         return _fail(str(exc))
-    except EaauvsError as exc:
-        return _fail(str(exc), EXIT_FAILED if isinstance(exc, EaauvsError) and args.command == "run" else EXIT_BAD_INPUT)
     except KeyboardInterrupt:
         return _fail("interrupted", EXIT_FAILED)
 

@@ -22,7 +22,6 @@ import itertools
 import time
 from abc import ABC, abstractmethod
 
-from .errors import ClockError
 
 __all__ = ["Clock", "SimClock", "WallClock", "Activity", "NS_PER_S", "to_ns"]
 
@@ -145,8 +144,6 @@ class SimClock(Clock):
         return self._now / NS_PER_S
 
     async def sleep_until_ns(self, t_ns: int) -> None:
-        if self._stopped:
-            raise ClockError("the simulated clock has stopped; nothing can wait on it")
         if t_ns <= self._now:
             return
         fut: asyncio.Future[None] = asyncio.get_running_loop().create_future()
@@ -169,6 +166,8 @@ class SimClock(Clock):
             # One pass through the loop lets callbacks scheduled from other
             # threads (remote Zenoh samples) land before time moves on.
             await asyncio.sleep(0)
+            if self._stopped:
+                return
             if activity.busy > 0:
                 continue
             while heap and heap[0][2].cancelled():
@@ -192,5 +191,5 @@ class SimClock(Clock):
                     fut.set_result(None)
 
     def stop(self) -> None:
-        """Stop advancing and release nobody; pending sleepers stay pending."""
+        """Stop advancing: sleepers (pending or new) wait until they are cancelled."""
         self._stopped = True

@@ -205,15 +205,27 @@ def load_mission(path: Path | str, registry: Registry) -> Mission:
         raise MissionError([str(exc)]) from None
     if not isinstance(data, dict):
         raise MissionError([f"{shown}:1:1: the mission file must be a mapping of sections (name, vehicle, agents, ...)"])
+    problems: list[str] = []
+    mission: Mission | None = None
     try:
         mission = Mission.model_validate(data)
     except ValidationError as exc:
-        raise MissionError(format_validation_errors(
-            shown, exc, source, allowed=lambda loc: _allowed_fields(Mission, loc))) from None
-    problems = _check_plugins(shown, mission, source, registry)
+        problems += format_validation_errors(shown, exc, source, allowed=lambda loc: _allowed_fields(Mission, loc))
+    # Plug-in checks read the raw tree, so that they report even when the rest is broken.
+    problems += _check_plugins(shown, data, source, registry)
     if problems:
+        problems.sort(key=lambda line: _line_of(line))
         raise MissionError(problems)
+    assert mission is not None
     return mission
+
+
+def _line_of(problem: str) -> tuple[int, int]:
+    parts = problem.split(":", 3)
+    try:
+        return int(parts[1]), int(parts[2])
+    except (IndexError, ValueError):
+        return (0, 0)
 
 
 def _at(shown: str, source: SourceMap, loc: tuple[Any, ...], text: str) -> str:
@@ -221,29 +233,37 @@ def _at(shown: str, source: SourceMap, loc: tuple[Any, ...], text: str) -> str:
     return f"{shown}:{line}:{col}: {render_loc(loc)}: {text}"
 
 
-def _check_plugins(shown: str, mission: Mission, source: SourceMap, registry: Registry) -> list[str]:
+def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry: Registry) -> list[str]:
     problems: list[str] = []
-    vplug = registry.get("vehicles", mission.vehicle.type)
-    if vplug is None:
-        problems.append(_at(shown, source, ("vehicle", "type"),
-                            f"unknown vehicle type {mission.vehicle.type!r}; expected one of: "
-                            f"{', '.join(registry.names('vehicles'))}"))
-    else:
-        problems += _check_params(shown, source, ("vehicle", "params"), vplug.params_model, mission.vehicle.params)
+    vehicle = data.get("vehicle")
+    if isinstance(vehicle, dict) and isinstance(vehicle.get("type"), str):
+        vplug = registry.get("vehicles", vehicle["type"])
+        if vplug is None:
+            problems.append(_at(shown, source, ("vehicle", "type"),
+                                f"unknown vehicle type {vehicle['type']!r}; expected one of: "
+                                f"{', '.join(registry.names('vehicles'))}"))
+        elif isinstance(vehicle.get("params", {}), dict):
+            problems += _check_params(shown, source, ("vehicle", "params"), vplug.params_model,
+                                      vehicle.get("params", {}))
+    agents = data.get("agents")
     seen: dict[str, int] = {}
-    for i, spec in enumerate(mission.agents):
-        plug = registry.get("agents", spec.type)
+    for i, spec in enumerate(agents if isinstance(agents, list) else []):
+        if not isinstance(spec, dict) or not isinstance(spec.get("type"), str):
+            continue
+        plug = registry.get("agents", spec["type"])
         if plug is None:
             problems.append(_at(shown, source, ("agents", i, "type"),
-                                f"unknown agent type {spec.type!r}; expected one of: {', '.join(registry.names('agents'))}"))
-        else:
-            problems += _check_params(shown, source, ("agents", i, "params"), plug.params_model, spec.params)
-        name = spec.agent_name
+                                f"unknown agent type {spec['type']!r}; expected one of: "
+                                f"{', '.join(registry.names('agents'))}"))
+        elif isinstance(spec.get("params", {}), dict):
+            problems += _check_params(shown, source, ("agents", i, "params"), plug.params_model,
+                                      spec.get("params", {}))
+        name = spec.get("name") or spec["type"]
         if name in seen:
-            problems.append(_at(shown, source, ("agents", i, "name" if spec.name else "type"),
+            problems.append(_at(shown, source, ("agents", i, "name" if spec.get("name") else "type"),
                                 f"a second agent named {name!r} (the first is agents[{seen[name]}]); give it a 'name'"))
         seen.setdefault(name, i)
-    if mission.vehicle.name in seen:
+    if isinstance(vehicle, dict) and vehicle.get("name", "auv1") in seen:
         problems.append(_at(shown, source, ("vehicle", "name"), "the vehicle's name is also an agent's name"))
     return problems
 

@@ -161,6 +161,8 @@ class Runtime:
         self._reasons: list[str] = []
         self._events: dict[str, int] = {}
         self._criteria: CriteriaEvaluator | None = None
+        self._set_up = 0
+        self._all_set_up = asyncio.Event()
 
     # -- public control ----------------------------------------------------
 
@@ -283,6 +285,7 @@ class Runtime:
                     raise
                 except Exception as exc:  # the root of the task: every agent failure lands here
                     if self._stopping:
+                        slot.stats.state = "stopped"
                         return
                     if not await self._crashed(slot, exc):
                         return
@@ -335,7 +338,10 @@ class Runtime:
         stats = slot.stats
         stats.state = "starting"
         try:
-            await agent.setup()
+            try:
+                await agent.setup()
+            finally:
+                await self._barrier(slot)
             if self.session is not None:
                 slot.token = self.session.liveliness().declare_token(f"{self.root}/alive/{slot.name}")
             stats.state = "running"
@@ -345,6 +351,17 @@ class Runtime:
                 await self._periodic(slot, agent)
         finally:
             await self._finish(slot, agent)
+
+    async def _barrier(self, slot: _Slot) -> None:
+        """On the first start, nobody steps before every agent has finished setup
+        (so subscriptions made in setup see the first messages)."""
+        if getattr(slot, "arrived", False):
+            return
+        slot.arrived = True  # type: ignore[attr-defined]
+        self._set_up += 1
+        if self._set_up == len(self._slots):
+            self._all_set_up.set()
+        await self._all_set_up.wait()
 
     async def _periodic(self, slot: _Slot, agent: Agent) -> None:
         """Steps at t0 + k*dt on the clock; overruns are skipped or caught up, and counted."""

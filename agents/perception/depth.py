@@ -27,11 +27,14 @@ class DepthFromPressure(Agent):
     Params = DepthParams
     loop = "event"
 
+    async def setup(self) -> None:
+        self.sub = self.ctx.subscribe("sensor/pressure", ScalarSample)
+
     async def run(self) -> None:
         p: DepthParams = self.params  # type: ignore[assignment]
         ctx = self.ctx
         last: tuple[float, float] | None = None
-        async for _key, sample in ctx.subscribe("sensor/pressure", ScalarSample):
+        async for _key, sample in self.sub:
             depth = (sample.value - p.p_atm) / (p.rho * G)
             if not (-1.0 <= depth <= p.max_depth):
                 ctx.event("sensor.out_of_range", f"pressure {sample.value:.0f} Pa gives an impossible depth of "

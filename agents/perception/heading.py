@@ -19,10 +19,13 @@ class HeadingFromCompass(Agent):
     Params = HeadingParams
     loop = "event"
 
+    async def setup(self) -> None:
+        self.sub = self.ctx.subscribe("sensor/compass", ScalarSample)
+
     async def run(self) -> None:
         p: HeadingParams = self.params  # type: ignore[assignment]
         last: tuple[float, float] | None = None
-        async for _key, sample in self.ctx.subscribe("sensor/compass", ScalarSample):
+        async for _key, sample in self.sub:
             confidence = 1.0
             if last is not None and sample.t > last[0]:
                 rate = abs(math.remainder(sample.value - last[1], math.tau)) / (sample.t - last[0])

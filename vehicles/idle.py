@@ -5,7 +5,7 @@ from __future__ import annotations
 from eaauvs import NoParams, Vehicle
 
 
-class NullVehicle(Vehicle):
+class IdleVehicle(Vehicle):
     """No dynamics, no sensors: measures the framework alone."""
 
     Params = NoParams

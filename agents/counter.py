@@ -7,19 +7,19 @@ from pydantic import Field
 from eaauvs import Agent, Counter, Params
 
 
-class NullParams(Params):
+class CounterParams(Params):
     publish: str | None = Field(None, description="key suffix under bench/ to publish a Counter on each step")
     receive: str | None = Field(None, description="key suffix under bench/ to receive Counters from")
 
 
-class NullAgent(Agent):
+class CounterAgent(Agent):
     """Publishes one Counter per step and drains what it subscribed to."""
 
-    Params = NullParams
+    Params = CounterParams
     loop = "fast"
 
     async def setup(self) -> None:
-        p: NullParams = self.params  # type: ignore[assignment]
+        p: CounterParams = self.params  # type: ignore[assignment]
         self.key = f"bench/{p.publish}" if p.publish else None
         self.sub = self.ctx.subscribe(f"bench/{p.receive}", Counter, maxlen=1024) if p.receive else None
         self.n = 0

@@ -1,0 +1,217 @@
+"""The runtime and supervisor: lifecycle, periodic timing, crashes and restarts, policies.
+
+Every test runs the real runtime with a real Zenoh session on loopback.
+"""
+
+from __future__ import annotations
+
+import asyncio
+from typing import ClassVar
+
+import pytest
+from pydantic import Field
+
+from eaauvs import ActuatorCommand, Agent, Counter, Event, Params, Registry, Runtime
+from eaauvs.mission import Mission
+
+from conftest import endpoint
+
+LOG: list[tuple[str, float, str]] = []
+
+
+class Recorder(Agent):
+    """Logs its lifecycle with the simulated time of each call."""
+
+    loop = 10.0
+
+    async def setup(self) -> None:
+        LOG.append((self.ctx.name, self.ctx.now(), "setup"))
+
+    def step(self) -> None:
+        LOG.append((self.ctx.name, self.ctx.now(), "step"))
+
+    async def teardown(self) -> None:
+        LOG.append((self.ctx.name, self.ctx.now(), "teardown"))
+
+    def safe(self) -> None:
+        LOG.append((self.ctx.name, self.ctx.now(), "safe"))
+        self.ctx.publish("actuator/test", ActuatorCommand(t=self.ctx.now(), value=0.0))
+
+
+class CrashParams(Params):
+    crash_at: float = Field(1.0, description="s")
+    crashes: int = Field(100, description="how many times to crash")
+
+
+CRASHES: dict[str, int] = {}
+
+
+class Crasher(Agent):
+    """Raises at crash_at (and again right after each restart, up to `crashes` times)."""
+
+    Params = CrashParams
+    loop = 10.0
+
+    def step(self) -> None:
+        p: CrashParams = self.params  # type: ignore[assignment]
+        LOG.append((self.ctx.name, self.ctx.now(), "step"))
+        if self.ctx.now() >= p.crash_at and CRASHES.get(self.ctx.name, 0) < p.crashes:
+            CRASHES[self.ctx.name] = CRASHES.get(self.ctx.name, 0) + 1
+            raise ZeroDivisionError("boom")
+
+
+class SlowStep(Agent):
+    """An async step that takes 0.25 s of simulated time on a 0.1 s period."""
+
+    loop = 10.0
+    overrun: ClassVar[str] = "skip"  # type: ignore[misc]
+
+    async def step(self) -> None:
+        LOG.append((self.ctx.name, self.ctx.now(), "step"))
+        await self.ctx.clock.sleep(0.25)
+
+
+class CatchUp(SlowStep):
+    overrun = "catch_up"
+
+
+class Listener(Agent):
+    """Event-driven: counts Counter messages on bench/x."""
+
+    loop = "event"
+    got: ClassVar[list[int]] = []
+
+    async def setup(self) -> None:
+        self.sub = self.ctx.subscribe("bench/x", Counter)
+
+    async def run(self) -> None:
+        async for _key, msg in self.sub:
+            Listener.got.append(msg.n)
+
+
+@pytest.fixture
+def reg() -> Registry:
+    r = Registry.from_entry_points()
+    for name, cls in [("recorder", Recorder), ("crasher", Crasher), ("slow", SlowStep), ("catchup", CatchUp),
+                      ("listener", Listener)]:
+        r.register("agents", name, cls)
+    LOG.clear()
+    CRASHES.clear()
+    Listener.got = []
+    return r
+
+
+def mission(agents: list[dict], until: float = 2.0) -> Mission:
+    return Mission.model_validate({
+        "name": "t", "vehicle": {"type": "idle"}, "clock": {"until": until},
+        "network": {"listen": [endpoint()]}, "agents": agents,
+    })
+
+
+def run(m: Mission, reg: Registry, **kw):
+    runtime = Runtime(m, reg, **kw)
+    return runtime, asyncio.run(runtime.run())
+
+
+def test_lifecycle_and_periodic_schedule(reg):
+    _, result = run(mission([{"type": "recorder", "name": "r"}], until=1.0), reg)
+    assert result.status == "succeeded"
+    calls = [(what, t) for name, t, what in LOG if name == "r"]
+    assert calls[0] == ("setup", 0.0)
+    steps = [t for what, t in calls if what == "step"]
+    assert steps == pytest.approx([k * 0.1 for k in range(11)], abs=1e-12)  # t0 + k*dt, k = 0..10, until inclusive
+    assert [w for w, _ in calls[-2:]] == ["safe", "teardown"]
+    assert result.sim_time == 1.0
+    assert result.agents[1].steps == 11 and result.deadline_misses == 0
+
+
+def test_crash_restarts_with_backoff_and_others_keep_running(reg):
+    m = mission([{"type": "crasher", "name": "c", "params": {"crash_at": 0.5, "crashes": 3}},
+                 {"type": "recorder", "name": "r"}], until=3.0)
+    runtime, result = run(m, reg)
+    assert result.status == "succeeded"
+    c = next(a for a in result.agents if a.name == "c")
+    assert c.restarts == 3 and c.state == "stopped" and "ZeroDivisionError: boom" in c.error
+    starts = [t for name, t, what in LOG if name == "c" and what == "step"]
+    # crashes at 0.5, 0.6 and 0.8: restarts after 0.1, 0.2 and 0.4 s of backoff, each stepping at once
+    expected = [k / 10 for k in range(6)] + [0.6, 0.8] + [1.2 + k / 10 for k in range(19)]
+    assert starts == pytest.approx(expected)
+    r_steps = [t for name, t, what in LOG if name == "r" and what == "step"]
+    assert len(r_steps) == 31  # the unrelated agent never missed a step
+    assert result.events.get("error") == 3
+
+
+def test_fail_policy_fails_the_mission_at_the_crash(reg):
+    m = mission([{"type": "crasher", "name": "c", "on_crash": "fail", "params": {"crash_at": 0.5}},
+                 {"type": "recorder", "name": "r"}], until=3.0)
+    _, result = run(m, reg)
+    assert result.status == "failed"
+    assert result.sim_time == pytest.approx(0.5)
+    assert any("agent 'c' crashed: ZeroDivisionError: boom; failing the mission" in r for r in result.reasons)
+    assert ("r", 0.5, "safe") in LOG  # the others stopped cleanly, with safe state
+
+
+def test_ignore_policy_and_max_restarts(reg):
+    m = mission([{"type": "crasher", "name": "c", "on_crash": "ignore", "params": {"crash_at": 0.2}},
+                 {"type": "crasher", "name": "d", "max_restarts": 2, "params": {"crash_at": 0.2}}], until=3.0)
+    _, result = run(m, reg)
+    c = next(a for a in result.agents if a.name == "c")
+    assert c.state == "crashed" and c.restarts == 0
+    assert result.status == "failed"  # d exhausted its 2 restarts
+    assert any("'d' crashed" in r and "after 2 restarts" in r for r in result.reasons)
+
+
+def test_overrun_policies_count_deadline_misses(reg):
+    _, result = run(mission([{"type": "slow", "name": "s"}, {"type": "catchup", "name": "k"}], until=1.0), reg)
+    s = [t for name, t, what in LOG if name == "s"]
+    k = [t for name, t, what in LOG if name == "k"]
+    assert s == pytest.approx([0.0, 0.3, 0.6, 0.9])  # skip: realign to the next tick
+    assert k == pytest.approx([0.0, 0.25, 0.5, 0.75, 1.0])  # catch up: back to back
+    misses = {a.name: a.deadline_misses for a in result.agents}
+    assert misses["s"] == 6 and misses["k"] == 4
+
+
+def test_event_driven_agent_receives_in_order(reg):
+    m = mission([{"type": "counter", "name": "p", "params": {"publish": "x"}}, {"type": "listener"}], until=1.0)
+    _, result = run(m, reg)
+    assert result.status == "succeeded"
+    assert Listener.got == list(range(len(Listener.got))) and len(Listener.got) >= 50
+
+
+def test_stop_request_ends_at_once_with_safe_state(reg):
+    m = mission([{"type": "recorder", "name": "r"}], until=1000.0)
+    runtime = Runtime(m, reg, realtime=True)
+
+    async def main():
+        task = asyncio.create_task(runtime.run())
+        while not any(what == "step" for _, _, what in LOG):
+            await asyncio.sleep(0.01)
+        t0 = asyncio.get_running_loop().time()
+        runtime.request_stop("test asked")
+        result = await task
+        return result, asyncio.get_running_loop().time() - t0
+
+    result, took = asyncio.run(main())
+    assert result.status == "aborted" and took < 2.0
+    assert [what for _, _, what in LOG[-2:]] == ["safe", "teardown"]
+
+
+def test_malformed_agent_is_refused_when_registered():
+    from eaauvs.errors import PluginError
+
+    class Loose(Params):
+        model_config = {"extra": "allow"}
+
+    class BadAgent(Agent):
+        Params = Loose
+
+    r = Registry()
+    with pytest.raises(PluginError, match="extra='forbid'"):
+        r.register("agents", "bad", BadAgent, "test module")
+    r.register("agents", "rec", Recorder, "first place")
+    with pytest.raises(PluginError, match="two plug-ins are named 'rec' in agents: first place, and second place"):
+        r.register("agents", "rec", Recorder, "second place")
+    event_only = type("E", (Agent,), {"loop": "event"})
+    with pytest.raises(PluginError, match="does not override run"):
+        r.register("agents", "e", event_only)
+    assert Event  # the event model is part of the public API
