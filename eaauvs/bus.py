@@ -126,9 +126,10 @@ class Subscription(Generic[M]):
 class _Outlet:
     """The remote side of one key: a Zenoh publisher and whether anyone listens."""
 
-    __slots__ = ("publisher", "matching", "listener", "encoding")
+    __slots__ = ("publisher", "matching", "listener", "loop", "waiters")
 
-    def __init__(self, session: zenoh.Session, key: str, model: type[Message]) -> None:
+    def __init__(self, session: zenoh.Session, key: str, model: type[Message],
+                 loop: asyncio.AbstractEventLoop) -> None:
         lossless = category_of(key) in LOSSLESS_CATEGORIES
         self.publisher = session.declare_publisher(
             key,
@@ -136,12 +137,19 @@ class _Outlet:
             congestion_control=zenoh.CongestionControl.BLOCK if lossless else zenoh.CongestionControl.DROP,
             encoding=zenoh.Encoding.APPLICATION_JSON.with_schema(model.schema_id()),
         )
-        self.matching = bool(self.publisher.matching_status.matching)
+        self.loop = loop
+        self.waiters: list[asyncio.Event] = []
         self.listener = self.publisher.declare_matching_listener(self._on_matching)
-        self.encoding = model
+        self.matching = bool(self.publisher.matching_status.matching)
 
     def _on_matching(self, status: Any) -> None:  # Zenoh thread: a bool store is atomic
         self.matching = bool(status.matching)
+        if self.matching:
+            for event in list(self.waiters):
+                try:
+                    self.loop.call_soon_threadsafe(event.set)
+                except RuntimeError:  # the loop has closed
+                    pass
 
     def close(self) -> None:
         for thing in (self.listener, self.publisher):
@@ -284,9 +292,28 @@ class Bus:
 
     def _outlet(self, key: str, model: type[Message]) -> _Outlet | None:
         self._check_key(key, wildcards=False)
-        outlet = _Outlet(self.session, key, model) if self.session is not None else None
+        outlet = _Outlet(self.session, key, model, self.loop) if self.session is not None else None
         self._outlets[key] = outlet
         return outlet
+
+    async def wait_remote_subscriber(self, key: str, model: type[Message], timeout: float) -> bool:
+        """Wait (on Zenoh's matching event) until a remote participant subscribes to ``key``."""
+        outlet = self._outlets.get(key) or self._outlet(key, model)
+        if outlet is None:
+            return False
+        if outlet.matching:
+            return True
+        event = asyncio.Event()
+        outlet.waiters.append(event)
+        try:
+            if outlet.matching:
+                return True
+            await asyncio.wait_for(event.wait(), timeout)
+            return True
+        except asyncio.TimeoutError:
+            return False
+        finally:
+            outlet.waiters.remove(event)
 
     # -- subscribing ------------------------------------------------------
 

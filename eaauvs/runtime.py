@@ -116,7 +116,7 @@ class Runtime:
     Overrides (``seed``, ``until``, ``realtime``, ``record``, ``listen``,
     ``connect``) take precedence over the mission file, as the CLI flags do.
     ``on_progress(sim_t, until, rtf)`` is called about five times a second of
-    wall time.
+    wall time; ``on_started(runtime)`` once every agent has finished its setup.
     """
 
     def __init__(
@@ -233,8 +233,6 @@ class Runtime:
             self.clock.activity.enter()
             housekeeping = tg.create_task(self._housekeeping(), name="health")
             progress = tg.create_task(self._progress(), name="progress") if self.on_progress else None
-            if self.on_started is not None:
-                self.on_started(self)
             await self._stop.wait()
             await self._shutdown(agent_slots, vehicle_slots)
             for task in (housekeeping, progress, driver):
@@ -340,10 +338,10 @@ class Runtime:
         try:
             try:
                 await agent.setup()
+                if self.session is not None:
+                    slot.token = self.session.liveliness().declare_token(f"{self.root}/alive/{slot.name}")
             finally:
                 await self._barrier(slot)
-            if self.session is not None:
-                slot.token = self.session.liveliness().declare_token(f"{self.root}/alive/{slot.name}")
             stats.state = "running"
             if slot.period_ns is None:
                 await agent.run()
@@ -361,6 +359,8 @@ class Runtime:
         self._set_up += 1
         if self._set_up == len(self._slots):
             self._all_set_up.set()
+            if self.on_started is not None:
+                self.on_started(self)
         await self._all_set_up.wait()
 
     async def _periodic(self, slot: _Slot, agent: Agent) -> None:

@@ -1,0 +1,198 @@
+"""The bus: typed, ordered in-process delivery; remote delivery over real Zenoh; malformed payloads."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import subprocess
+import sys
+import threading
+
+import pytest
+import zenoh
+
+from eaauvs import Event, Mission, Registry, Runtime
+from eaauvs.bus import Bus
+from eaauvs.clock import SimClock, WallClock
+from eaauvs.errors import BusError
+from eaauvs.messages import Counter, ScalarSample, Truth
+from eaauvs.mission import NetworkSpec
+from eaauvs.network import open_session
+
+from conftest import REPO, endpoint
+
+
+def raw_session(listen=(), connect=()) -> zenoh.Session:
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", '"peer"')
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    cfg.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    return zenoh.open(cfg)
+
+
+def test_in_process_delivery_is_ordered_typed_and_bounded():
+    async def main():
+        session = open_session(NetworkSpec(listen=[endpoint()]))
+        try:
+            clock = SimClock()
+            bus = Bus(session, clock, event_key="eaauvs/t/event/bus")
+            every = bus.subscribe("eaauvs/t/bench/**", Counter, maxlen=10_000)
+            small = bus.subscribe("eaauvs/t/bench/a", Counter, maxlen=5)
+            samples = bus.subscribe("eaauvs/t/bench/a", ScalarSample)
+            seen: list[int] = []
+            bus.subscribe("eaauvs/t/bench/*", Counter, callback=lambda key, msg: seen.append(msg.n))
+            for n in range(1000):
+                bus.publish(f"eaauvs/t/bench/{'a' if n % 2 else 'b'}", Counter(t=0.0, n=n))
+            got = [m.n for _, m in every.drain()]
+            assert got == list(range(1000)) and seen == got
+            assert [m.n for _, m in small.drain()] == [991, 993, 995, 997, 999] and small.dropped == 495
+            assert samples.drain() == [] and bus.stats.type_mismatch == 500
+            assert small.latest.n == 999 and small.latest_key == "eaauvs/t/bench/a"
+            with pytest.raises(BusError, match="no wildcards"):
+                bus.publish("eaauvs/t/bench/*", Counter(t=0.0, n=0))
+            with pytest.raises(BusError, match="not a valid key expression"):
+                bus.subscribe("eaauvs//x", Counter)
+            bus.close()
+        finally:
+            session.close()
+    asyncio.run(main())
+
+
+def test_mailbox_get_does_not_hold_simulated_time_back():
+    """A task waiting on an empty mailbox lets the simulated clock advance."""
+    async def main():
+        clock = SimClock()
+        bus = Bus(None, clock, event_key="eaauvs/t/event/bus")
+        sub = bus.subscribe("eaauvs/t/bench/x", Counter)
+        received: list[tuple[float, int]] = []
+
+        async def consumer():
+            try:
+                async for _, msg in sub:
+                    received.append((clock.now(), msg.n))
+            finally:
+                clock.activity.leave()
+
+        async def producer():
+            try:
+                for n in range(5):
+                    await clock.sleep_until(n * 2.0)
+                    bus.publish("eaauvs/t/bench/x", Counter(t=clock.now(), n=n))
+                await clock.sleep_until(100.0)
+            finally:
+                clock.activity.leave()
+        clock.activity.enter()
+        clock.activity.enter()
+        async with asyncio.TaskGroup() as tg:
+            tg.create_task(clock.drive())
+            c = tg.create_task(consumer())
+            p = tg.create_task(producer())
+            await p
+            clock.stop()
+            c.cancel()
+        return received
+    assert asyncio.run(main()) == [(0.0, 0), (2.0, 1), (4.0, 2), (6.0, 3), (8.0, 4)]
+
+
+def test_bus_across_two_processes():
+    ep = endpoint()
+
+    async def main():
+        session = open_session(NetworkSpec(listen=[ep]))
+        peer = subprocess.Popen([sys.executable, str(REPO / "tests" / "peer_echo.py"), ep],
+                                stdout=subprocess.PIPE, text=True)
+        try:
+            assert peer.stdout.readline().strip() == "ready"
+            bus = Bus(session, WallClock(), event_key="eaauvs/t/event/bus")
+            pong = bus.subscribe("eaauvs/t/bench/pong", Counter, maxlen=4096)
+            assert await bus.wait_remote_subscriber("eaauvs/t/bench/ping", Counter, timeout=10)
+            for n in range(200):
+                bus.publish("eaauvs/t/bench/ping", Counter(t=float(n), n=n))
+                _, back = await asyncio.wait_for(pong.get(), 10)
+                assert back.n == n and back.t == float(n) and isinstance(back, Counter)
+            bus.publish("eaauvs/t/bench/ping", Counter(t=0.0, n=-1))
+            assert bus.stats.remote_sent == 201 and bus.stats.remote_received >= 200
+            bus.close()
+        finally:
+            session.close()
+        assert peer.wait(timeout=10) == 0
+        peer.stdout.close()
+    asyncio.run(main())
+
+
+def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
+    """Garbage from a remote peer never reaches the agent, which keeps working."""
+    ep = endpoint()
+    mission = Mission.model_validate({
+        "name": "t", "vehicle": {"type": "idle"}, "clock": {"mode": "realtime", "until": 60},
+        "network": {"listen": [ep]}, "agents": [{"type": "depth-from-pressure", "name": "depth"}]})
+    runtime = Runtime(mission, registry)
+    events: list[dict] = []
+    got_event = threading.Event()
+
+    def on_event(sample: zenoh.Sample) -> None:
+        events.append(json.loads(sample.payload.to_bytes()))
+        got_event.set()
+
+    async def main():
+        task = asyncio.create_task(runtime.run())
+        while runtime.bus is None or runtime.stats("depth").state != "running":
+            await asyncio.sleep(0.01)
+        raw = raw_session(connect=[ep])
+        try:
+            ev_sub = raw.declare_subscriber("eaauvs/auv1/event/**", on_event)
+            pub = raw.declare_publisher("eaauvs/auv1/sensor/pressure")
+            for _ in range(500):  # until the runtime's subscriber is known to this session
+                if pub.matching_status.matching:
+                    break
+                await asyncio.sleep(0.01)
+            assert pub.matching_status.matching
+            assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/runtime", Event, 10)
+            pub.put(b"{not json")
+            pub.put(json.dumps({"t": 1.0, "value": "deep", "unit": "Pa"}))
+            pub.put(json.dumps({"t": 1.0, "value": 101325.0 + 1025 * 9.81 * 7.0, "unit": "Pa"}))
+            while runtime.reps.latest("depth") is None:
+                await asyncio.sleep(0.01)
+            assert await asyncio.get_running_loop().run_in_executor(None, got_event.wait, 10)
+            rep = runtime.reps.latest("depth")
+            ev_sub.undeclare()
+            pub.undeclare()
+        finally:
+            raw.close()
+        runtime.request_stop(status=None)
+        result = await task
+        return rep, result
+    rep, result = asyncio.run(main())
+    assert rep.value["depth"] == pytest.approx(7.0)
+    assert runtime.bus.stats.malformed == {"eaauvs/auv1/sensor/pressure": 2}
+    assert events[0]["kind"] == "bus.malformed_payload" and "sensor/pressure" in events[0]["text"]
+    assert result.status == "succeeded"
+    assert next(a for a in result.agents if a.name == "depth").restarts == 0
+
+
+def test_a_live_mission_is_visible_to_a_remote_participant():
+    """Any Zenoh client sees typed truth and representations of a running mission."""
+    ep = endpoint()
+    proc = subprocess.Popen([sys.executable, "-m", "eaauvs", "run", "missions/default.yaml", "--realtime",
+                             "--until", "60", "--listen", ep, "--no-progress"], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "started" in proc.stderr.readline()
+
+        async def main():
+            session = open_session(NetworkSpec(listen=[], connect=[ep]))
+            try:
+                bus = Bus(session, WallClock(), event_key="eaauvs/console/event/bus")
+                truth = bus.subscribe("eaauvs/auv1/truth", Truth)
+                _, first = await asyncio.wait_for(truth.get(), 10)
+                _, second = await asyncio.wait_for(truth.get(), 10)
+                bus.close()
+                return first, second
+            finally:
+                session.close()
+        first, second = asyncio.run(main())
+        assert isinstance(first, Truth) and second.t > first.t
+    finally:
+        proc.send_signal(__import__("signal").SIGINT)
+        proc.communicate(timeout=10)

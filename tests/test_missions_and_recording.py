@@ -1,0 +1,98 @@
+"""Missions end to end through the CLI: every shipped mission, determinism, recording, signals."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from eaauvs.recording import iter_messages, read_json, summarize
+
+from conftest import MISSIONS, REPO, endpoint, run_cli
+
+
+@pytest.mark.parametrize("path", sorted(MISSIONS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_every_shipped_mission_succeeds(path, tmp_path):
+    record = tmp_path / "run.mcap"
+    proc = run_cli("run", str(path), "--listen", endpoint(), "--record", str(record), "--json", "--no-progress")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["status"] == "succeeded" and all(c["passed"] for c in result["criteria"])
+    assert summarize(record).message_count == result["recorded"] > 0
+
+
+def test_same_seed_same_recording_byte_for_byte(tmp_path):
+    files = []
+    for name, seed in (("a", "3"), ("b", "3"), ("c", "4")):
+        files.append(tmp_path / f"{name}.mcap")
+        proc = run_cli("run", "missions/default.yaml", "--seed", seed, "--listen", endpoint(),
+                       "--record", str(files[-1]), "--no-progress")
+        assert proc.returncode == 0, proc.stderr
+    seqs = [[(m.topic, m.log_time_ns, m.data) for m in iter_messages(f)] for f in files]
+    assert len(seqs[0]) > 1000
+    assert seqs[0] == seqs[1]
+    assert files[0].read_bytes() == files[1].read_bytes()
+    assert seqs[0] != seqs[2]  # the seed matters: sensor noise differs
+
+
+def test_recording_holds_everything_published(tmp_path):
+    record = tmp_path / "r.mcap"
+    proc = run_cli("run", "missions/default.yaml", "--until", "40", "--listen", endpoint(), "--record", str(record),
+                   "--json", "--no-progress")
+    assert proc.returncode == 0
+    summary = summarize(record)
+    result = json.loads(proc.stdout)
+    assert summary.complete and summary.message_count == result["recorded"]
+    counts = {c.topic: c.count for c in summary.channels}
+    # 100 Hz plant, sensors and truth at 10 Hz over [0, 40] s inclusive: 401 each; health at 1 Hz
+    assert counts["eaauvs/auv1/sensor/pressure"] == 401 and counts["eaauvs/auv1/truth"] == 401
+    assert counts["eaauvs/auv1/health/depth-hold"] == 40
+    # the safe state is the last thing the depth controller said
+    heave = [d for topic, _, d in read_json(record, ["eaauvs/auv1/actuator/heave"])]
+    assert heave[-1]["value"] == 0.0 and heave[-1]["t"] == 40.0
+    ns = [t for _, t, _ in read_json(record)]
+    assert ns == sorted(ns) and ns[-1] == 40_000_000_000  # simulated time, in nanoseconds
+    proc = run_cli("inspect", str(record))
+    assert proc.returncode == 0 and "eaauvs/auv1/truth" in proc.stdout and "401" in proc.stdout
+
+
+def test_sigint_stops_within_2_s_safely_with_recording_flushed(tmp_path):
+    record = tmp_path / "sig.mcap"
+    ep = endpoint()
+    proc = subprocess.Popen([sys.executable, "-m", "eaauvs", "run", "missions/default.yaml", "--realtime",
+                             "--until", "600", "--listen", ep, "--record", str(record), "--no-progress"],
+                            cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert "started" in proc.stderr.readline()
+        # wait for the first health report, i.e. the mission is really running
+        import zenoh  # noqa: PLC0415 - a raw Zenoh client, as any console would be
+
+        cfg = zenoh.Config()
+        cfg.insert_json5("scouting/multicast/enabled", "false")
+        cfg.insert_json5("connect/endpoints", json.dumps([ep]))
+        session = zenoh.open(cfg)
+        try:
+            replies = session.liveliness().get("eaauvs/auv1/alive/**")
+            alive = sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
+        finally:
+            session.close()
+        assert "eaauvs/auv1/alive/depth-hold" in alive
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=10)
+        took = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1, err
+    assert took < 2.0
+    assert "ABORTED" in out and "interrupted by SIGINT" in out and "Traceback" not in err
+    summary = summarize(record)
+    assert summary.complete and summary.message_count > 0
+    heave = [d for _, _, d in read_json(record, ["eaauvs/auv1/actuator/heave"])]
+    assert heave[-1]["value"] == 0.0
