@@ -127,37 +127,37 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
     mission = Mission.model_validate({
         "name": "t", "vehicle": {"type": "idle"}, "clock": {"mode": "realtime", "until": 60},
         "network": {"listen": [ep]}, "agents": [{"type": "depth-from-pressure", "name": "depth"}]})
-    runtime = Runtime(mission, registry)
+    started = threading.Event()
+    runtime = Runtime(mission, registry, on_started=lambda rt: started.set())
     events: list[dict] = []
     got_event = threading.Event()
+    matched = threading.Event()
 
     def on_event(sample: zenoh.Sample) -> None:
         events.append(json.loads(sample.payload.to_bytes()))
         got_event.set()
 
     async def main():
+        loop = asyncio.get_running_loop()
         task = asyncio.create_task(runtime.run())
-        while runtime.bus is None or runtime.stats("depth").state != "running":
-            await asyncio.sleep(0.01)
+        assert await loop.run_in_executor(None, started.wait, 10)
+        depths = runtime.reps.watch("depth")
         raw = raw_session(connect=[ep])
         try:
             ev_sub = raw.declare_subscriber("eaauvs/auv1/event/**", on_event)
             pub = raw.declare_publisher("eaauvs/auv1/sensor/pressure")
-            for _ in range(500):  # until the runtime's subscriber is known to this session
-                if pub.matching_status.matching:
-                    break
-                await asyncio.sleep(0.01)
-            assert pub.matching_status.matching
+            listener = pub.declare_matching_listener(lambda st: st.matching and matched.set())
+            if pub.matching_status.matching:
+                matched.set()
+            assert await loop.run_in_executor(None, matched.wait, 10)
             assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/runtime", Event, 10)
             pub.put(b"{not json")
             pub.put(json.dumps({"t": 1.0, "value": "deep", "unit": "Pa"}))
             pub.put(json.dumps({"t": 1.0, "value": 101325.0 + 1025 * 9.81 * 7.0, "unit": "Pa"}))
-            while runtime.reps.latest("depth") is None:
-                await asyncio.sleep(0.01)
-            assert await asyncio.get_running_loop().run_in_executor(None, got_event.wait, 10)
-            rep = runtime.reps.latest("depth")
-            ev_sub.undeclare()
-            pub.undeclare()
+            rep = await asyncio.wait_for(depths.get(), 10)
+            assert await loop.run_in_executor(None, got_event.wait, 10)
+            for thing in (listener, ev_sub, pub):
+                thing.undeclare()
         finally:
             raw.close()
         runtime.request_stop(status=None)

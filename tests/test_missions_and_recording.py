@@ -60,7 +60,8 @@ def test_recording_holds_everything_published(tmp_path):
     assert proc.returncode == 0 and "eaauvs/auv1/truth" in proc.stdout and "401" in proc.stdout
 
 
-def test_sigint_stops_within_2_s_safely_with_recording_flushed(tmp_path):
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_signal_stops_within_2_s_safely_with_recording_flushed(sig, tmp_path):
     record = tmp_path / "sig.mcap"
     ep = endpoint()
     proc = subprocess.Popen([sys.executable, "-m", "eaauvs", "run", "missions/default.yaml", "--realtime",
@@ -68,7 +69,7 @@ def test_sigint_stops_within_2_s_safely_with_recording_flushed(tmp_path):
                             cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         assert "started" in proc.stderr.readline()
-        # wait for the first health report, i.e. the mission is really running
+        # every agent has finished setup: its liveliness token is visible to any Zenoh client
         import zenoh  # noqa: PLC0415 - a raw Zenoh client, as any console would be
 
         cfg = zenoh.Config()
@@ -82,7 +83,7 @@ def test_sigint_stops_within_2_s_safely_with_recording_flushed(tmp_path):
             session.close()
         assert "eaauvs/auv1/alive/depth-hold" in alive
         t0 = time.monotonic()
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(sig)
         out, err = proc.communicate(timeout=10)
         took = time.monotonic() - t0
     finally:
@@ -91,7 +92,7 @@ def test_sigint_stops_within_2_s_safely_with_recording_flushed(tmp_path):
             proc.communicate()
     assert proc.returncode == 1, err
     assert took < 2.0
-    assert "ABORTED" in out and "interrupted by SIGINT" in out and "Traceback" not in err
+    assert "ABORTED" in out and f"interrupted by {sig.name}" in out and "Traceback" not in err
     summary = summarize(record)
     assert summary.complete and summary.message_count > 0
     heave = [d for _, _, d in read_json(record, ["eaauvs/auv1/actuator/heave"])]

@@ -180,12 +180,12 @@ def test_event_driven_agent_receives_in_order(reg):
 
 def test_stop_request_ends_at_once_with_safe_state(reg):
     m = mission([{"type": "recorder", "name": "r"}], until=1000.0)
-    runtime = Runtime(m, reg, realtime=True)
+    started = asyncio.Event()
+    runtime = Runtime(m, reg, realtime=True, on_started=lambda rt: started.set())
 
     async def main():
         task = asyncio.create_task(runtime.run())
-        while not any(what == "step" for _, _, what in LOG):
-            await asyncio.sleep(0.01)
+        await asyncio.wait_for(started.wait(), 10)
         t0 = asyncio.get_running_loop().time()
         runtime.request_stop("test asked")
         result = await task
