@@ -182,6 +182,8 @@ class Vehicle(Agent):
 
     loop: ClassVar[LoopName | float] = 100.0
 
-    def __init__(self, ctx: AgentContext, params: BaseModel, environment: Any = None) -> None:
+    def __init__(self, ctx: AgentContext, params: BaseModel, environment: Any = None,
+                 faults: Any = ()) -> None:
         super().__init__(ctx, params)
         self.environment = environment
+        self.faults = list(faults)

@@ -19,7 +19,7 @@ from .registry import Registry
 from .yamlsource import MissionSourceError, SourceMap, format_validation_errors, load_yaml, render_loc
 
 __all__ = [
-    "Mission", "VehicleSpec", "EnvironmentSpec", "CurrentSpec", "WaterSpec", "ClockSpec", "AgentSpec",
+    "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "AgentSpec",
     "PlanTask", "Until", "Criterion", "SafetySpec", "RecordSpec", "NetworkSpec", "load_mission",
     "DEFAULT_LISTEN",
 ]
@@ -33,6 +33,23 @@ class Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
 
+class FaultSpec(Strict):
+    """A sensor fault injected into the plant between ``start`` and ``end`` (s)."""
+
+    sensor: str = Field(description="a sensor of the vehicle, e.g. pressure, imu, dvl, camera")
+    type: Literal["stuck", "dropout", "bias", "drift", "spike", "noise_burst", "delay", "dark"]
+    start: float = Field(ge=0.0, description="s")
+    end: float | None = Field(None, gt=0.0, description="s; none for the rest of the mission")
+    magnitude: float = Field(0.0, description="bias or spike: offset; drift: offset per s; "
+                                              "noise_burst: std; delay: s; all in the sensor's units")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "FaultSpec":
+        if self.end is not None and self.end <= self.start:
+            raise ValueError("'end' must come after 'start'")
+        return self
+
+
 class VehicleSpec(Strict):
     """Which plant (or hardware driver) to run, and its parameters."""
 
@@ -40,13 +57,35 @@ class VehicleSpec(Strict):
     name: str = Field("auv1", pattern=NAME_PATTERN, description="the vehicle's name in the key space")
     rate_hz: PositiveFloat | None = Field(None, description="plant step rate; the plug-in's default if absent")
     params: dict[str, Any] = Field(default_factory=dict, description="validated by the vehicle plug-in")
+    faults: list[FaultSpec] = Field(default_factory=list, description="sensor faults to inject")
 
 
 class CurrentSpec(Strict):
-    """A constant current in NED: speed (m/s) and the direction it flows towards (deg from north)."""
+    """A current in NED: speed (m/s) and the direction it flows towards (deg from north).
+
+    The speed varies as ``speed + variation_amplitude * sin(2 pi t / variation_period)``.
+    """
 
     speed: float = Field(0.0, ge=0.0, le=10.0)
     direction_deg: float = Field(0.0, ge=-360.0, le=360.0)
+    variation_amplitude: float = Field(0.0, ge=0.0, le=5.0, description="m/s")
+    variation_period: PositiveFloat = Field(600.0, description="s")
+
+
+class DisturbanceSpec(Strict):
+    """The Searazor paper's disturbance force: a low-frequency sinusoid plus Gaussian noise (N)."""
+
+    amplitude: float = Field(0.0, ge=0.0, description="N")
+    frequency_hz: PositiveFloat = Field(0.1, description="Hz, the wave")
+    noise_std: float = Field(0.0, ge=0.0, description="N, the random current")
+    noise_hz: PositiveFloat = Field(10.0, description="Hz, how often the noise is drawn (held between)")
+
+
+class HullSpec(Strict):
+    """The hull surface: a flat plate for now. 0 deg is a floor, 90 deg a vertical wall."""
+
+    inclination_deg: float = Field(90.0, ge=0.0, le=180.0)
+    origin: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="a point of the plate, NED, m")
 
 
 class WaterSpec(Strict):
@@ -58,6 +97,8 @@ class EnvironmentSpec(Strict):
     seed: int = Field(0, ge=0, description="the random seed; --seed overrides it")
     water: WaterSpec = WaterSpec()
     current: CurrentSpec = CurrentSpec()
+    disturbance: DisturbanceSpec = DisturbanceSpec()
+    hull: HullSpec | None = None
     bottom_depth: float | None = Field(None, gt=0.0, description="sea-floor depth (m); none for deep water")
 
 

@@ -329,7 +329,7 @@ class Runtime:
     async def _run_once(self, slot: _Slot) -> None:
         ctx = slot.ctx
         if issubclass(slot.cls, Vehicle):
-            agent: Agent = slot.cls(ctx, slot.params, slot.environment)
+            agent: Agent = slot.cls(ctx, slot.params, slot.environment, self.mission.vehicle.faults)
         else:
             agent = slot.cls(ctx, slot.params)
         slot.instance = agent

@@ -1,0 +1,157 @@
+"""The environment a plant lives in: water, gravity, current, disturbance, hull, bottom.
+
+Sea-water density is the UNESCO 1983 international equation of state
+(EOS-80; Fofonoff and Millard, UNESCO Technical Papers in Marine Science 44),
+with the secant bulk modulus for pressure. Temperatures are IPTS-68 degC,
+salinity in PSU, pressure in bar (gauge, sea surface = 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+__all__ = ["seawater_density", "Environment", "HullSurface", "PlateHull", "G"]
+
+G = 9.81  # m/s^2
+
+
+def seawater_density(salinity_psu: float, temperature_c: float, pressure_bar: float = 0.0) -> float:
+    """EOS-80 density (kg/m^3). Check values: (35, 25, 0) -> 1023.343; (35, 25, 1000) -> 1062.538."""
+    s, t, p = salinity_psu, temperature_c, pressure_bar
+    rho_w = (999.842594 + 6.793952e-2 * t - 9.095290e-3 * t**2 + 1.001685e-4 * t**3
+             - 1.120083e-6 * t**4 + 6.536332e-9 * t**5)
+    rho0 = (rho_w + s * (0.824493 - 4.0899e-3 * t + 7.6438e-5 * t**2 - 8.2467e-7 * t**3 + 5.3875e-9 * t**4)
+            + s**1.5 * (-5.72466e-3 + 1.0227e-4 * t - 1.6546e-6 * t**2) + 4.8314e-4 * s**2)
+    if p == 0.0:
+        return rho0
+    k_w = 19652.21 + 148.4206 * t - 2.327105 * t**2 + 1.360477e-2 * t**3 - 5.155288e-5 * t**4
+    k0 = (k_w + s * (54.6746 - 0.603459 * t + 1.09987e-2 * t**2 - 6.1670e-5 * t**3)
+          + s**1.5 * (7.944e-2 + 1.6483e-2 * t - 5.3009e-4 * t**2))
+    a = (3.239908 + 1.43713e-3 * t + 1.16092e-4 * t**2 - 5.77905e-7 * t**3
+         + s * (2.2838e-3 - 1.0981e-5 * t - 1.6078e-6 * t**2) + 1.91075e-4 * s**1.5)
+    b = (8.50935e-5 - 6.12293e-6 * t + 5.2787e-8 * t**2
+         + s * (-9.9348e-7 + 2.0816e-8 * t + 9.1697e-10 * t**2))
+    k = k0 + a * p + b * p * p
+    return rho0 / (1.0 - p / k)
+
+
+class HullSurface(Protocol):
+    """A surface the vehicle can stand on. ``distance`` is signed, positive on the water side."""
+
+    def distance(self, point_ned: np.ndarray) -> float: ...
+
+    def normal(self, point_ned: np.ndarray) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class PlateHull:
+    """A flat plate through ``origin`` (NED, m), inclined by ``inclination`` (rad) from horizontal.
+
+    Inclination 0 is a floor below the vehicle (normal up, -z); pi/2 is a wall
+    facing south (normal -x), which a climber ascends towards -z. A curved hull
+    implements the same two methods.
+    """
+
+    inclination: float
+    origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def normal(self, point_ned: np.ndarray | None = None) -> np.ndarray:
+        return np.array((-math.sin(self.inclination), 0.0, -math.cos(self.inclination)))
+
+    def distance(self, point_ned: np.ndarray) -> float:
+        return float(self.normal() @ (np.asarray(point_ned) - np.asarray(self.origin)))
+
+
+class Environment:
+    """Water, gravity, current (NED), disturbance and surfaces at simulated time t.
+
+    The current flows *towards* ``direction`` (rad from north) at
+    ``speed + variation_amplitude * sin(2 pi t / variation_period)`` m/s.
+    The disturbance is the Searazor paper's: a low-frequency sinusoid plus
+    Gaussian noise (N), held constant over each noise sample so that a
+    step's Runge-Kutta stages see one value and runs are reproducible.
+    """
+
+    def __init__(
+        self,
+        *,
+        salinity_psu: float = 35.0,
+        temperature_c: float = 10.0,
+        g: float = G,
+        current_speed: float = 0.0,
+        current_direction: float = 0.0,
+        current_variation_amplitude: float = 0.0,
+        current_variation_period: float = 600.0,
+        disturbance_amplitude: float = 0.0,
+        disturbance_frequency_hz: float = 0.1,
+        disturbance_noise_std: float = 0.0,
+        disturbance_noise_hz: float = 10.0,
+        hull: HullSurface | None = None,
+        bottom_depth: float | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> None:
+        self.salinity_psu = salinity_psu
+        self.temperature_c = temperature_c
+        self.g = g
+        self.rho = seawater_density(salinity_psu, temperature_c, 0.0)
+        self.current_speed = current_speed
+        self.current_direction = current_direction
+        self.current_variation_amplitude = current_variation_amplitude
+        self.current_variation_period = current_variation_period
+        self.disturbance_amplitude = disturbance_amplitude
+        self.disturbance_frequency_hz = disturbance_frequency_hz
+        self.disturbance_noise_std = disturbance_noise_std
+        self.disturbance_noise_hz = disturbance_noise_hz
+        self.hull = hull
+        self.bottom_depth = bottom_depth
+        self._rng = rng if rng is not None else np.random.default_rng(0)
+        self._noise_k = -1
+        self._noise = 0.0
+        self._cdir = np.array((math.cos(current_direction), math.sin(current_direction), 0.0))
+        self._const_current = current_variation_amplitude == 0.0
+        self._current = self._cdir * current_speed
+
+    def density(self, depth: float) -> float:
+        """Density (kg/m^3) at ``depth`` (m), with the pressure of the water column above."""
+        return seawater_density(self.salinity_psu, self.temperature_c, max(0.0, depth) * self.rho * self.g / 1e5)
+
+    def current_ned(self, t: float) -> np.ndarray:
+        if self._const_current:
+            return self._current
+        speed = self.current_speed + self.current_variation_amplitude * math.sin(
+            2.0 * math.pi * t / self.current_variation_period)
+        return self._cdir * speed
+
+    def disturbance(self, t: float) -> float:
+        """The disturbance force (N) at time t."""
+        value = self.disturbance_amplitude * math.sin(2.0 * math.pi * self.disturbance_frequency_hz * t)
+        if self.disturbance_noise_std > 0.0:
+            k = int(math.floor(t * self.disturbance_noise_hz + 1e-9))
+            while self._noise_k < k:  # draw in order, whatever the query times
+                self._noise = float(self._rng.normal(0.0, self.disturbance_noise_std))
+                self._noise_k += 1
+            value += self._noise
+        return value
+
+    def altitude(self, depth: float) -> float | None:
+        return None if self.bottom_depth is None else self.bottom_depth - depth
+
+    @classmethod
+    def from_spec(cls, spec, rng: np.random.Generator | None = None) -> "Environment":
+        """Build from the mission's ``environment`` section (eaauvs.mission.EnvironmentSpec)."""
+        hull = None
+        if spec.hull is not None:
+            hull = PlateHull(math.radians(spec.hull.inclination_deg), tuple(spec.hull.origin))
+        c, d = spec.current, spec.disturbance
+        return cls(
+            salinity_psu=spec.water.salinity_psu, temperature_c=spec.water.temperature_c,
+            current_speed=c.speed, current_direction=math.radians(c.direction_deg),
+            current_variation_amplitude=c.variation_amplitude, current_variation_period=c.variation_period,
+            disturbance_amplitude=d.amplitude, disturbance_frequency_hz=d.frequency_hz,
+            disturbance_noise_std=d.noise_std, disturbance_noise_hz=d.noise_hz,
+            hull=hull, bottom_depth=spec.bottom_depth, rng=rng,
+        )

@@ -1,0 +1,40 @@
+"""Hydrodynamic damping: linear plus quadratic, D(nu_r) nu_r = (D_p + D_t(nu_r)) nu_r.
+
+Seed 001 calls D_p the lift matrix and D_t the drag matrix. Here both are
+positive, and the force is tau = -(D_p nu_r + D_t |nu_r| nu_r) on the relative
+velocity (Fossen 2021, eq. 6.59 with diagonal quadratic drag).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from ..environment import Environment
+from ..rigid_body import Contributor, PlantState
+
+
+@njit(cache=True)
+def _damping(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
+    return -(d_lin @ nu_r) - d_quad * np.abs(nu_r) * nu_r
+
+
+class Damping(Contributor):
+    """``linear``: a 6x6 matrix (or 6 diagonal terms), N s/m and N m s/rad;
+    ``quadratic``: 6 diagonal terms, N s^2/m^2 and N m s^2/rad^2."""
+
+    name = "damping"
+
+    def __init__(self, linear: Sequence[float] | np.ndarray, quadratic: Sequence[float]) -> None:
+        lin = np.asarray(linear, dtype=float)
+        self.d_lin = np.diag(lin) if lin.ndim == 1 else lin
+        self.d_quad = np.asarray(quadratic, dtype=float)
+        if self.d_lin.shape != (6, 6) or self.d_quad.shape != (6,):
+            raise ValueError("damping takes a 6x6 (or 6) linear and 6 quadratic coefficients")
+        if np.any(np.linalg.eigvalsh(0.5 * (self.d_lin + self.d_lin.T)) < 0) or np.any(self.d_quad < 0):
+            raise ValueError("damping must dissipate: linear part positive semi-definite, quadratic terms >= 0")
+
+    def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
+        return _damping(self.d_lin, self.d_quad, state.nu_r)

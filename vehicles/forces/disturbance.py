@@ -1,0 +1,35 @@
+"""The Searazor paper's disturbance: a force F_dis(t) (sinusoid + Gaussian noise) at a lever arm.
+
+The force acts along ``direction`` (body frame, unit) at ``lever_arm`` (m,
+body frame) from the origin, so it also puts the moment lever_arm x F on the
+hub (seed 000, Figure 11).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from ..environment import Environment
+from ..rigid_body import Contributor, PlantState
+
+
+class Disturbance(Contributor):
+    name = "disturbance"
+
+    def __init__(self, direction: Sequence[float] = (1.0, 0.0, 0.0), lever_arm: Sequence[float] = (0.0, 0.0, 0.0)):
+        d = np.asarray(direction, dtype=float)
+        self.direction = d / np.linalg.norm(d)
+        self.lever_arm = np.asarray(lever_arm, dtype=float)
+        self._moment_per_newton = np.cross(self.lever_arm, self.direction)
+        self.last = 0.0
+
+    def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
+        f = env.disturbance(state.t)
+        self.last = f
+        return np.concatenate((f * self.direction, f * self._moment_per_newton))
+
+    def internal(self) -> dict[str, float]:
+        return {"disturbance_force_n": self.last,
+                "disturbance_moment_nm": float(self.last * np.linalg.norm(self._moment_per_newton))}

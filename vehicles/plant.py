@@ -1,0 +1,157 @@
+"""The simulated plant on the bus: integrates a rigid body under its force contributors.
+
+A plant is a :class:`eaauvs.Vehicle`. At each control tick (the agent's
+``loop`` rate) it
+
+1. publishes the sensors that are due and the truth, for the state at t;
+2. takes the newest actuator commands (``actuator/<name>``), clipped to
+   each actuator's range (a NaN or an infinite command is refused: the last
+   valid one is held, and an event says so);
+3. integrates from t to t + dt in fixed steps of ``integration_step``
+   (RK4 by default), the inputs held over the tick.
+
+The control sample rate is therefore decoupled from the integration step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, ClassVar, Literal, Sequence
+
+import numpy as np
+from pydantic import BaseModel, Field, PositiveFloat
+
+from eaauvs import ActuatorCommand, Params, Truth, Vehicle
+
+from .environment import Environment
+from .rigid_body import ForceContributor, PlantState, RigidBody, initial_state
+from .sensors.base import Sensor, build_sensors
+
+__all__ = ["Plant", "PlantParams", "InitialState", "ActuatorSpec"]
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    name: str
+    unit: str
+    low: float
+    high: float
+    safe: float = 0.0
+
+
+class InitialState(Params):
+    position: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="NED, m")
+    euler_deg: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="phi, theta, psi, deg (ZYX)")
+    nu: tuple[float, float, float, float, float, float] = Field(
+        (0.0, 0.0, 0.0, 0.0, 0.0, 0.0), description="u v w (m/s) p q r (rad/s)")
+
+
+class PlantParams(Params):
+    integration_step: PositiveFloat = Field(0.005, le=0.1, description="s, fixed integration step")
+    integrator: Literal["rk4", "semi_implicit_euler"] = "rk4"
+    truth_hz: PositiveFloat = Field(10.0, description="Hz")
+    initial: InitialState = InitialState()
+    sensors: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="per-sensor overrides, e.g. {pressure: {rate_hz: 5}}")
+
+
+class Plant(Vehicle):
+    """Base of the simulated vehicles. Subclasses provide the body, contributors, actuators and sensors."""
+
+    Params: ClassVar[type[BaseModel]] = PlantParams
+    loop: ClassVar[float] = 100.0
+
+    # -- what a vehicle defines -----------------------------------------------
+
+    def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
+        raise NotImplementedError(f"{type(self).__name__} must define build()")
+
+    def actuators(self) -> list[ActuatorSpec]:
+        return []
+
+    def sensor_models(self) -> list[Sensor]:
+        return []
+
+    def initial_state(self) -> np.ndarray:
+        p: PlantParams = self.params  # type: ignore[assignment]
+        i = p.initial
+        return initial_state(i.position, [math.radians(a) for a in i.euler_deg], i.nu)
+
+    # -- the loop ------------------------------------------------------------
+
+    async def setup(self) -> None:
+        p: PlantParams = self.params  # type: ignore[assignment]
+        ctx = self.ctx
+        self.env = Environment.from_spec(self.environment, rng=np.random.default_rng(ctx.rng.integers(2**63)))
+        self.body, self.contributors = self.build(self.env)
+        self.x = self.initial_state()
+        self.t = ctx.now()
+        dt = ctx.period or 0.01
+        self.substeps = max(1, round(dt / p.integration_step))
+        self.h = dt / self.substeps
+        self.integrate = self.body.rk4 if p.integrator == "rk4" else self.body.semi_implicit_euler
+        self.specs = {a.name: a for a in self.actuators()}
+        self.inputs = {a.name: a.safe for a in self.specs.values()}
+        self.subs = {name: ctx.subscribe(f"actuator/{name}", ActuatorCommand) for name in self.specs}
+        self.refused = 0
+        self.sensors = build_sensors(self.sensor_models(), p.sensors, self.faults, ctx.rng)
+        self.truth_every = max(1, round(1.0 / (p.truth_hz * dt)))
+        self.k = 0
+        self.internal: dict[str, float] = {}
+
+    def read_inputs(self) -> None:
+        for name, sub in self.subs.items():
+            cmd = sub.latest
+            if cmd is None:
+                continue
+            sub.latest = None
+            spec = self.specs[name]
+            if not math.isfinite(cmd.value):
+                self.refused += 1
+                self.ctx.event("actuator.refused", f"{name}: refused a non-finite command from {cmd.source or '?'};"
+                               f" holding {self.inputs[name]:g} {spec.unit}", "warning", actuator=name)
+                continue
+            self.inputs[name] = min(spec.high, max(spec.low, cmd.value))
+
+    def state(self) -> PlantState:
+        return self.body.state(self.t, self.x, self.env, self.internal)
+
+    def step(self) -> None:
+        ctx = self.ctx
+        self.t = ctx.now()
+        self.collect_internal()
+        state = self.state()
+        for sensor in self.sensors:
+            if sensor.due(self.t):
+                msg = sensor.sample(state, self.env)
+                if msg is not None:
+                    ctx.publish(f"sensor/{sensor.name}", msg)
+        if self.k % self.truth_every == 0:
+            self.publish_truth(state)
+        self.k += 1
+        self.read_inputs()
+        t, x, h = self.t, self.x, self.h
+        for _ in range(self.substeps):
+            x = self.integrate(t, x, h, self.inputs, self.env, self.contributors, self.internal)
+            t += h
+            s = self.body.state(t, x, self.env, self.internal)
+            for c in self.contributors:
+                c.advance(h, s, self.inputs, self.env)
+        self.x = x
+
+    def collect_internal(self) -> None:
+        internal = self.internal
+        internal.clear()
+        for c in self.contributors:
+            internal.update(c.internal())
+
+    def publish_truth(self, state: PlantState) -> None:
+        eta = state.eta()
+        extra = {f"{k}": float(v) for k, v in self.internal.items()}
+        extra.update({f"{name}_cmd": float(v) for name, v in self.inputs.items()})
+        self.ctx.publish("truth", Truth(t=self.t, eta=tuple(float(v) for v in eta),  # type: ignore[arg-type]
+                                        nu=tuple(float(v) for v in state.nu), state=extra))  # type: ignore[arg-type]
+
+    def safe(self) -> None:
+        self.inputs = {a.name: a.safe for a in self.specs.values()} if hasattr(self, "specs") else {}

@@ -1,0 +1,173 @@
+"""The sensor base and fault injection.
+
+A sensor has a rate, a noise model (its ``Params``) and a ``measure`` that
+turns the true plant state into a message with noise. Faults named in the
+mission (``vehicle.faults``) are applied on top, between their start and end
+times, the same way for every sensor:
+
+- ``stuck``: the last good sample is repeated (with new times);
+- ``dropout``: nothing is published;
+- ``bias``: ``magnitude`` is added to the sensor's value fields;
+- ``drift``: ``magnitude`` per second since the fault started is added;
+- ``spike``: ``magnitude`` is added to the first sample of the fault only;
+- ``noise_burst``: Gaussian noise of std ``magnitude`` is added;
+- ``delay``: samples come out ``magnitude`` seconds late, with their own times;
+- ``dark``: for cameras, the lights fail (the sensor implements it).
+
+The fields a fault acts on are the sensor's ``fields`` (all their numbers,
+scalars and tuples alike).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any, ClassVar, Mapping, Sequence
+
+import numpy as np
+from pydantic import BaseModel, Field, PositiveFloat, ValidationError
+
+from eaauvs import Message, Params
+from eaauvs.errors import MissionError
+
+__all__ = ["Sensor", "SensorParams", "FAULT_TYPES", "build_sensors", "ActiveFault"]
+
+FAULT_TYPES = ("stuck", "dropout", "bias", "drift", "spike", "noise_burst", "delay", "dark")
+
+
+class SensorParams(Params):
+    rate_hz: PositiveFloat = Field(10.0, description="Hz")
+    enabled: bool = True
+
+
+class ActiveFault:
+    def __init__(self, spec: Any) -> None:
+        self.type: str = spec.type
+        self.start: float = spec.start
+        self.end: float = math.inf if spec.end is None else spec.end
+        self.magnitude: float = spec.magnitude
+        self.fired = False
+
+    def active(self, t: float) -> bool:
+        return self.start <= t < self.end
+
+
+class Sensor:
+    """Subclass: set ``name``, ``Params``, ``fields`` and implement ``measure``."""
+
+    name: ClassVar[str] = "sensor"
+    Params: ClassVar[type[SensorParams]] = SensorParams
+    fields: ClassVar[tuple[str, ...]] = ("value",)
+
+    def __init__(self, params: SensorParams | None = None, name: str | None = None) -> None:
+        self.params = params if params is not None else self.Params()
+        if name is not None:
+            self.name = name  # type: ignore[misc]
+        self.rng = np.random.default_rng(0)
+        self.faults: list[ActiveFault] = []
+        self._next_t = -math.inf
+        self._last_good: Message | None = None
+        self._delayed: deque[Message] = deque()
+        self.published = 0
+
+    @property
+    def period(self) -> float:
+        return 1.0 / self.params.rate_hz
+
+    def due(self, t: float) -> bool:
+        if not self.params.enabled or t + 1e-9 < self._next_t:
+            return False
+        k = math.floor((t + 1e-9) * self.params.rate_hz) + 1
+        self._next_t = k / self.params.rate_hz
+        return True
+
+    def measure(self, state: Any, env: Any) -> Message | None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def on_fault(self, fault: ActiveFault, active: bool) -> None:
+        """Hook for sensor-specific faults (``dark`` for cameras)."""
+
+    # -- faults ---------------------------------------------------------------
+
+    def sample(self, state: Any, env: Any) -> Message | None:
+        t = state.t
+        active = [f for f in self.faults if f.active(t)]
+        for f in self.faults:
+            self.on_fault(f, f in active)
+        msg = self.measure(state, env)
+        if msg is None:
+            return None
+        if not active:
+            self._last_good = msg
+            return self._release(msg, t, 0.0)
+        delay = 0.0
+        for f in active:
+            kind = f.type
+            if kind == "dropout":
+                return None
+            if kind == "stuck":
+                if self._last_good is not None:
+                    msg = self._last_good.model_copy(update={"t": msg.t})  # type: ignore[attr-defined]
+            elif kind == "bias":
+                msg = self._offset(msg, f.magnitude)
+            elif kind == "drift":
+                msg = self._offset(msg, f.magnitude * (t - f.start))
+            elif kind == "spike":
+                if not f.fired:
+                    f.fired = True
+                    msg = self._offset(msg, f.magnitude)
+            elif kind == "noise_burst":
+                msg = self._offset(msg, None, noise=f.magnitude)
+            elif kind == "delay":
+                delay = max(delay, f.magnitude)
+        return self._release(msg, t, delay)
+
+    def _release(self, msg: Message, t: float, delay: float) -> Message | None:
+        if delay <= 0.0 and not self._delayed:
+            return msg
+        self._delayed.append(msg)
+        out = None
+        while self._delayed and getattr(self._delayed[0], "t", t) <= t - delay + 1e-9:
+            out = self._delayed.popleft()  # the newest that is old enough
+        return out
+
+    def _offset(self, msg: Message, amount: float | None, noise: float = 0.0) -> Message:
+        update: dict[str, Any] = {}
+        for name in self.fields:
+            v = getattr(msg, name)
+            if v is None:
+                continue
+            if isinstance(v, tuple):
+                arr = np.asarray(v, dtype=float)
+                arr = arr + (amount or 0.0) + (self.rng.normal(0.0, noise, arr.shape) if noise else 0.0)
+                update[name] = tuple(float(a) for a in arr)
+            elif isinstance(v, float):
+                update[name] = v + (amount or 0.0) + (float(self.rng.normal(0.0, noise)) if noise else 0.0)
+        return msg.model_copy(update=update)
+
+
+def build_sensors(models: Sequence[Sensor], overrides: Mapping[str, Mapping[str, Any]], faults: Sequence[Any],
+                  rng: np.random.Generator) -> list[Sensor]:
+    """Apply the mission's per-sensor overrides and faults; give each sensor its own seeded generator."""
+    by_name = {s.name: s for s in models}
+    for name in overrides:
+        if name not in by_name:
+            raise MissionError([f"vehicle.params.sensors.{name}: no such sensor; this vehicle has "
+                                f"{', '.join(sorted(by_name)) or 'none'}"])
+    out: list[Sensor] = []
+    for s in models:
+        if s.name in overrides:
+            try:
+                s.params = s.Params.model_validate({**s.params.model_dump(), **overrides[s.name]})
+            except ValidationError as exc:
+                first = exc.errors()[0]
+                raise MissionError([f"vehicle.params.sensors.{s.name}.{'.'.join(map(str, first['loc']))}:"
+                                    f" {first['msg']}"]) from None
+        s.rng = np.random.default_rng(rng.integers(2**63))
+        s.faults = [ActiveFault(f) for f in faults if f.sensor == s.name]
+        out.append(s)
+    for f in faults:
+        if f.sensor not in by_name:
+            raise MissionError([f"vehicle.faults: no sensor named {f.sensor!r}; this vehicle has "
+                                f"{', '.join(sorted(by_name)) or 'none'}"])
+    return out
