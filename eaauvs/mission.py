@@ -284,8 +284,12 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
                                 f"unknown vehicle type {vehicle['type']!r}; expected one of: "
                                 f"{', '.join(registry.names('vehicles'))}"))
         elif isinstance(vehicle.get("params", {}), dict):
-            problems += _check_params(shown, source, ("vehicle", "params"), vplug.params_model,
-                                      vehicle.get("params", {}))
+            params = vehicle.get("params", {})
+            problems += _check_params(shown, source, ("vehicle", "params"), vplug.params_model, params)
+            check = getattr(vplug.obj, "check_mission", None)
+            faults = vehicle.get("faults", [])
+            if check is not None and isinstance(faults, list):
+                problems += [_at(shown, source, loc, text) for loc, text in check(params, faults)]
     agents = data.get("agents")
     seen: dict[str, int] = {}
     for i, spec in enumerate(agents if isinstance(agents, list) else []):

@@ -73,6 +73,26 @@ class Plant(Vehicle):
     def sensor_models(self) -> list[Sensor]:
         return []
 
+    @classmethod
+    def check_mission(cls, params: dict[str, Any], faults: Sequence[Any]) -> list[tuple[tuple[Any, ...], str]]:
+        """Problems with the mission's sensor overrides and faults, as (location, text), before anything runs."""
+        try:
+            probe = object.__new__(cls)
+            probe.params = cls.Params.model_validate(params)
+            names = sorted(s.name for s in probe.sensor_models())
+        except Exception:  # invalid params are reported by their own check
+            return []
+        problems: list[tuple[tuple[Any, ...], str]] = []
+        have = ", ".join(names) or "none"
+        for name in (params.get("sensors") or {}):
+            if name not in names:
+                problems.append((("vehicle", "params", "sensors", name), f"no sensor {name!r}; this vehicle has: {have}"))
+        for i, f in enumerate(faults):
+            sensor = f.get("sensor") if isinstance(f, dict) else None
+            if isinstance(sensor, str) and sensor not in names:
+                problems.append((("vehicle", "faults", i, "sensor"), f"no sensor {sensor!r}; this vehicle has: {have}"))
+        return problems
+
     def initial_state(self) -> np.ndarray:
         p: PlantParams = self.params  # type: ignore[assignment]
         i = p.initial
