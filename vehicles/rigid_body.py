@@ -16,31 +16,39 @@ as in Fossen's MSS). Kinematics: p_dot = R(q) v, q_dot = T(q) w.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Protocol, Sequence
 
 import numpy as np
 from numba import njit
 
 from .environment import Environment
-from .kinematics import (coriolis_added_times, coriolis_rb_times, euler_to_quat, mass_matrix_rb, quat_derivative,
+from .kinematics import (euler_to_quat, mass_matrix_rb, quat_derivative,
                          quat_to_euler, quat_to_rotation)
 
 __all__ = ["RigidBody", "PlantState", "ForceContributor", "STATE_SIZE", "initial_state"]
 
 STATE_SIZE = 13
+_ZERO6 = np.zeros(6)
 
 
-@dataclass
 class PlantState:
-    """What a contributor or a sensor sees of the vehicle at one instant (read only)."""
+    """What a contributor or a sensor sees of the vehicle at one instant (read only).
 
-    t: float
-    x: np.ndarray  # the 13-vector
-    R: np.ndarray  # body to NED
-    nu_r: np.ndarray  # velocity relative to the water, body frame
-    current_ned: np.ndarray  # (3,) m/s
-    internal: dict[str, float] = field(default_factory=dict)  # actuator states, contact, ...
+    ``x`` is the 13-vector, ``R`` body to NED, ``nu_r`` the velocity relative
+    to the water (body frame), ``current_ned`` the current (m/s), ``internal``
+    the actuator and contact states the contributors report.
+    """
+
+    __slots__ = ("t", "x", "R", "nu_r", "current_ned", "internal")
+
+    def __init__(self, t: float, x: np.ndarray, R: np.ndarray, nu_r: np.ndarray, current_ned: np.ndarray,
+                 internal: dict[str, float] | None = None) -> None:
+        self.t = t
+        self.x = x
+        self.R = R
+        self.nu_r = nu_r
+        self.current_ned = current_ned
+        self.internal = internal if internal is not None else {}
 
     @property
     def position(self) -> np.ndarray:
@@ -98,25 +106,64 @@ class Contributor:
 
 
 @njit(cache=True)
-def _accel(minv: np.ndarray, m: float, r_g: np.ndarray, i_o: np.ndarray, ma: np.ndarray,
-           nu: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    c = coriolis_rb_times(m, r_g, i_o, nu_r) + coriolis_added_times(ma, nu_r)
-    acc = minv @ (tau - c)
-    # nu_c_dot for a current constant in NED: d/dt (R^T v_c) = -S(w) R^T v_c = v_c,b x w
-    vc = nu[0:3] - nu_r[0:3]
-    w = nu[3:6]
-    acc[0] += vc[1] * w[2] - vc[2] * w[1]
-    acc[1] += vc[2] * w[0] - vc[0] * w[2]
-    acc[2] += vc[0] * w[1] - vc[1] * w[0]
-    return acc
+def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple:
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
 
 
 @njit(cache=True)
-def _derivative(x: np.ndarray, r: np.ndarray, nu_dot: np.ndarray) -> np.ndarray:
+def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
+                x: np.ndarray, r: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """x_dot from the summed generalised force (eq. 10.137 and the kinematics).
+
+    ``body`` packs m, r_g (3) and I_o (3x3, row-major). C_RB(nu_r) nu_r is
+    eq. 3.63 and C_A(nu_r) nu_r eq. 6.43, written out as cross products.
+    """
+    m = body[0]
+    gx, gy, gz = body[1], body[2], body[3]
+    u, v, w, p, q, rr = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
+    # C_RB nu = [m w x v - m w x (w x r_g)... in the form m S(w) v - m S(w) S(r_g) w, m S(r_g) S(w) v - S(I_o w) w]
+    wv = _cross(p, q, rr, u, v, w)
+    rgw = _cross(gx, gy, gz, p, q, rr)
+    wrgw = _cross(p, q, rr, rgw[0], rgw[1], rgw[2])
+    rgwv = _cross(gx, gy, gz, wv[0], wv[1], wv[2])
+    io_w0 = body[4] * p + body[5] * q + body[6] * rr
+    io_w1 = body[7] * p + body[8] * q + body[9] * rr
+    io_w2 = body[10] * p + body[11] * q + body[12] * rr
+    iow_w = _cross(io_w0, io_w1, io_w2, p, q, rr)
+    c = np.empty(6)
+    c[0] = m * (wv[0] - wrgw[0])
+    c[1] = m * (wv[1] - wrgw[1])
+    c[2] = m * (wv[2] - wrgw[2])
+    c[3] = m * rgwv[0] - iow_w[0]
+    c[4] = m * rgwv[1] - iow_w[1]
+    c[5] = m * rgwv[2] - iow_w[2]
+    # C_A nu = [-a1 x w, -a1 x v - a2 x w] with a = M_A nu
+    a = ma @ nu_r
+    a1w = _cross(a[0], a[1], a[2], p, q, rr)
+    a1v = _cross(a[0], a[1], a[2], u, v, w)
+    a2w = _cross(a[3], a[4], a[5], p, q, rr)
+    c[0] -= a1w[0]
+    c[1] -= a1w[1]
+    c[2] -= a1w[2]
+    c[3] -= a1v[0] + a2w[0]
+    c[4] -= a1v[1] + a2w[1]
+    c[5] -= a1v[2] + a2w[2]
+    acc = minv @ (tau - c)
+    # nu_c_dot for a current constant in NED: d/dt (R^T v_c) = -S(w) R^T v_c = v_c,b x w
+    wa, wb, wc = x[10], x[11], x[12]
+    vc0, vc1, vc2 = x[7] - u, x[8] - v, x[9] - w
+    acc[0] += vc1 * wc - vc2 * wb
+    acc[1] += vc2 * wa - vc0 * wc
+    acc[2] += vc0 * wb - vc1 * wa
     dx = np.empty(13)
-    dx[0:3] = r @ x[7:10]
-    dx[3:7] = quat_derivative(x[3:7], x[10:13])
-    dx[7:13] = nu_dot
+    for i in range(3):
+        dx[i] = r[i, 0] * x[7] + r[i, 1] * x[8] + r[i, 2] * x[9]
+    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
+    dx[3] = 0.5 * (-q1 * wa - q2 * wb - q3 * wc)
+    dx[4] = 0.5 * (q0 * wa - q3 * wb + q2 * wc)
+    dx[5] = 0.5 * (q3 * wa + q0 * wb - q1 * wc)
+    dx[6] = 0.5 * (-q2 * wa + q1 * wb + q0 * wc)
+    dx[7:13] = acc
     return dx
 
 
@@ -166,6 +213,7 @@ class RigidBody:
         if np.min(np.linalg.eigvalsh(self.M)) <= 0.0:
             raise ValueError("M = M_RB + M_A must be positive definite")
         self.M_inv = np.linalg.inv(self.M)
+        self._packed = np.concatenate(([self.m], self.r_g, self.i_o.ravel()))
 
     def kinetic_energy(self, nu: np.ndarray) -> float:
         return 0.5 * float(nu @ self.M @ nu)
@@ -178,11 +226,10 @@ class RigidBody:
     def derivative(self, t: float, x: np.ndarray, inputs: dict[str, float], env: Environment,
                    contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         s = self.state(t, x, env, internal)
-        tau = np.zeros(6)
+        tau = _ZERO6
         for c in contributors:
-            tau += c.force(s, inputs, env)
-        nu_dot = _accel(self.M_inv, self.m, self.r_g, self.i_o, self.m_a, x[7:13], s.nu_r, tau)
-        return _derivative(x, s.R, nu_dot)
+            tau = tau + c.force(s, inputs, env)
+        return _derivative(self.M_inv, self.m_a, self._packed, x, s.R, s.nu_r, tau)
 
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
