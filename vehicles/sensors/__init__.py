@@ -1,5 +1,16 @@
 """Sensor models: each samples the plant state at its own rate, with noise and injectable faults."""
 
 from .base import FAULT_TYPES, Sensor, SensorParams, build_sensors
+from .camera import Camera, CameraParams
+from .dvl import Dvl, DvlParams
+from .encoders import EncoderParams, WheelEncoders
+from .imu import Imu, ImuParams
+from .power import Battery, BatteryParams, InternalPressure, LeakDetector, power_sensors
+from .pressure import PressureParams, PressureSensor
+from .sonar import Sonar, SonarParams
 
-__all__ = ["FAULT_TYPES", "Sensor", "SensorParams", "build_sensors"]
+__all__ = [
+    "FAULT_TYPES", "Battery", "BatteryParams", "Camera", "CameraParams", "Dvl", "DvlParams", "EncoderParams",
+    "Imu", "ImuParams", "InternalPressure", "LeakDetector", "PressureParams", "PressureSensor", "Sensor",
+    "SensorParams", "Sonar", "SonarParams", "WheelEncoders", "build_sensors", "power_sensors",
+]

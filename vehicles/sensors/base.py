@@ -143,7 +143,8 @@ class Sensor:
                 update[name] = tuple(float(a) for a in arr)
             elif isinstance(v, float):
                 update[name] = v + (amount or 0.0) + (float(self.rng.normal(0.0, noise)) if noise else 0.0)
-        return msg.model_copy(update=update)
+        # validate again: a fault must not smuggle a NaN or an out-of-range value into a message
+        return type(msg).model_validate({**msg.model_dump(), **update})
 
 
 def build_sensors(models: Sequence[Sensor], overrides: Mapping[str, Mapping[str, Any]], faults: Sequence[Any],

@@ -1,0 +1,58 @@
+"""A Doppler velocity log locked on the bottom.
+
+It measures the body-frame velocity over the ground, nu[0:3] (not the
+velocity through the water, nu_r), with per-axis Gaussian noise of std
+sqrt(sigma_0^2 + (k |v|)^2): a floor plus a scale-factor part. It has bottom
+lock only while the altitude (``env.altitude``, the vertical distance to the
+bottom) is inside ``[min_altitude_m, max_altitude_m]``; without lock the
+sample says so and carries no velocity. Tilt is neglected for the lock.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, ClassVar
+
+import numpy as np
+from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
+
+from eaauvs.sensor_messages import DvlSample
+
+from .base import Sensor, SensorParams
+
+__all__ = ["Dvl", "DvlParams"]
+
+
+class DvlParams(SensorParams):
+    rate_hz: PositiveFloat = Field(5.0, description="Hz")
+    velocity_noise_m_s: NonNegativeFloat = Field(0.005, description="per-axis noise floor, m/s (1 sigma)")
+    velocity_noise_fraction: NonNegativeFloat = Field(0.002, description="per-axis noise per unit speed")
+    altitude_noise_fraction: NonNegativeFloat = Field(0.005, description="altitude noise per m of altitude")
+    min_altitude_m: NonNegativeFloat = Field(0.5, description="m")
+    max_altitude_m: PositiveFloat = Field(80.0, description="m")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "DvlParams":
+        if self.max_altitude_m <= self.min_altitude_m:
+            raise ValueError("max_altitude_m must exceed min_altitude_m")
+        return self
+
+
+class Dvl(Sensor):
+    name: ClassVar[str] = "dvl"
+    Params: ClassVar[type[SensorParams]] = DvlParams
+    fields: ClassVar[tuple[str, ...]] = ("velocity",)
+
+    def measure(self, state: Any, env: Any) -> DvlSample:
+        p: DvlParams = self.params  # type: ignore[assignment]
+        altitude = env.altitude(state.depth)
+        if altitude is None or not (p.min_altitude_m <= altitude <= p.max_altitude_m):
+            return DvlSample(t=state.t, bottom_lock=False)
+        v = np.array(state.nu[0:3], dtype=float)
+        std = math.hypot(p.velocity_noise_m_s, p.velocity_noise_fraction * float(np.linalg.norm(v)))
+        if std:
+            v = v + self.rng.normal(0.0, std, 3)
+        if p.altitude_noise_fraction:
+            altitude = max(0.0, altitude + float(self.rng.normal(0.0, p.altitude_noise_fraction * altitude)))
+        return DvlSample(t=state.t, bottom_lock=True, velocity=(float(v[0]), float(v[1]), float(v[2])),
+                         altitude=float(altitude))
