@@ -1,25 +1,24 @@
 # yaml-language-server: $schema=../docs/mission.schema.json
 # The default mission: one process, simulated clock, a Zenoh peer on loopback.
-# A simple vehicle dives to 5 m and holds a heading of 90 deg (east).
+# An OpenROV dives to 5 m and holds a heading of 90 deg (east) in a light current.
 name: default
-description: Dive to 5 m and hold heading east on the simple 4-DOF plant.
+description: Dive to 5 m and hold heading east on the OpenROV.
 vehicle:
-  type: simple
-  name: auv1
-  params:
-    initial_heading_deg: 0
+  type: openrov
+  name: rov1
 environment:
   seed: 1
+  current: {speed: 0.05, direction_deg: 30}
 clock:
   mode: simulated
   until: 60
 agents:
   - type: depth-from-pressure
-  - type: heading-from-compass
+  - type: heading-from-imu
   - type: depth-hold
     params: {target: 5.0}
   - type: heading-hold
-    params: {heading_deg: 90, thrust: 10}
+    params: {heading_deg: 90, thrust: 4.0, kp: 0.6, kd: 0.5, limit: 1.2}
 success:
   - name: holds 5 m depth
     truth: z

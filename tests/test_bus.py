@@ -152,8 +152,8 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
             assert await loop.run_in_executor(None, matched.wait, 10)
             assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/runtime", Event, 10)
             pub.put(b"{not json")
-            pub.put(json.dumps({"t": 1.0, "value": "deep", "unit": "Pa"}))
-            pub.put(json.dumps({"t": 1.0, "value": 101325.0 + 1025 * 9.81 * 7.0, "unit": "Pa"}))
+            pub.put(json.dumps({"t": 1.0, "pressure": "deep"}))
+            pub.put(json.dumps({"t": 1.0, "pressure": 101325.0 + 1025 * 9.81 * 7.0}))
             rep = await asyncio.wait_for(depths.get(), 10)
             assert await loop.run_in_executor(None, got_event.wait, 10)
             for thing in (listener, ev_sub, pub):
@@ -184,7 +184,7 @@ def test_a_live_mission_is_visible_to_a_remote_participant():
             session = open_session(NetworkSpec(listen=[], connect=[ep]))
             try:
                 bus = Bus(session, WallClock(), event_key="eaauvs/console/event/bus")
-                truth = bus.subscribe("eaauvs/auv1/truth", Truth)
+                truth = bus.subscribe("eaauvs/rov1/truth", Truth)
                 _, first = await asyncio.wait_for(truth.get(), 10)
                 _, second = await asyncio.wait_for(truth.get(), 10)
                 bus.close()

@@ -11,7 +11,7 @@ from conftest import MISSIONS, REPO, run_cli
 GOOD = """\
 name: ok
 vehicle:
-  type: simple
+  type: openrov
 agents:
   - type: depth-hold
     params: {target: 3}
@@ -26,7 +26,7 @@ BAD = {
     "python tag": (GOOD + "record: !!python/object/apply:os.system ['touch PWNED']\n", 7, "",
                    "the tag '!!python/object/apply:os.system' is not allowed"),
     "unknown agent": (GOOD.replace("depth-hold", "depth-hodl"), 5, "agents[0].type", "unknown agent type 'depth-hodl'"),
-    "bad vehicle param": (GOOD.replace("type: simple", "type: simple\n  params: {mass: -1}"), 4,
+    "bad vehicle param": (GOOD.replace("type: openrov", "type: openrov\n  params: {mass: -1}"), 4,
                           "vehicle.params.mass", "greater than 0"),
 }
 
@@ -51,7 +51,7 @@ def test_bad_mission_exits_2_with_position(case, command, tmp_path):
 
 def test_every_problem_is_reported_at_once(tmp_path):
     path = tmp_path / "many.yaml"
-    path.write_text("name: x\nvehicle:\n  type: simple\n  params: {mass: heavy}\nagents:\n"
+    path.write_text("name: x\nvehicle:\n  type: openrov\n  params: {mass: heavy}\nagents:\n"
                     "  - {type: nosuch}\n  - {type: depth-hold, params: {kp: abc}}\nclock: {until: -1}\n")
     proc = run_cli("validate", str(path))
     assert proc.returncode == 2

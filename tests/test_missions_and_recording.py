@@ -49,15 +49,15 @@ def test_recording_holds_everything_published(tmp_path):
     assert summary.complete and summary.message_count == result["recorded"]
     counts = {c.topic: c.count for c in summary.channels}
     # 100 Hz plant, sensors and truth at 10 Hz over [0, 40] s inclusive: 401 each; health at 1 Hz
-    assert counts["eaauvs/auv1/sensor/pressure"] == 401 and counts["eaauvs/auv1/truth"] == 401
-    assert counts["eaauvs/auv1/health/depth-hold"] == 40
+    assert counts["eaauvs/rov1/sensor/pressure"] == 401 and counts["eaauvs/rov1/truth"] == 401
+    assert counts["eaauvs/rov1/health/depth-hold"] == 40
     # the safe state is the last thing the depth controller said
-    heave = [d for topic, _, d in read_json(record, ["eaauvs/auv1/actuator/heave"])]
+    heave = [d for topic, _, d in read_json(record, ["eaauvs/rov1/actuator/heave"])]
     assert heave[-1]["value"] == 0.0 and heave[-1]["t"] == 40.0
     ns = [t for _, t, _ in read_json(record)]
     assert ns == sorted(ns) and ns[-1] == 40_000_000_000  # simulated time, in nanoseconds
     proc = run_cli("inspect", str(record))
-    assert proc.returncode == 0 and "eaauvs/auv1/truth" in proc.stdout and "401" in proc.stdout
+    assert proc.returncode == 0 and "eaauvs/rov1/truth" in proc.stdout and "401" in proc.stdout
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
@@ -77,11 +77,11 @@ def test_signal_stops_within_2_s_safely_with_recording_flushed(sig, tmp_path):
         cfg.insert_json5("connect/endpoints", json.dumps([ep]))
         session = zenoh.open(cfg)
         try:
-            replies = session.liveliness().get("eaauvs/auv1/alive/**")
+            replies = session.liveliness().get("eaauvs/rov1/alive/**")
             alive = sorted(str(r.ok.key_expr) for r in replies if r.ok is not None)
         finally:
             session.close()
-        assert "eaauvs/auv1/alive/depth-hold" in alive
+        assert "eaauvs/rov1/alive/depth-hold" in alive
         t0 = time.monotonic()
         proc.send_signal(sig)
         out, err = proc.communicate(timeout=10)
@@ -95,5 +95,5 @@ def test_signal_stops_within_2_s_safely_with_recording_flushed(sig, tmp_path):
     assert "ABORTED" in out and f"interrupted by {sig.name}" in out and "Traceback" not in err
     summary = summarize(record)
     assert summary.complete and summary.message_count > 0
-    heave = [d for _, _, d in read_json(record, ["eaauvs/auv1/actuator/heave"])]
+    heave = [d for _, _, d in read_json(record, ["eaauvs/rov1/actuator/heave"])]
     assert heave[-1]["value"] == 0.0

@@ -98,6 +98,7 @@ class Environment:
         self.temperature_c = temperature_c
         self.g = g
         self.rho = seawater_density(salinity_psu, temperature_c, 0.0)
+        self._density_cache: dict[int, float] = {}
         self.current_speed = current_speed
         self.current_direction = current_direction
         self.current_variation_amplitude = current_variation_amplitude
@@ -116,8 +117,22 @@ class Environment:
         self._current = self._cdir * current_speed
 
     def density(self, depth: float) -> float:
-        """Density (kg/m^3) at ``depth`` (m), with the pressure of the water column above."""
-        return seawater_density(self.salinity_psu, self.temperature_c, max(0.0, depth) * self.rho * self.g / 1e5)
+        """Density (kg/m^3) at ``depth`` (m), with the pressure of the water column above.
+
+        Evaluated on a 0.1 m grid and interpolated linearly (EOS-80 is smooth:
+        the interpolation error is below 1e-6 kg/m^3), so it is cheap in a loop.
+        """
+        z = max(0.0, depth) * 10.0
+        k = int(z)
+        cache = self._density_cache
+        lo = cache.get(k)
+        if lo is None:
+            lo = cache[k] = seawater_density(self.salinity_psu, self.temperature_c, k * 0.1 * self.rho * self.g / 1e5)
+        hi = cache.get(k + 1)
+        if hi is None:
+            hi = cache[k + 1] = seawater_density(self.salinity_psu, self.temperature_c,
+                                                 (k + 1) * 0.1 * self.rho * self.g / 1e5)
+        return lo + (hi - lo) * (z - k)
 
     def current_ned(self, t: float) -> np.ndarray:
         if self._const_current:

@@ -128,8 +128,9 @@ def coriolis_added_times(ma: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """
     v = nu[0:3]
     w = nu[3:6]
-    a1 = ma[0:3, 0:3] @ v + ma[0:3, 3:6] @ w
-    a2 = ma[3:6, 0:3] @ v + ma[3:6, 3:6] @ w
+    a = ma @ nu  # (A11 v + A12 w, A21 v + A22 w), without slicing M_A (contiguous for numba)
+    a1 = a[0:3].copy()
+    a2 = a[3:6].copy()
     out = np.empty(6)
     out[0:3] = -(skew(a1) @ w)
     out[3:6] = -(skew(a1) @ v) - (skew(a2) @ w)

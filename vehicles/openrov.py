@@ -23,11 +23,15 @@ from .environment import Environment
 from .forces import Damping, Restoring
 from .plant import ActuatorSpec, Plant, PlantParams
 from .rigid_body import Contributor, ForceContributor, PlantState, RigidBody
+from .sensors import Camera, CameraParams, Imu, PressureSensor, Sensor, power_sensors
 
 __all__ = ["OpenROV", "OpenROVParams", "Thrusters"]
 
 
 class OpenROVParams(PlantParams):
+    integration_step: PositiveFloat = Field(
+        0.02, le=0.05, description="s; one RK4 step per 50 Hz tick: the fastest dynamics (thruster lag 0.15 s, "
+                                   "heave 0.2 s) are 7 steps long, well inside RK4's stability and accuracy")
     mass: PositiveFloat = Field(2.6, description="kg (assumed, maker's figure)")
     inertia: tuple[float, float, float] = Field((0.02, 0.03, 0.03), description="Ixx Iyy Izz about the CG, kg m^2 (assumed)")
     cg_below_cb: PositiveFloat = Field(0.05, description="m, CG below CB (assumed, ballast low in the hull)")
@@ -89,6 +93,11 @@ class OpenROV(Plant):
 
     def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
         return build_openrov(self.params, env)  # type: ignore[arg-type]
+
+    def sensor_models(self) -> list[Sensor]:
+        """IMU, depth, battery, leak and housing pressure; the camera is there but off unless a mission
+        enables it (``params: {sensors: {camera: {enabled: true}}}``), since rendering costs real time."""
+        return [Imu(), PressureSensor(), Camera(CameraParams(enabled=False)), *power_sensors()]
 
     def actuators(self) -> list[ActuatorSpec]:
         p: OpenROVParams = self.params  # type: ignore[assignment]

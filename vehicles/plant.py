@@ -107,6 +107,9 @@ class Plant(Vehicle):
         self.body, self.contributors = self.build(self.env)
         self.x = self.initial_state()
         self.t = ctx.now()
+        start = self.body.state(self.t, self.x, self.env, {})
+        for c in self.contributors:  # let each contributor see the initial state (contact anchors, reports)
+            c.advance(0.0, start, {a.name: a.safe for a in self.actuators()}, self.env)
         dt = ctx.period or 0.01
         self.substeps = max(1, round(dt / p.integration_step))
         self.h = dt / self.substeps

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 from pydantic import Field, PositiveFloat
 
-from eaauvs import AcquisitionContext, Agent, Params, ScalarSample
+from eaauvs import AcquisitionContext, Agent, Params
+from eaauvs.sensor_messages import PressureSample
 
 G = 9.81  # m/s^2
 
@@ -28,16 +29,16 @@ class DepthFromPressure(Agent):
     loop = "event"
 
     async def setup(self) -> None:
-        self.sub = self.ctx.subscribe("sensor/pressure", ScalarSample)
+        self.sub = self.ctx.subscribe("sensor/pressure", PressureSample)
 
     async def run(self) -> None:
         p: DepthParams = self.params  # type: ignore[assignment]
         ctx = self.ctx
         last: tuple[float, float] | None = None
         async for _key, sample in self.sub:
-            depth = (sample.value - p.p_atm) / (p.rho * G)
+            depth = (sample.pressure - p.p_atm) / (p.rho * G)
             if not (-1.0 <= depth <= p.max_depth):
-                ctx.event("sensor.out_of_range", f"pressure {sample.value:.0f} Pa gives an impossible depth of "
+                ctx.event("sensor.out_of_range", f"pressure {sample.pressure:.0f} Pa gives an impossible depth of "
                           f"{depth:.1f} m; sample discarded", "warning", sensor="pressure")
                 continue
             confidence = 1.0

@@ -1,4 +1,4 @@
-"""Heading from a compass sample, with confidence from the implied turn rate."""
+"""Heading from the IMU's attitude, with confidence from the implied turn rate against the gyro."""
 
 from __future__ import annotations
 
@@ -6,30 +6,34 @@ import math
 
 from pydantic import Field, PositiveFloat
 
-from eaauvs import AcquisitionContext, Agent, Params, ScalarSample
+from eaauvs import AcquisitionContext, Agent, Params
+from eaauvs.sensor_messages import ImuSample
 
 
 class HeadingParams(Params):
     max_turn_rate: PositiveFloat = Field(1.0, description="rad/s; faster apparent turns lower confidence")
+    consistency: PositiveFloat = Field(0.2, description="rad/s; heading rate vs gyro r mismatch that halves confidence")
 
 
-class HeadingFromCompass(Agent):
-    """Turns compass samples into 'heading' representations (rad, NED, from north)."""
+class HeadingFromImu(Agent):
+    """Turns IMU attitude into 'heading' representations (rad, NED, from north)."""
 
     Params = HeadingParams
     loop = "event"
 
     async def setup(self) -> None:
-        self.sub = self.ctx.subscribe("sensor/compass", ScalarSample)
+        self.sub = self.ctx.subscribe("sensor/imu", ImuSample)
 
     async def run(self) -> None:
         p: HeadingParams = self.params  # type: ignore[assignment]
         last: tuple[float, float] | None = None
         async for _key, sample in self.sub:
+            phi, theta, psi = sample.attitude
             confidence = 1.0
             if last is not None and sample.t > last[0]:
-                rate = abs(math.remainder(sample.value - last[1], math.tau)) / (sample.t - last[0])
-                confidence = max(0.0, min(1.0, 1.5 - rate / p.max_turn_rate))
-            last = (sample.t, sample.value)
-            self.ctx.represent("heading", {"heading": sample.value}, confidence,
-                               AcquisitionContext(stamp=sample.t, attitude=(0.0, 0.0, sample.value)))
+                rate = math.remainder(psi - last[1], math.tau) / (sample.t - last[0])
+                mismatch = abs(rate - sample.angular_rate[2])
+                confidence = max(0.0, min(1.0, 1.5 - abs(rate) / p.max_turn_rate)) / (1.0 + mismatch / p.consistency)
+            last = (sample.t, psi)
+            self.ctx.represent("heading", {"heading": psi}, confidence,
+                               AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))

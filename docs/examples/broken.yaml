@@ -1,6 +1,6 @@
 name: x
 vehicle:
-  type: simple
+  type: openrov
   params:
     mass: heavy
 agents:

@@ -2,6 +2,10 @@
 
 from .damping import Damping
 from .disturbance import Disturbance
+from .fins import Fin
+from .propeller import Propeller
 from .restoring import Restoring
+from .vectored_thruster import VectoredThruster
+from .wheels import MagneticWheel, WheelPair
 
-__all__ = ["Damping", "Disturbance", "Restoring"]
+__all__ = ["Damping", "Disturbance", "Fin", "MagneticWheel", "Propeller", "Restoring", "VectoredThruster", "WheelPair"]

@@ -75,7 +75,8 @@ class Imu(Sensor):
                 v_dot = np.zeros(3)
         self._prev_t, self._prev_v = t, v.copy()
 
-        f = v_dot + np.cross(w, v) - state.R.T @ np.array((0.0, 0.0, env.g))
+        wxv = np.array((w[1] * v[2] - w[2] * v[1], w[2] * v[0] - w[0] * v[2], w[0] * v[1] - w[1] * v[0]))
+        f = v_dot + wxv - env.g * state.R[2, :]  # R^T (0, 0, g) is g times the third row of R
         att = state.euler()
         att_std = np.radians((p.attitude_noise_deg, p.attitude_noise_deg, p.heading_noise_deg))
         att = att + rng.normal(0.0, 1.0, 3) * att_std

@@ -1,0 +1,117 @@
+"""The Searazor's vectored thruster (seed 000, "Thruster", Figures 9-10, equations 8-9).
+
+A constant thrust F_th whose direction alpha is set by a position servo. The
+thruster sits at the upper end of the chassis, body ``(L, 0, z)``; alpha is the
+thrust's angle from the chassis axis (body x), positive turning it towards
+body -z (off the hull), so that in the body frame
+
+    F = F_th (cos alpha, 0, -sin alpha),     M = r_th x F,
+    M_y = F_th L sin alpha                   (eq. 8, the moment about the wheel axis, for z = 0)
+
+and, resolved in the surface (trajectory) frame with theta the chassis-to-surface
+angle (``surface_pitch``),
+
+    F_x = F_th cos(theta + alpha)  along the surface,
+    F_z = F_th sin(theta + alpha)  off the surface          (eq. 9).
+
+Sign convention: our theta and alpha are positive about body +y (SNAME pitch,
+nose off the surface). The paper measures both, and M, about the opposite sense
+of the wheel axis (its Z_t points into the surface), so its theta = -23 deg hold is
+our theta = +23 deg (chassis lifted 23 deg off the hull), and its alpha and M are
+minus ours; equations 8-9 read the same in either convention.
+
+The servo: the command passes a rate limiter (``max_rate``, rad/s), then a
+first-order lag of time constant ``time_constant`` (the cut-off frequency
+1/(2 pi T)), both integrated exactly over each step in ``advance``; the angle
+is held in ``[-max_angle, max_angle]``.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+from numba import njit
+
+from ..environment import Environment
+from ..rigid_body import Contributor, PlantState
+
+__all__ = ["VectoredThruster", "surface_pitch"]
+
+
+def surface_pitch(r: np.ndarray, n_out: np.ndarray) -> float:
+    """The angle (rad) between the chassis axis (body x) and the hull surface: asin(x_b . n_out).
+
+    Positive when the nose is off the surface; zero when the chassis lies parallel to it,
+    whatever the heading on the surface.
+    """
+    s = float(r[:, 0] @ n_out)
+    return math.asin(min(1.0, max(-1.0, s)))
+
+
+@njit(cache=True)
+def _thrust(thrust: float, alpha: float, r_th: np.ndarray) -> np.ndarray:
+    tau = np.empty(6)
+    tau[0] = thrust * math.cos(alpha)
+    tau[1] = 0.0
+    tau[2] = -thrust * math.sin(alpha)
+    tau[3:6] = np.cross(r_th, tau[0:3])
+    return tau
+
+
+class VectoredThruster(Contributor):
+    """``thrust`` N (constant), ``position`` m (body), ``max_rate`` rad/s, ``time_constant`` s,
+    ``max_angle`` rad. Command input: ``thruster_angle_rad``."""
+
+    name = "vectored_thruster"
+    input = "thruster_angle_rad"
+
+    def __init__(self, thrust: float, position: Sequence[float], *, max_rate: float, time_constant: float,
+                 max_angle: float = math.pi / 2, alpha0: float = 0.0) -> None:
+        if thrust < 0.0 or max_rate <= 0.0 or time_constant < 0.0 or max_angle <= 0.0:
+            raise ValueError("vectored thruster: thrust and time constant must be >= 0, rate and range > 0")
+        self.thrust = float(thrust)
+        self.r_th = np.asarray(position, dtype=float)
+        self.max_rate = float(max_rate)
+        self.time_constant = float(time_constant)
+        self.max_angle = float(max_angle)
+        self.alpha = self._clip(alpha0)
+        self.limited = self.alpha  # the rate limiter's output, the lag's input
+        self.cmd = self.alpha
+        self.theta = 0.0
+
+    def _clip(self, a: float) -> float:
+        return min(self.max_angle, max(-self.max_angle, float(a)))
+
+    def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
+        return _thrust(self.thrust, self.alpha, self.r_th)
+
+    def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
+        cmd = inputs.get(self.input, self.cmd)
+        if math.isfinite(cmd):
+            self.cmd = self._clip(cmd)
+        step = self.max_rate * dt
+        self.limited += min(step, max(-step, self.cmd - self.limited))
+        if self.time_constant > 0.0:
+            self.alpha += (1.0 - math.exp(-dt / self.time_constant)) * (self.limited - self.alpha)
+        else:
+            self.alpha = self.limited
+        if env.hull is not None:
+            self.theta = surface_pitch(state.R, np.asarray(env.hull.normal(state.x[0:3]), dtype=float))
+
+    @property
+    def moment(self) -> float:
+        """M_y about the wheel axis (N m), eq. 8."""
+        return float(_thrust(self.thrust, self.alpha, self.r_th)[4])
+
+    def internal(self) -> dict[str, float]:
+        a = self.alpha
+        return {
+            "thruster_angle_rad": a,
+            "thruster_angle_cmd_rad": self.cmd,
+            "thruster_moment_nm": self.moment,
+            "thruster_force_along_surface_n": self.thrust * math.cos(self.theta + a),  # eq. 9, F_x
+            "thruster_force_off_surface_n": self.thrust * math.sin(self.theta + a),  # eq. 9, F_z
+            "theta_surface_rad": self.theta,
+        }

@@ -1,0 +1,316 @@
+"""A REMUS-100-class torpedo AUV: propeller, upper/lower rudders, a pair of stern planes.
+
+Coefficients are Prestero's, T. Prestero (2001), "Verification of a six-degree
+of freedom simulation model for the REMUS autonomous underwater vehicle",
+MS thesis, MIT/WHOI: the vehicle data of Appendix A and the hydrodynamic
+coefficients of Appendix C (Tables C.1 to C.10), with the body origin CO at
+the centre of buoyancy, x forward, z down. The propeller and fin laws are
+seed 001's (section 5.2) in :mod:`vehicles.forces.propeller` and
+:mod:`vehicles.forces.fins`.
+
+Model (Fossen 2021, eq. 10.137, on the hub of :mod:`vehicles.rigid_body`):
+
+    (M_RB + M_A) nu_r_dot + C_RB(nu_r) nu_r + C_A(nu_r) nu_r = tau_restoring + tau_damping + tau_prop + tau_fins
+
+- M_A is Prestero's Table C.5 (X_udot, Y_vdot, Y_rdot = N_vdot, Z_wdot,
+  Z_qdot = M_wdot, K_pdot, M_qdot, N_rdot). The hub forms C_A(nu_r) from it
+  (Fossen eq. 6.43), which reproduces the added-mass cross terms of Prestero's
+  Tables C.6 to C.8 (X_wq = Z_wdot, Y_ur,a = X_udot, the Munk moments M_uw,a
+  = -(Z_wdot - X_udot), N_uv,a, ...), so they are not listed again here.
+- Damping is diagonal: Prestero's axial drag X_uu (App. C), crossflow drag
+  Y_vv, Z_ww, M_qq, N_rr (Table C.2) and rolling resistance K_pp (Table C.3).
+  Assumed simplifications, each a parameter:
+    * Table C.2 prints Y_vv = -1.31e3 kg/m beside Z_ww = -1.31e2 kg/m; the
+      hull is axisymmetric and Prestero's crossflow integral gives -1.31e2 for
+      both, so Y_vv = Z_ww = -131 kg/m (the 1e3 is a typo).
+    * the off-diagonal crossflow terms Y_rr, Z_qq, M_ww, N_vv (Table C.2)
+      are left out: in a 15 deg rudder turn they are below 3 % of the
+      diagonal ones;
+    * Prestero's body lift (Table C.4: Y_uv = Z_uw = -28.6 kg/m,
+      M_uw,b = -N_uv,b = -4.47 kg) is not modelled as lift; the fin lift
+      (from the incidence at the fins) is the seed's law, not Table C.10;
+    * linear damping Y_v = Z_w = -25 kg/s, M_q = N_r = -25 kg m^2/(s rad),
+      K_p = -0.5, X_u = 0 (assumed). With the Munk moments of M_A and the
+      fins alone the straight course is unstable in yaw and in pitch-heave
+      (the largest eigenvalue is +0.67 1/s at 1.5 m/s); so is the linear
+      sway-yaw model of Prestero's combined coefficients (Table B.1:
+      Y_v N_r + (m u - Y_r) N_v < 0), which would make a zero-rudder torpedo
+      settle into a turn. The linear terms stand for the body lift and the
+      viscous damping left out above; they make the straight course stable
+      from rest to 2 m/s (all eigenvalues of the linearisation have real
+      parts below -0.05 1/s; tests/test_torpedo.py), unstable again from
+      2.3 m/s, beyond the 1.55 m/s the propeller reaches at 1525 rpm. Set
+      them to 0 for the bare model.
+- Restoring: W = m g at r_g, B at the origin (Table A.3/A.4: z_g = 1.96 cm
+  below the CB); the measured B = 308 N > W = 299 N (App. A) by default,
+  ``buoyancy=None`` for a neutral vehicle.
+- Propeller: seed 001's K_T/K_Q table. It is not REMUS's propeller; its
+  diameter is chosen so that the table reproduces Prestero's cruise, X_prop
+  = 3.86 N at 1500 rpm and u = 1.5 m/s (Table C.9): D = 0.067 m, with the
+  wake fraction w = 0.2 (seed: 0.1 to 0.4; assumed). The torque of that law,
+  0.06 N m at cruise, is a tenth of Prestero's measured K_prop = -0.543 N m;
+  it is the seed's law and is kept. Shaft lag 1 s (Fossen 2021, remus100).
+- Fins: Prestero's fin area 6.65e-3 m^2, span 8.57e-2 m and post at
+  x = -0.638 m (App. A; also N_uudr / Y_uudr of Table C.10); NACA 0012
+  section (e/c = 0.12), unswept; +-15 deg and a 0.2 s servo are assumed.
+
+Length: Prestero's REMUS is 1.33 m long (the REMUS 100 of Fossen's
+``remus100.py`` is 1.6 m); the coefficients are for the 1.33 m hull, so its
+geometry is used (nose at x = +0.611 m, tail at x = -0.72 m).
+
+Fast path: :class:`TorpedoBody` integrates the same contributors with one
+compiled Runge-Kutta step that calls the contributors' own kernels
+(``_restoring``, ``_damping``, ``propeller_kernel``, ``fin_kernel``) and the
+hub's (``_relative``, ``_derivative``, ``_normalise``); it is
+used only when the contributor list is the one it was built with, and a test
+checks it against the composed :meth:`RigidBody.rk4` to 1e-12.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+from numba import njit
+from pydantic import Field, PositiveFloat
+
+from .environment import Environment
+from .forces.damping import Damping, _damping
+from .forces.fins import Fin, fin_kernel
+from .forces.propeller import RPM_TO_RPS, Propeller, propeller_kernel
+from .forces.restoring import Restoring, _restoring
+from .sensors import Dvl, Imu, PressureSensor, Sonar, power_sensors
+from .plant import ActuatorSpec, Plant, PlantParams
+from .rigid_body import ForceContributor, RigidBody, _derivative, _normalise, _relative, initial_state
+from .sensors.base import Sensor
+
+__all__ = ["Torpedo", "TorpedoParams", "TorpedoBody", "build_torpedo", "simulate", "added_mass_matrix"]
+
+
+class TorpedoParams(PlantParams):
+    """REMUS (Prestero 2001) by default. Hydrodynamic derivatives are SNAME-signed, as in the thesis."""
+
+    # -- mass, geometry (Prestero 2001, App. A) -------------------------------
+    mass: PositiveFloat = Field(30.48, description="kg (W = m g = 299 N, App. A)")
+    buoyancy: PositiveFloat | None = Field(
+        308.0, description="N, measured B = 3.08e2 N (App. A); None: neutrally buoyant in the surface water")
+    diameter: PositiveFloat = Field(0.191, description="m, hull diameter (App. A, Myring d = 19.1 cm)")
+    r_g: tuple[float, float, float] = Field((0.0, 0.0, 1.96e-2), description="m, CG from the CB (Table A.4)")
+    r_b: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="m, CB: the origin (Table A.3)")
+    I_xx: PositiveFloat = Field(1.77e-1, description="kg m^2, about the CB (App. A)")
+    I_yy: PositiveFloat = Field(3.45, description="kg m^2, about the CB (App. A)")
+    I_zz: PositiveFloat = Field(3.45, description="kg m^2, about the CB (App. A)")
+    # -- added mass (Table C.5) ----------------------------------------------
+    X_udot: float = Field(-9.30e-1, le=0.0, description="kg")
+    Y_vdot: float = Field(-3.55e1, le=0.0, description="kg")
+    Z_wdot: float = Field(-3.55e1, le=0.0, description="kg")
+    K_pdot: float = Field(-7.04e-2, le=0.0, description="kg m^2/rad")
+    M_qdot: float = Field(-4.88, le=0.0, description="kg m^2/rad")
+    N_rdot: float = Field(-4.88, le=0.0, description="kg m^2/rad")
+    Y_rdot: float = Field(1.93, description="kg m/rad (= N_vdot)")
+    Z_qdot: float = Field(-1.93, description="kg m/rad (= M_wdot)")
+    # -- quadratic damping (App. C, Tables C.2 and C.3) ------------------------
+    X_uu: float = Field(-1.62, le=0.0, description="kg/m, axial drag (App. C)")
+    Y_vv: float = Field(-1.31e2, le=0.0, description="kg/m, crossflow (Table C.2, = Z_ww; 1.31e3 there is a typo)")
+    Z_ww: float = Field(-1.31e2, le=0.0, description="kg/m, crossflow (Table C.2)")
+    K_pp: float = Field(-1.30e-1, le=0.0, description="kg m^2/rad^2, rolling resistance (Table C.3)")
+    M_qq: float = Field(-1.88e2, le=0.0, description="kg m^2/rad^2, crossflow (Table C.2)")
+    N_rr: float = Field(-9.40e1, le=0.0, description="kg m^2/rad^2, crossflow (Table C.2)")
+    # -- linear damping (assumed, for stability: see the module docstring) ----
+    X_u: float = Field(0.0, le=0.0, description="kg/s")
+    Y_v: float = Field(-25.0, le=0.0, description="kg/s")
+    Z_w: float = Field(-25.0, le=0.0, description="kg/s")
+    K_p: float = Field(-0.5, le=0.0, description="kg m^2/(s rad)")
+    M_q: float = Field(-25.0, le=0.0, description="kg m^2/(s rad)")
+    N_r: float = Field(-25.0, le=0.0, description="kg m^2/(s rad)")
+    # -- propeller (seed 001 law) ------------------------------------------------
+    propeller_diameter: PositiveFloat = Field(0.067, description="m, fitted to Table C.9's cruise thrust")
+    wake_fraction: float = Field(0.2, ge=0.0, lt=1.0, description="w, Va = (1 - w) u_r (seed: 0.1 to 0.4)")
+    propeller_x: float = Field(-0.72, description="m, at the tail (1.33 m - 0.611 m behind the CB)")
+    propeller_time_constant: float = Field(1.0, ge=0.0, description="s, shaft lag")
+    propeller_roll_reaction: bool = Field(True, description="apply K = -Q to the hull")
+    max_rpm: PositiveFloat = Field(1525.0, description="rpm")
+    # -- fins (App. A; servo assumed) ---------------------------------------------
+    fin_x: float = Field(-0.638, description="m, fin post from the CB")
+    fin_area: PositiveFloat = Field(6.65e-3, description="m^2, each of the four fins")
+    fin_span: PositiveFloat = Field(8.57e-2, description="m, each fin")
+    fin_thickness_ratio: float = Field(0.12, ge=0.0, lt=0.5, description="e/c, NACA 0012")
+    fin_max_deg: PositiveFloat = Field(15.0, le=45.0, description="deg, deflection limit")
+    fin_time_constant: float = Field(0.2, ge=0.0, description="s, servo lag")
+
+
+def added_mass_matrix(p: TorpedoParams) -> np.ndarray:
+    """M_A, positive definite: minus Prestero's derivatives (Table C.5), symmetric (Y_rdot = N_vdot, ...)."""
+    ma = -np.diag([p.X_udot, p.Y_vdot, p.Z_wdot, p.K_pdot, p.M_qdot, p.N_rdot])
+    ma[1, 5] = ma[5, 1] = -p.Y_rdot
+    ma[2, 4] = ma[4, 2] = -p.Z_qdot
+    return ma
+
+
+@njit(cache=True)
+def _tau_fused(r: np.ndarray, nu_r: np.ndarray, sc: np.ndarray, r_g: np.ndarray, r_b: np.ndarray,
+               d_lin: np.ndarray, d_quad: np.ndarray, ct: np.ndarray, cq: np.ndarray, p_pos: np.ndarray,
+               f_delta: np.ndarray, f_hinge: np.ndarray, f_normal: np.ndarray, f_coef: np.ndarray) -> np.ndarray:
+    # sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign): the contributors in their list order
+    tau = _restoring(r, sc[1], sc[2], r_g, r_b)
+    tau += _damping(d_lin, d_quad, nu_r)
+    tau += propeller_kernel(nu_r, sc[4], sc[3], sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])
+    tau += fin_kernel(nu_r, sc[3], f_delta, f_hinge, f_normal, f_coef)
+    return tau
+
+
+@njit(cache=True)
+def _f_fused(x, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+             f_coef):
+    r, nu_r = _relative(x, cur)
+    tau = _tau_fused(r, nu_r, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef)
+    return _derivative(minv, ma, packed, x, r, nu_r, tau)
+
+
+@njit(cache=True)
+def _rk4_fused(x, h, c0, c1, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
+               f_normal, f_coef):
+    """RigidBody.rk4, term for term, with the torpedo's contributors; c0, c1, c2: currents at t, t + h/2, t + h."""
+    k1 = _f_fused(x, c0, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+                  f_coef)
+    k2 = _f_fused(x + 0.5 * h * k1, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta,
+                  f_hinge, f_normal, f_coef)
+    k3 = _f_fused(x + 0.5 * h * k2, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta,
+                  f_hinge, f_normal, f_coef)
+    k4 = _f_fused(x + h * k3, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
+                  f_normal, f_coef)
+    return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+
+
+class TorpedoBody(RigidBody):
+    """The hub with a compiled RK4 step for exactly these contributors (any other list: the composed path)."""
+
+    def __init__(self, mass: float, r_g: Sequence[float], i_g: np.ndarray, added_mass: np.ndarray,
+                 restoring: Restoring, damping: Damping, propeller: Propeller, fins: Sequence[Fin]) -> None:
+        super().__init__(mass, r_g, i_g, added_mass)
+        self.restoring, self.damping, self.propeller, self.fins = restoring, damping, propeller, tuple(fins)
+        self.contributors: list[ForceContributor] = [restoring, damping, propeller, *fins]
+        self._parts = tuple(self.contributors)
+        self._f_hinge = np.ascontiguousarray(np.vstack([f.hinge for f in fins]))
+        self._f_normal = np.ascontiguousarray(np.vstack([f.normal for f in fins]))
+        self._f_coef = np.ascontiguousarray(np.vstack([f.coef for f in fins]))
+        self._f_delta = np.zeros(self._f_hinge.shape[0])
+        self._f_slices = []
+        k = 0
+        for f in fins:
+            self._f_slices.append((f, slice(k, k + f.surfaces)))
+            k += f.surfaces
+        self._sc = np.zeros(9)
+        self._sc[0] = self.m
+
+    def fused(self, contributors: Sequence[ForceContributor]) -> bool:
+        """True when ``contributors`` is this body's own list (and buoyancy does not vary with depth)."""
+        return tuple(contributors) == self._parts and not self.restoring.pressure_dependent
+
+    def _load(self, env: Environment) -> np.ndarray:
+        sc = self._sc
+        sc[1] = self.restoring.mass * env.g
+        sc[2] = self.restoring.buoyancy(env, 0.0)
+        sc[3] = env.rho
+        pr = self.propeller
+        sc[4] = pr.n_rpm * RPM_TO_RPS
+        sc[5], sc[6], sc[7], sc[8] = pr.diameter, pr.wake, pr.j_max, pr.roll_sign
+        for f, sl in self._f_slices:
+            self._f_delta[sl] = f.delta
+        return sc
+
+    def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
+            contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
+        if not self.fused(contributors):
+            return super().rk4(t, x, h, inputs, env, contributors, internal)
+        sc = self._load(env)
+        r, d, p = self.restoring, self.damping, self.propeller
+        return _rk4_fused(x, h, env.current_ned(t), env.current_ned(t + 0.5 * h), env.current_ned(t + h), self.M_inv,
+                          self.m_a, self._packed, sc, r.r_g, r.r_b, d.d_lin, d.d_quad, p.ct, p.cq, p.position,
+                          self._f_delta, self._f_hinge, self._f_normal, self._f_coef)
+
+
+def build_torpedo(params: TorpedoParams | None = None,
+                  env: Environment | None = None) -> tuple[TorpedoBody, list[ForceContributor], Environment]:
+    """The body, its contributors (restoring, damping, propeller, rudder, stern_plane) and the environment.
+
+    No agent context needed: for tests, benchmarks and :func:`simulate`.
+    """
+    p = params if params is not None else TorpedoParams()
+    env = env if env is not None else Environment()
+    r_g = np.asarray(p.r_g, dtype=float)
+    # Prestero's inertia is about the CB (the origin); the hub wants it about the CG: I_g = I_o + m S(r_g)^2
+    s = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
+    i_g = np.diag([p.I_xx, p.I_yy, p.I_zz]) + p.mass * (s @ s)
+    volume = None if p.buoyancy is None else p.buoyancy / (env.rho * env.g)
+    restoring = Restoring(p.mass, r_g, p.r_b, volume=volume)
+    damping = Damping(linear=[-p.X_u, -p.Y_v, -p.Z_w, -p.K_p, -p.M_q, -p.N_r],
+                      quadratic=[-p.X_uu, -p.Y_vv, -p.Z_ww, -p.K_pp, -p.M_qq, -p.N_rr])
+    propeller = Propeller(p.propeller_diameter, p.wake_fraction, (p.propeller_x, 0.0, 0.0),
+                          p.propeller_time_constant, p.propeller_roll_reaction)
+    arm = 0.5 * p.diameter + 0.5 * p.fin_span  # mid-span of each fin from the hull axis
+    fin = dict(area=p.fin_area, span=p.fin_span, thickness_ratio=p.fin_thickness_ratio,
+               max_deflection=math.radians(p.fin_max_deg), time_constant=p.fin_time_constant)
+    rudder = Fin("rudder", "rudder_rad", [(p.fin_x, 0.0, -arm), (p.fin_x, 0.0, arm)], (0.0, 1.0, 0.0), **fin)
+    stern = Fin("stern_plane", "stern_plane_rad", [(p.fin_x, arm, 0.0), (p.fin_x, -arm, 0.0)], (0.0, 0.0, -1.0),
+                **fin)
+    body = TorpedoBody(p.mass, r_g, i_g, added_mass_matrix(p), restoring, damping, propeller, (rudder, stern))
+    return body, body.contributors, env
+
+
+def simulate(params: TorpedoParams | None, inputs: Mapping[str, float], duration: float, dt: float | None = None,
+             *, x0: np.ndarray | None = None, env: Environment | None = None, only: Sequence[str] | None = None,
+             every: int = 1, settled: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate with ``inputs`` held, as :meth:`Plant.step` does (RK4, then each contributor's ``advance``).
+
+    ``only``: keep the contributors of these names; ``settled``: start the
+    actuators at their commands. Returns (t, X) sampled every ``every`` steps,
+    X of shape (n, 13). Pure: nothing outside is mutated.
+    """
+    p = params if params is not None else TorpedoParams()
+    body, contributors, env = build_torpedo(p, env)
+    if only is not None:
+        contributors = [c for c in contributors if c.name in only]
+    u = {"n_rpm": 0.0, "rudder_rad": 0.0, "stern_plane_rad": 0.0, **inputs}
+    if settled:
+        body.propeller.n_rpm = u["n_rpm"]
+        for f in body.fins:
+            f.set_deflection(u[f.input_name])
+    h = p.integration_step if dt is None else dt
+    x = initial_state() if x0 is None else np.array(x0, dtype=float)
+    n = int(round(duration / h))
+    ts, xs = [0.0], [x]
+    internal: dict[str, float] = {}
+    t = 0.0
+    for k in range(1, n + 1):
+        x = body.rk4(t, x, h, u, env, contributors, internal)
+        t = k * h
+        s = body.state(t, x, env, internal)
+        for c in contributors:
+            c.advance(h, s, u, env)
+        if k % every == 0:
+            ts.append(t)
+            xs.append(x)
+    return np.array(ts), np.array(xs)
+
+
+class Torpedo(Plant):
+    """REMUS-class torpedo (Prestero 2001): propeller (n_rpm), rudders (rudder_rad), stern planes (stern_plane_rad)."""
+
+    Params = TorpedoParams
+
+    def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
+        body, contributors, _ = build_torpedo(self.params, env)  # type: ignore[arg-type]
+        return body, contributors
+
+    def actuators(self) -> list[ActuatorSpec]:
+        p: TorpedoParams = self.params  # type: ignore[assignment]
+        d = math.radians(p.fin_max_deg)
+        return [ActuatorSpec("n_rpm", "rpm", -p.max_rpm, p.max_rpm, 0.0),
+                ActuatorSpec("rudder_rad", "rad", -d, d, 0.0),
+                ActuatorSpec("stern_plane_rad", "rad", -d, d, 0.0)]
+
+    def sensor_models(self) -> list[Sensor]:
+        """IMU, depth, DVL, altimeter (sonar looking down), battery, leak, housing pressure."""
+        return [Imu(), PressureSensor(), Dvl(), Sonar(), *power_sensors()]
