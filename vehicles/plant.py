@@ -7,8 +7,8 @@ A plant is a :class:`eaauvs.Vehicle`. At each control tick (the agent's
 2. takes the newest actuator commands (``actuator/<name>``), clipped to
    each actuator's range (a NaN or an infinite command is refused: the last
    valid one is held, and an event says so);
-3. integrates from t to t + dt in fixed steps of ``integration_step``
-   (RK4 by default), the inputs held over the tick.
+3. integrates to the next tick in fixed steps of ``integration_step``
+   (RK4 by default), the inputs held over the tick (zero-order hold).
 
 The control sample rate is therefore decoupled from the integration step.
 """
@@ -111,8 +111,7 @@ class Plant(Vehicle):
         for c in self.contributors:  # let each contributor see the initial state (contact anchors, reports)
             c.advance(0.0, start, {a.name: a.safe for a in self.actuators()}, self.env)
         dt = ctx.period or 0.01
-        self.substeps = max(1, round(dt / p.integration_step))
-        self.h = dt / self.substeps
+        self.h = dt / max(1, round(dt / p.integration_step))  # a whole number of steps per tick
         self.integrate = self.body.rk4 if p.integrator == "rk4" else self.body.semi_implicit_euler
         self.specs = {a.name: a for a in self.actuators()}
         self.inputs = {a.name: a.safe for a in self.specs.values()}
@@ -141,12 +140,27 @@ class Plant(Vehicle):
         return self.body.state(self.t, self.x, self.env, self.internal)
 
     def step(self) -> None:
+        """Integrate from the last tick to now, then publish what is due at now, then take new commands.
+
+        On the simulated clock the interval is exactly one period. On the wall
+        clock a late tick integrates the whole interval that elapsed, so plant
+        time never falls behind real time.
+        """
         ctx = self.ctx
-        self.t = ctx.now()
+        now = ctx.now()
+        steps = max(0, round((now - self.t) / self.h))
+        t, x, h = self.t, self.x, self.h
+        for _ in range(steps):
+            x = self.integrate(t, x, h, self.inputs, self.env, self.contributors, self.internal)
+            t += h
+            s = self.body.state(t, x, self.env, self.internal)
+            for c in self.contributors:
+                c.advance(h, s, self.inputs, self.env)
+        self.x, self.t = x, now
         self.collect_internal()
         state = self.state()
         for sensor in self.sensors:
-            if sensor.due(self.t):
+            if sensor.due(now):
                 msg = sensor.sample(state, self.env)
                 if msg is not None:
                     ctx.publish(f"sensor/{sensor.name}", msg)
@@ -154,14 +168,6 @@ class Plant(Vehicle):
             self.publish_truth(state)
         self.k += 1
         self.read_inputs()
-        t, x, h = self.t, self.x, self.h
-        for _ in range(self.substeps):
-            x = self.integrate(t, x, h, self.inputs, self.env, self.contributors, self.internal)
-            t += h
-            s = self.body.state(t, x, self.env, self.internal)
-            for c in self.contributors:
-                c.advance(h, s, self.inputs, self.env)
-        self.x = x
 
     def collect_internal(self) -> None:
         internal = self.internal
