@@ -10,11 +10,15 @@ from .clock import Clock, SimClock, WallClock
 from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
 from .messages import (
     AcquisitionContext,
+    ActiveBehaviours,
     ActuatorCommand,
+    Control,
     Counter,
     Event,
     Health,
     Message,
+    Prediction,
+    ProcessReport,
     Representation,
     ScalarSample,
     Truth,
@@ -28,7 +32,7 @@ from .runtime import MissionResult, Runtime, run_mission
 __version__ = "0.1.0"
 
 __all__ = [
-    "AcquisitionContext", "ActuatorCommand", "Agent", "AgentContext", "AgentStats", "Bus", "BusError",
+    "AcquisitionContext", "ActiveBehaviours", "ActuatorCommand", "Control", "Prediction", "ProcessReport", "Agent", "AgentContext", "AgentStats", "Bus", "BusError",
     "Clock", "ClockError", "Counter", "EaauvsError", "Event", "Health", "Message", "Mission", "MissionError",
     "MissionResult", "NetworkError", "NoParams", "Params", "Plugin", "PluginError", "Registry",
     "Representation", "RepresentationDB", "Runtime", "ScalarSample", "SimClock", "Subscription", "Truth",

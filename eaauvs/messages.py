@@ -29,6 +29,10 @@ __all__ = [
     "ScalarSample",
     "Truth",
     "Counter",
+    "Control",
+    "ProcessReport",
+    "Prediction",
+    "ActiveBehaviours",
 ]
 
 Severity = Literal["debug", "info", "warning", "error", "critical"]
@@ -175,3 +179,60 @@ class Counter(Message):
 
     t: float
     n: int
+
+
+class Control(Message):
+    """Activate or inhibit a process (``control/<agent>``), e.g. from the diagnostic agent."""
+
+    t: float
+    agent: str
+    action: Literal["activate", "inhibit"]
+    reason: str = ""
+    by: str = ""
+
+
+class ProcessReport(Message):
+    """What a perception process did in the last report period (``process/<agent>``), once a second.
+
+    ``cost_s`` is the process's declared cost per sample (s of one core), so
+    decisions on it are reproducible; ``wall_mean_s``/``wall_max_s`` are the
+    measured processing times, present only on the wall clock or when the
+    mission asks for wall statistics (they would make recordings differ).
+    """
+
+    t: float
+    agent: str
+    kinds: list[str]
+    active: bool
+    processed: int
+    discarded: int
+    cost_s: float = Field(ge=0.0)
+    load: float = Field(ge=0.0, description="declared cost x samples per second: fraction of one core")
+    wall_mean_s: float | None = None
+    wall_max_s: float | None = None
+
+
+class Prediction(Message):
+    """A behaviour's prediction of its next perception (``behaviour/prediction/<behaviour>``).
+
+    The behaviour predicts ``field`` of the representation ``kind`` at time
+    ``t_for`` from the previous perception and its current command; the
+    diagnostic agent compares it with what is then perceived ("internal
+    coupling") and reports whether the behaviour runs normally.
+    """
+
+    t: float
+    behaviour: str
+    kind: str
+    field: str
+    value: float
+    t_for: float
+    tolerance: float = Field(gt=0.0, description="the residual, in the field's unit, that counts as abnormal")
+
+
+class ActiveBehaviours(Message):
+    """The decision agent's active behaviours and the representation kinds they need (``behaviour/active``)."""
+
+    t: float
+    behaviours: list[str]
+    needs: list[str]

@@ -1,0 +1,123 @@
+"""The base of perception agents (the seed's collection processes).
+
+A perception agent turns sensor samples into representations. This base
+gives every one of them, the same way:
+
+- **validation**: :meth:`PerceptionAgent.admit` refuses a sample with a NaN,
+  an infinity or a value outside its physical range; it is counted, never
+  propagated, and reported (at most one event per second);
+- **activation**: ``control/<agent>`` messages (:class:`~eaauvs.messages.Control`)
+  activate or inhibit it; an inhibited agent drops its samples and publishes
+  nothing until activated again;
+- **cost**: each processed sample's wall time is measured, and a
+  :class:`~eaauvs.messages.ProcessReport` on ``process/<agent>`` says once a
+  second how many samples it processed and discarded, its declared cost per
+  sample and the load that implies, and (on the wall clock) the measured times.
+
+Subclasses declare ``kinds`` (what they produce) and ``cost_s`` (their
+declared cost per sample, seconds of one core), subscribe in ``setup`` and
+call :meth:`process` around their work (or override :meth:`on_sample`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, ClassVar, Iterable
+
+from .agent import Agent, Params
+from .messages import Control, Message, ProcessReport
+
+__all__ = ["PerceptionAgent", "PerceptionParams"]
+
+
+class PerceptionParams(Params):
+    start_active: bool = True
+
+
+class PerceptionAgent(Agent):
+    """Event-driven by default: ``on_sample`` is called for each sample on ``sensor``."""
+
+    Params: ClassVar[type[Params]] = PerceptionParams
+    loop = "event"
+    kinds: ClassVar[tuple[str, ...]] = ()
+    sensor: ClassVar[str] = ""
+    sample_model: ClassVar[type[Message] | None] = None
+    cost_s: ClassVar[float] = 1e-5
+    report_period: ClassVar[float] = 1.0
+
+    async def setup(self) -> None:
+        ctx = self.ctx
+        self.active = bool(getattr(self.params, "start_active", True))
+        self.processed = 0
+        self.discarded = 0
+        self._window_processed = 0
+        self._window_discarded = 0
+        self._wall: list[float] = []
+        self._last_report = ctx.now()
+        self._last_warning = -math.inf
+        self.control = ctx.subscribe(f"control/{ctx.name}", Control, callback=self._on_control)
+        self.samples = (ctx.subscribe(f"sensor/{self.sensor}", self.sample_model)
+                        if self.sensor and self.sample_model is not None else None)
+        await self.prepare()
+
+    async def prepare(self) -> None:
+        """Subclass hook for extra setup."""
+
+    def _on_control(self, key: str, msg: Control) -> None:
+        active = msg.action == "activate"
+        if active != self.active:
+            self.active = active
+            self.ctx.event(f"perception.{msg.action}d", f"{self.ctx.name} {msg.action}d by {msg.by or '?'}:"
+                           f" {msg.reason}", "info", agent=self.ctx.name)
+
+    async def run(self) -> None:
+        assert self.samples is not None, f"{type(self).__name__} names no sensor; override run()"
+        async for _key, sample in self.samples:
+            self.process(sample)
+
+    def process(self, sample: Any) -> None:
+        """Time one sample through :meth:`on_sample`, if active; report periodically."""
+        now = self.ctx.now()
+        if self.active:
+            w0 = time.perf_counter()
+            self.on_sample(sample)
+            self._wall.append(time.perf_counter() - w0)
+            self.processed += 1
+            self._window_processed += 1
+        if now - self._last_report >= self.report_period:
+            self._report(now)
+
+    def on_sample(self, sample: Any) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def admit(self, values: Iterable[tuple[str, float | None, float, float]]) -> bool:
+        """True when every (name, value, low, high) is finite and within [low, high]; else count and refuse."""
+        for name, value, low, high in values:
+            if value is None:
+                continue
+            if not math.isfinite(value) or not low <= value <= high:
+                self.discarded += 1
+                self._window_discarded += 1
+                now = self.ctx.now()
+                if now - self._last_warning >= 1.0:
+                    self._last_warning = now
+                    self.ctx.event("sensor.implausible", f"{self.ctx.name}: discarded a sample with {name} = "
+                                   f"{value!r} (physical range [{low:g}, {high:g}]); {self.discarded} so far",
+                                   "warning", agent=self.ctx.name, field=name)
+                return False
+        return True
+
+    def _report(self, now: float) -> None:
+        period = max(1e-9, now - self._last_report)
+        wall = self._wall
+        show_wall = not self.ctx.clock.simulated
+        self.ctx.publish(f"process/{self.ctx.name}", ProcessReport(
+            t=now, agent=self.ctx.name, kinds=list(self.kinds), active=self.active,
+            processed=self._window_processed, discarded=self._window_discarded, cost_s=self.cost_s,
+            load=self.cost_s * self._window_processed / period,
+            wall_mean_s=(sum(wall) / len(wall)) if (show_wall and wall) else None,
+            wall_max_s=max(wall) if (show_wall and wall) else None))
+        self._last_report = now
+        self._window_processed = self._window_discarded = 0
+        self._wall = []
