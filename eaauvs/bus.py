@@ -173,6 +173,7 @@ class _Inlet:
         else:
             self.buffer = deque(maxlen=capacity)  # drop-oldest, thread-safe appends
         self.dropped = 0
+        self.subscriptions: list[Subscription[Any]] = []  # the local subscriptions it feeds
         self._scheduled = False
         self._lock = threading.Lock()
         self.subscriber = bus.session.declare_subscriber(
@@ -251,7 +252,6 @@ class Bus:
         self._routes: dict[str, tuple[Subscription[Any], ...]] = {}
         self._outlets: dict[str, _Outlet | None] = {}
         self._inlets: dict[tuple[str, type[Message]], _Inlet] = {}
-        self._inlet_users: dict[tuple[str, type[Message]], int] = {}
         self._keyexprs: dict[str, zenoh.KeyExpr] = {}
         self._malformed_reported: dict[str, float] = {}
         self._closed = False
@@ -347,9 +347,10 @@ class Bus:
         self._routes.clear()
         if remote and self.session is not None:
             ident = (pattern, model)
-            if ident not in self._inlets:
-                self._inlets[ident] = _Inlet(self, pattern, model, self.remote_capacity)
-            self._inlet_users[ident] = self._inlet_users.get(ident, 0) + 1
+            inlet = self._inlets.get(ident)
+            if inlet is None:
+                inlet = self._inlets[ident] = _Inlet(self, pattern, model, self.remote_capacity)
+            inlet.subscriptions.append(sub)
             sub._inlet_ident = ident  # type: ignore[attr-defined]
         return sub
 
@@ -358,10 +359,10 @@ class Bus:
             self._subs.remove(sub)
             self._routes.clear()
         ident = getattr(sub, "_inlet_ident", None)
-        if ident is not None:
-            self._inlet_users[ident] -= 1
-            if self._inlet_users[ident] == 0:
-                del self._inlet_users[ident]
+        inlet = self._inlets.get(ident) if ident is not None else None
+        if inlet is not None:
+            inlet.subscriptions.remove(sub)
+            if not inlet.subscriptions:
                 self._inlets.pop(ident).close()
 
     def _keyexpr(self, key: str) -> zenoh.KeyExpr:
@@ -396,9 +397,8 @@ class Bus:
         except pydantic.ValidationError as exc:
             self._malformed(key, inlet.model, exc)
             return
-        for sub in self._subs:
-            if getattr(sub, "_inlet_ident", None) == (inlet.pattern, inlet.model):
-                sub._deliver(key, msg)
+        for sub in inlet.subscriptions:
+            sub._deliver(key, msg)
         if self.recorder is not None:
             self.recorder.write(key, inlet.model, data, self.clock.now_ns())
 

@@ -100,6 +100,7 @@ class _Slot:
         self.instance: Agent | None = None
         self.task: asyncio.Task[None] | None = None
         self.token: Any = None
+        self.arrived = False  # has passed the first-setup barrier
 
     @property
     def policy(self) -> str:
@@ -353,9 +354,9 @@ class Runtime:
     async def _barrier(self, slot: _Slot) -> None:
         """On the first start, nobody steps before every agent has finished setup
         (so subscriptions made in setup see the first messages)."""
-        if getattr(slot, "arrived", False):
+        if slot.arrived:
             return
-        slot.arrived = True  # type: ignore[attr-defined]
+        slot.arrived = True
         self._set_up += 1
         if self._set_up == len(self._slots):
             self._all_set_up.set()

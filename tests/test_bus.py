@@ -102,6 +102,7 @@ def test_bus_across_two_processes():
         session = open_session(NetworkSpec(listen=[ep]))
         peer = subprocess.Popen([sys.executable, str(REPO / "tests" / "peer_echo.py"), ep],
                                 stdout=subprocess.PIPE, text=True)
+        ok = False
         try:
             assert peer.stdout.readline().strip() == "ready"
             bus = Bus(session, WallClock(), event_key="eaauvs/t/event/bus")
@@ -112,10 +113,13 @@ def test_bus_across_two_processes():
                 _, back = await asyncio.wait_for(pong.get(), 10)
                 assert back.n == n and back.t == float(n) and isinstance(back, Counter)
             bus.publish("eaauvs/t/bench/ping", Counter(t=0.0, n=-1))
+            ok = True
             assert bus.stats.remote_sent == 201 and bus.stats.remote_received >= 200
             bus.close()
         finally:
             session.close()
+            if peer.poll() is None and not ok:
+                peer.kill()
         assert peer.wait(timeout=10) == 0
         peer.stdout.close()
     asyncio.run(main())
