@@ -31,7 +31,7 @@ u_c = V_c cos(beta_c - psi), v_c = V_c sin(beta_c - psi), w_c = 0, with
 Dnu_c = [r v_c, -r u_c, 0, 0, 0, 0]. That is the NED current
 (V_c cos beta_c, V_c sin beta_c, 0) flowing *towards* beta_c, as in our
 :class:`~vehicles.environment.Environment` (``current_direction = beta_c``):
-a current "from 170 deg" flows towards 350 deg. The projection uses the yaw
+his standard case beta_c = 170 deg is ``direction_deg: 170`` in a mission. The projection uses the yaw
 only (roll and pitch ignored); ``current_model="fossen"`` (the default)
 keeps that, ``"hub"`` uses the hub's exact R^T v_c and v_c x omega instead.
 
