@@ -68,8 +68,9 @@ class PerceptionAgent(Agent):
         active = msg.action == "activate"
         if active != self.active:
             self.active = active
-            self.ctx.event(f"perception.{msg.action}d", f"{self.ctx.name} {msg.action}d by {msg.by or '?'}:"
-                           f" {msg.reason}", "info", agent=self.ctx.name)
+            done = "activated" if active else "inhibited"
+            self.ctx.event(f"perception.{done}", f"{self.ctx.name} {done} by {msg.by or '?'}: {msg.reason}",
+                           "info", agent=self.ctx.name)
 
     async def run(self) -> None:
         assert self.samples is not None, f"{type(self).__name__} names no sensor; override run()"

@@ -168,7 +168,8 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
         result = await task
         return rep, result
     rep, result = asyncio.run(main())
-    assert rep.value["depth"] == pytest.approx(7.0)
+    # the agent integrates EOS-80 density over the column: 7 m at 1025 kg/m^3 is 6.987 m in 10 degC sea water
+    assert rep.value["depth"] == pytest.approx(7.0 * 1025 / 1026.95, abs=2e-3)
     assert runtime.bus.stats.malformed == {"eaauvs/auv1/sensor/pressure": 2}
     assert events[0]["kind"] == "bus.malformed_payload" and "sensor/pressure" in events[0]["text"]
     assert result.status == "succeeded"
