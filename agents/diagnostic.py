@@ -1,0 +1,564 @@
+"""The diagnostic agent: it watches the representations, the sensors behind them and the perception processes.
+
+Seed 001, section 4: the diagnostic agent "oversees executions processing
+algorithms of perception", "takes into account the processing time ... and
+the cost", "examines new events ... a new danger or opportunities", checks
+"the lighting conditions, the consistency between the movement of the robot
+and the temporal coherence" of a camera, and can "invalidate representations
+due to faulty sensors". It runs on the slow loop (2 Hz by default).
+
+**Input.** Every representation on ``rep/**`` and every raw sample on
+``sensor/<name>`` for the sensors in ``sensors`` land in one bounded inbox
+(drop-oldest, counted); the slow step drains it, so all the work is done in
+the slow loop and nothing is added to the publishers' fast path. Also read:
+``behaviour/prediction/**``, ``process/**``, ``behaviour/active`` and the
+perception processes' own error events (``sensor.implausible``,
+``sensor.out_of_range``).
+
+**Checks** (``agents/diagnostic_checks.py``), following
+``shared/reference/diagnostics.md``:
+
+- per stream: timeout on ``timeout_periods`` x the learned (median) or
+  configured period; stuck value (PX4: unchanged for N samples); spike gate
+  on a line fitted to the last accepted samples (EKF2-style innovation gate,
+  rejected samples never enter the prediction); arrival latency; a CUSUM on
+  the normalised innovation of the stream alone;
+- across sensors: depth rate against the DVL heave projected into NED with
+  the attitude (CUSUM on the residual, which is what catches a slow drift:
+  a single-stream predictor follows a ramp); odometry yaw rate against the
+  gyro; camera lighting, contrast and temporal coherence (from
+  ``hull_edges``, or from the raw frame while there is none); DVL bottom lock;
+- internal coupling: each ``Prediction`` against what is perceived at t_for;
+- resources: the declared loads of the processes against ``load_budget``;
+  processes whose kinds no active behaviour needs are inhibited
+  (``control/<agent>``) and activated again when needed;
+- dangers: ``danger.leak`` from ``sensor/leak`` (latched, as ArduSub latches
+  its failsafes; corroborated by the housing pressure), ``danger.low_battery``
+  from ``sensor/battery``. There is no ``danger.adhesion``: no sensor or
+  representation of the Searazor gives its adhesion (only the truth does).
+
+**Verdicts.** Every fault condition is an :class:`Alarm` with persistence
+(raise after ``on`` s, clear after ``restore_after`` s) and flap damping
+(each raise within 60 s doubles the clearing window, up to 60 s), so one
+glitch raises nothing and a flapping sensor does not flap the vehicle.
+
+- *Full evidence* (a raised alarm) invalidates the representations it is
+  about (``reps.invalidate(kind=, source=)``, by kind alone when nothing yet
+  produces from the faulty sensor) with a warning event; they are restored
+  when every alarm on them has cleared.
+- *Partial evidence* never invalidates. It lowers a per-stream **trust**
+  factor in [0, 1]: 1 - the rejected fraction of the last 100 samples (PX4's
+  error density), lowered further by a CUSUM's fraction of its threshold and
+  by the producer's own error events. The database has no "lower
+  confidence" operation, so trust travels in ``diagnostic.trust`` events
+  (info, when it moves by ``trust_step``); a consumer multiplies a
+  representation's confidence by it. A single rejected spike is an info
+  ``sensor.spike`` event: it is rejected, nothing fails safe.
+
+No opportunity events are raised yet: nothing in the sensor set announces
+one that a behaviour could use.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Any, Callable
+
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator
+
+from eaauvs import Agent, Params
+from eaauvs.messages import ActiveBehaviours, Control, Event, Prediction, ProcessReport, Representation
+from eaauvs.sensor_messages import BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample
+
+from .diagnostic_checks import (PRODUCES, REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck, Coupling,
+                                Resources, StreamMonitor, StreamPolicy, Target, VerticalCheck, YawRateCheck, extract,
+                                interpolate)
+
+__all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES"]
+
+# the perception processes' own error signals (seed 001: "error signals issued by collection process")
+ERROR_EVENTS = ("sensor.implausible", "sensor.out_of_range", "sensor.undecodable", "perception.rejected")
+REP_PREFERRED_FOR = 1.0  # s: a raw sensor stands in for a representation silent this long
+FRAME_STEP = 4  # pixels: the frame fallback reads every 4th row and column
+MAX_PENDING_PREDICTIONS = 1024
+
+
+class DiagnosticParams(Params):
+    streams: dict[str, StreamPolicy] = Field(default_factory=dict, description="per representation kind, merged "
+                                             "onto the built-in policies (REP_POLICIES); unknown kinds: timeout only")
+    sensors: dict[str, StreamPolicy] = Field(default_factory=dict, description="per raw sensor, merged onto "
+                                             "SENSOR_POLICIES")
+    watch_sensors: list[str] = Field(default_factory=lambda: list(SENSOR_MODELS),
+                                     description="raw sensors watched on sensor/<name>")
+    produces: dict[str, list[str]] = Field(default_factory=lambda: {k: list(v) for k, v in PRODUCES.items()},
+                                           description="sensor -> representation kinds a fault of it invalidates")
+    max_pitch_deg: float = Field(80.0, gt=0.0, lt=90.0, description="deg; beyond it the heading is not gated")
+    inbox: PositiveInt = Field(20000, description="samples buffered between slow steps (drop-oldest)")
+    max_streams: PositiveInt = Field(256, description="streams monitored at most")
+    flap_window: PositiveFloat = Field(60.0, description="s; each raise within it doubles the clearing window")
+    max_restore_after: PositiveFloat = Field(60.0, description="s; the longest clearing window")
+    trust_step: PositiveFloat = Field(0.2, le=1.0, description="a trust change this large is published")
+    # depth rate vs DVL heave
+    drift_window: PositiveFloat = Field(4.0, description="s over which depth rate and DVL heave are compared")
+    drift_allowance: PositiveFloat = Field(0.008, description="m/s of residual the CUSUM ignores")
+    drift_threshold: PositiveFloat = Field(0.1, description="m of unexplained depth change that is a drift")
+    drift_min_depth: NonNegativeFloat = Field(0.5, description="m; shallower, the pressure depth clamps at 0")
+    # odometry yaw rate vs gyro
+    yaw_window: PositiveFloat = Field(2.0, description="s")
+    yaw_allowance: PositiveFloat = Field(0.05, description="rad/s")
+    yaw_threshold: PositiveFloat = Field(0.5, description="rad of unexplained turn")
+    # DVL
+    lock_persist: NonNegativeFloat = Field(0.5, description="s without bottom lock before dvl.no_bottom_lock")
+    # camera
+    full_scale_dn: PositiveFloat = Field(255.0, description="full scale of the frame and of hull_edges brightness")
+    dark_level: float = Field(0.08, gt=0.0, lt=1.0, description="mean level (fraction of full scale) below which "
+                              "the image is dark")
+    min_contrast: float = Field(0.03, gt=0.0, lt=1.0, description="raw frame: standard deviation (fraction of "
+                                "full scale) below which contrast is too low")
+    min_edge_contrast: PositiveFloat = Field(0.01, description="hull_edges: edge contrast (1/px) below which "
+                                             "contrast is too low (camera-edges halves confidence at 0.04)")
+    min_coherence: float = Field(0.3, ge=0.0, le=1.0, description="hull_edges coherence below which it is "
+                                 "inconsistent")
+    coherence_max_turn_rate: PositiveFloat = Field(0.3, description="rad/s; turning faster explains incoherence")
+    dark_persist: NonNegativeFloat = Field(0.25, description="s of dark frames before camera.dark")
+    contrast_persist: NonNegativeFloat = Field(2.0, description="s")
+    coherence_persist: NonNegativeFloat = Field(1.0, description="s")
+    # dangers
+    leak_persist: NonNegativeFloat = Field(1.5, description="s of 'detected' before danger.leak (latched)")
+    leak_corroboration_pa: PositiveFloat = Field(300.0, description="housing pressure rise that confirms a leak "
+                                                 "(60 sigma of the housing sensor; 0.015 l of water in 5 l of air)")
+    low_battery_soc: float = Field(0.25, ge=0.0, le=1.0)
+    critical_battery_soc: float = Field(0.1, ge=0.0, le=1.0)
+    battery_persist: NonNegativeFloat = Field(5.0, description="s")
+    # internal coupling
+    coupling_on: NonNegativeFloat = Field(1.0, description="s of abnormal residuals before behaviour.abnormal")
+    coupling_off: PositiveFloat = Field(2.0, description="s of normal residuals before behaviour.normal")
+    prediction_max_wait: PositiveFloat = Field(2.0, description="s after t_for to wait for a perception")
+    # resources
+    load_budget: PositiveFloat = Field(0.8, description="declared load of the active processes, cores")
+    overload_persist: NonNegativeFloat = Field(3.0, description="s")
+    keep_kinds: list[str] = Field(default_factory=lambda: ["depth"], description="kinds never inhibited "
+                                  "(the safety envelope needs depth)")
+    inhibit_after: NonNegativeFloat = Field(2.0, description="s a process is unneeded before it is inhibited")
+
+    @field_validator("watch_sensors")
+    @classmethod
+    def _known_sensors(cls, v: list[str]) -> list[str]:
+        unknown = [name for name in v if name not in SENSOR_MODELS]
+        if unknown:
+            raise ValueError(f"unknown sensor {', '.join(unknown)}; known: {', '.join(SENSOR_MODELS)}")
+        return v
+
+
+def _merge(builtin: StreamPolicy | None, user: StreamPolicy | None) -> StreamPolicy:
+    base = builtin or StreamPolicy()
+    if user is None:
+        return base
+    return base.model_copy(update={k: getattr(user, k) for k in user.model_fields_set})
+
+
+class Diagnostic(Agent):
+    """Watches representations, sensors and processes; invalidates, restores, inhibits and reports."""
+
+    Params = DiagnosticParams
+    loop = "slow"
+    overrun = "skip"
+
+    async def setup(self) -> None:
+        ctx = self.ctx
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        self.dt = ctx.period or 0.5
+        self.inbox: deque[tuple[float, Any]] = deque(maxlen=p.inbox)
+        self.dropped = self.dropped_reported = 0
+        self.alarms: list[Alarm] = []
+        self.reasons: dict[Target, set[str]] = {}
+        self.invalid: set[Target] = set()
+        self.reps: dict[tuple[str, str], StreamMonitor] = {}
+        self.raw: dict[str, StreamMonitor] = {}
+        self.seen_rep: dict[str, float] = {}
+        self.trust_published: dict[tuple[str, str], float] = {}
+        self.errors: dict[str, deque[float]] = {}
+        self.spike_reported: dict[str, float] = {}
+        # cross-check series, fed in time order
+        self.attitude: tuple[float, float, float] | None = None  # t, phi, theta
+        self.heave: deque[tuple[float, float]] = deque(maxlen=400)
+        self.gyro_r: deque[tuple[float, float]] = deque(maxlen=1000)
+        self.yaw: dict[str, deque[tuple[float, float]]] = {}
+        self.vertical: dict[str, tuple[VerticalCheck, Alarm]] = {}
+        self.yaw_checks: dict[str, tuple[YawRateCheck, Alarm]] = {}
+        self.lock = self._alarm("dvl.no_bottom_lock", "dvl", p.lock_persist, 5.0, targets=self._sensor_targets("dvl"))
+        self.camera = CameraCheck(p.dark_level, p.min_coherence)
+        self.frames: deque[CameraFrame] = deque(maxlen=10)
+        self.dark = self._alarm("camera.dark", "camera", p.dark_persist, 5.0, targets=self._sensor_targets("camera"))
+        self.low_contrast = self._alarm("camera.low_contrast", "camera", p.contrast_persist, 5.0)
+        self.incoherent = self._alarm("sensor.inconsistent", "camera coherence", p.coherence_persist, 5.0,
+                                      targets=self._sensor_targets("camera"))
+        self.leak = self._alarm("danger.leak", "leak detector", p.leak_persist, math.inf, severity="critical",
+                                clear_event="")
+        self.low_battery = self._alarm("danger.low_battery", "battery", p.battery_persist, 30.0)
+        self.critical_battery = self._alarm("danger.low_battery", "battery (critical)", p.battery_persist, 30.0,
+                                            severity="error")
+        self.housing_baseline: list[float] = []
+        self.housing_pressure: float | None = None
+        self.predictions: list[Prediction] = []
+        self.couplings: dict[str, Coupling] = {}
+        self.resources = Resources()
+        self.overload = self._alarm("resources.overload", "perception load", p.overload_persist, 5.0,
+                                    clear_event="resources.nominal")
+        for name in p.watch_sensors:
+            model = SENSOR_MODELS[name]
+            self.raw[name] = StreamMonitor(f"sensor {name}", _merge(SENSOR_POLICIES.get(name), p.sensors.get(name)),
+                                           self._alarm, self._sensor_targets(name))
+            ctx.subscribe(f"sensor/{name}", model, callback=self._enqueue)
+        ctx.subscribe("rep/**", Representation, callback=self._enqueue)
+        ctx.subscribe("behaviour/prediction/**", Prediction, callback=self._enqueue)
+        ctx.subscribe("process/**", ProcessReport, callback=self._enqueue)
+        ctx.subscribe("behaviour/active", ActiveBehaviours, callback=self._enqueue)
+        ctx.subscribe("event/sensor", Event, callback=self._enqueue)
+        ctx.subscribe("event/perception", Event, callback=self._enqueue)
+
+    # -- plumbing -----------------------------------------------------------
+
+    def _enqueue(self, key: str, msg: Any) -> None:
+        inbox = self.inbox
+        if len(inbox) == inbox.maxlen:
+            self.dropped += 1
+        inbox.append((self.ctx.now(), msg))
+
+    def _alarm(self, event: str, subject: str, on: float, off: float, **kw: Any) -> Alarm:
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        alarm = Alarm(event, subject, on, off, flap_window=p.flap_window, max_off=max(off, p.max_restore_after)
+                      if math.isfinite(off) else off, **kw)
+        self.alarms.append(alarm)
+        return alarm
+
+    def _sensor_targets(self, sensor: str) -> Callable[[], tuple[Target, ...]]:
+        def resolve() -> tuple[Target, ...]:
+            kinds = self.params.produces.get(sensor, [])  # type: ignore[attr-defined]
+            found = tuple((k, s) for k in kinds for s in self.ctx.reps.sources(k))
+            return found or tuple((k, None) for k in kinds)
+        return resolve
+
+    def _singular(self) -> bool:
+        """Near theta = +-90 deg (a crawler on a wall) the heading is not unique: it is not spike-gated."""
+        limit = math.radians(self.params.max_pitch_deg)  # type: ignore[attr-defined]
+        return self.attitude is not None and abs(self.attitude[2]) > limit
+
+    def _prefer_rep(self, kind: str, now: float) -> bool:
+        return now - self.seen_rep.get(kind, -math.inf) < REP_PREFERRED_FOR
+
+    # -- the slow step ------------------------------------------------------
+
+    def step(self) -> None:
+        ctx = self.ctx
+        now = ctx.now()
+        items = list(self.inbox)
+        self.inbox.clear()
+        for arrival, msg in items:
+            if isinstance(msg, Representation):
+                self._on_rep(arrival, msg)
+            elif isinstance(msg, Prediction):
+                if len(self.predictions) < MAX_PENDING_PREDICTIONS:
+                    self.predictions.append(msg)
+            elif isinstance(msg, ProcessReport):
+                self.resources.reports[msg.agent] = msg
+            elif isinstance(msg, ActiveBehaviours):
+                self.resources.behaviours = msg
+            elif isinstance(msg, Event):
+                if msg.kind in ERROR_EVENTS and msg.source != ctx.name:
+                    self.errors.setdefault(msg.source, deque(maxlen=50)).append(msg.t)
+            else:
+                self._on_sample(arrival, msg)
+        if self.dropped > self.dropped_reported:
+            ctx.event("diagnostic.overflow", f"{self.dropped - self.dropped_reported} samples were dropped from "
+                      f"the diagnostic's inbox since the last step (it holds {self.inbox.maxlen})", "warning",
+                      dropped=self.dropped)
+            self.dropped_reported = self.dropped
+        for source, mon in self.reps.items():
+            mon.tick(now, self.resources.suspended(source[1]))
+        for mon in self.raw.values():
+            mon.tick(now, False)
+        self._cross_checks(now)
+        self._camera_frames(now)
+        self._coupling(now)
+        self._resources(now)
+        self._reconcile(now)
+        self._trust(now)
+
+    # -- samples ------------------------------------------------------------
+
+    def _on_rep(self, arrival: float, rep: Representation) -> None:
+        ident = (rep.kind, rep.source)
+        mon = self.reps.get(ident)
+        if mon is None:
+            if len(self.reps) >= self.params.max_streams:  # type: ignore[attr-defined]
+                return
+            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            mon = self.reps[ident] = StreamMonitor(f"{rep.kind}/{rep.source}",
+                                                   _merge(REP_POLICIES.get(rep.kind), p.streams.get(rep.kind)),
+                                                   self._alarm, lambda ident=ident: (ident,))
+        read = mon.read
+        t = rep.context.stamp
+        gated = not (rep.kind == "heading" and self._singular())
+        mon.feed(t, arrival, read(rep.value) if read is not None and rep.valid else None, gated)
+        self._spike_note(mon)
+        self.seen_rep[rep.kind] = arrival
+        kind, value = rep.kind, rep.value
+        if kind == "attitude":
+            phi, theta, r = extract(value, "phi"), extract(value, "theta"), extract(value, "r")
+            if phi is not None and theta is not None:
+                self.attitude = (t, phi, theta)
+            if r is not None:
+                self.gyro_r.append((t, r))
+        elif kind == "velocity":
+            self.lock.update(t, not rep.valid and "lock" in rep.reason)  # velocity-from-dvl: "no bottom lock"
+            u, v, w = (extract(value, k) for k in "uvw")
+            if rep.valid and u is not None and v is not None and w is not None:
+                self._heave(t, u, v, w)
+        elif kind == "odometry":
+            yaw_rate = extract(value, "yaw_rate")
+            if yaw_rate is not None:
+                self.yaw.setdefault(rep.source, deque(maxlen=500)).append((t, yaw_rate))
+        elif kind == "hull_edges":
+            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            b = extract(value, "brightness")
+            self._camera(t, None if b is None else b / p.full_scale_dn, extract(value, "contrast"),
+                         p.min_edge_contrast, extract(value, "coherence"))
+
+    def _on_sample(self, arrival: float, msg: Any) -> None:
+        name = _SENSOR_OF.get(type(msg))
+        mon = self.raw.get(name) if name else None
+        if mon is None:
+            return
+        read = mon.read
+        mon.feed(msg.t, arrival, read(msg) if read is not None else None)
+        self._spike_note(mon)
+        t = msg.t
+        if isinstance(msg, ImuSample):
+            if not self._prefer_rep("attitude", arrival):
+                self.attitude = (t, msg.attitude[0], msg.attitude[1])
+                self.gyro_r.append((t, msg.angular_rate[2]))
+        elif isinstance(msg, DvlSample):
+            if not self._prefer_rep("velocity", arrival):
+                self.lock.update(t, not msg.bottom_lock)
+                if msg.velocity is not None:
+                    self._heave(t, *msg.velocity)
+        elif isinstance(msg, CameraFrame):
+            if not self._prefer_rep("hull_edges", arrival):
+                self.frames.append(msg)
+        elif isinstance(msg, LeakSample):
+            corroborated = self._housing_rise() >= self.params.leak_corroboration_pa  # type: ignore[attr-defined]
+            self.leak.detail = {"probe_voltage": msg.probe_voltage, "corroborated": corroborated,
+                                "housing_rise_pa": self._housing_rise()}
+            self.leak.update(t, msg.detected)
+        elif isinstance(msg, InternalPressureSample):
+            if len(self.housing_baseline) < 5:
+                self.housing_baseline.append(msg.pressure)
+            self.housing_pressure = msg.pressure
+        elif isinstance(msg, BatterySample):
+            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            self.low_battery.detail = self.critical_battery.detail = {"soc": msg.soc, "voltage": msg.voltage}
+            self.low_battery.update(t, msg.soc < p.low_battery_soc)
+            self.critical_battery.update(t, msg.soc < p.critical_battery_soc)
+
+    def _housing_rise(self) -> float:
+        if not self.housing_baseline or self.housing_pressure is None:
+            return 0.0
+        return self.housing_pressure - sum(self.housing_baseline) / len(self.housing_baseline)
+
+    def _heave(self, t: float, u: float, v: float, w: float) -> None:
+        """w_NED = -sin(theta) u + cos(theta) sin(phi) v + cos(theta) cos(phi) w (Fossen 2021, eq. 2.18)."""
+        if self.attitude is None:
+            return
+        _, phi, theta = self.attitude
+        ct = math.cos(theta)
+        self.heave.append((t, -math.sin(theta) * u + ct * math.sin(phi) * v + ct * math.cos(phi) * w))
+
+    def _spike_note(self, mon: StreamMonitor) -> None:
+        """A single rejected sample: an info event (at most one a second per stream); rejected, nothing fails safe."""
+        spike = mon.pending_spike
+        if spike is None:
+            return
+        mon.pending_spike = None
+        now = self.ctx.now()
+        if now - self.spike_reported.get(mon.name, -math.inf) < 1.0 or mon.alarms["spike"].active:
+            return
+        self.spike_reported[mon.name] = now
+        t, value, ratio = spike
+        self.ctx.event("sensor.spike", f"{mon.name}: rejected a sample at t={t:.2f} s ({ratio:.1f} x the gate)",
+                       "info", stream=mon.name, sample_t=t, value=value, test_ratio=ratio, rejected=True)
+
+    # -- cross-checks -------------------------------------------------------
+
+    def _cross_checks(self, now: float) -> None:
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        t0 = now - p.drift_window
+        heave = [(t, v) for t, v in self.heave if t >= t0]
+        for (kind, source), mon in self.reps.items():
+            if kind != "depth":
+                continue
+            entry = self.vertical.get(source)
+            if entry is None:
+                check = VerticalCheck(p.drift_window, p.drift_allowance, p.drift_threshold, p.drift_min_depth, self.dt)
+                ident = (kind, source)
+                entry = self.vertical[source] = (check, self._alarm("sensor.drift", f"depth/{source} vs DVL heave",
+                                                                     0.0, mon.policy.restore_after,
+                                                                     targets=lambda ident=ident: (ident,)))
+            check, alarm = entry
+            if any(a.active for a in mon.alarms.values()):
+                continue  # a stuck or silent depth would look like a drift too; it is reported as what it is
+            check.tick(mon.window(t0, now), heave)
+            alarm.detail = {"residual_m_s": check.residual, "cusum_m": max(check.cusum.high, check.cusum.low)}
+            alarm.update(now, check.condition)
+        t1 = now - p.yaw_window
+        gyro = [(t, v) for t, v in self.gyro_r if t >= t1]
+        for source, series in self.yaw.items():
+            yentry = self.yaw_checks.get(source)
+            if yentry is None:
+                ident = ("odometry", source)
+                yentry = self.yaw_checks[source] = (
+                    YawRateCheck(p.yaw_window, p.yaw_allowance, p.yaw_threshold, self.dt),
+                    self._alarm("sensor.inconsistent", f"odometry/{source} yaw rate vs gyro", 0.0, 5.0,
+                                targets=lambda ident=ident: (ident,)))
+            ycheck, yalarm = yentry
+            ycheck.tick([(t, v) for t, v in series if t >= t1], gyro)
+            yalarm.detail = {"residual_rad_s": ycheck.residual}
+            yalarm.update(now, ycheck.condition)
+
+    def _camera(self, t: float, brightness: float | None, contrast: float | None, min_contrast: float,
+                coherence: float | None) -> None:
+        dark, low, incoherent = self.camera.feed(brightness, contrast, min_contrast, coherence)
+        turning = self.gyro_r and abs(self.gyro_r[-1][1]) > self.params.coherence_max_turn_rate  # type: ignore
+        detail = {"brightness": brightness, "contrast": contrast, "coherence": coherence}
+        self.dark.detail = self.low_contrast.detail = self.incoherent.detail = detail
+        self.dark.update(t, dark)
+        self.low_contrast.update(t, low)
+        self.incoherent.update(t, incoherent and not turning)
+
+    def _camera_frames(self, now: float) -> None:
+        """The raw-frame fallback: mean and spread of a subsampled image, while no hull_edges arrives."""
+        while self.frames:
+            frame = self.frames.popleft()
+            try:
+                img = frame.decode()[::FRAME_STEP, ::FRAME_STEP]
+            except ValueError:
+                self._camera(frame.t, 0.0, 0.0, 1.0, None)  # an undecodable frame shows nothing
+                continue
+            scale = self.params.full_scale_dn  # type: ignore[attr-defined]
+            self._camera(frame.t, float(img.mean()) / scale, float(img.std()) / scale,
+                         self.params.min_contrast, None)  # type: ignore[attr-defined]
+
+    # -- internal coupling --------------------------------------------------
+
+    def _coupling(self, now: float) -> None:
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        keep: list[Prediction] = []
+        for pred in self.predictions:
+            if pred.t_for > now:
+                keep.append(pred)
+                continue
+            policy = _merge(REP_POLICIES.get(pred.kind), p.streams.get(pred.kind))
+            reps = self.ctx.reps.window(pred.kind, pred.t_for - 1.0, now)
+            samples = [(r.stamp, v) for r in reps if r.valid
+                       for v in (extract(r.value, pred.field),) if v is not None]
+            value = interpolate(samples, pred.t_for, policy.angular)
+            coupling = self.couplings.get(pred.behaviour)
+            if coupling is None:
+                coupling = self.couplings[pred.behaviour] = Coupling(pred.behaviour, self._alarm(
+                    "behaviour.abnormal", f"behaviour {pred.behaviour}", p.coupling_on, p.coupling_off,
+                    clear_event="behaviour.normal"))
+            if value is None:
+                if now - pred.t_for <= p.prediction_max_wait:
+                    keep.append(pred)
+                else:
+                    coupling.unverifiable += 1
+                continue
+            residual = math.remainder(value - pred.value, math.tau) if policy.angular else value - pred.value
+            coupling.judge(pred.t_for, residual, pred.tolerance)
+        self.predictions = keep
+
+    # -- resources ----------------------------------------------------------
+
+    def _resources(self, now: float) -> None:
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        load, loads = self.resources.load(now)
+        self.overload.detail = {"load": load, "budget": p.load_budget, "loads": loads}  # type: ignore[dict-item]
+        self.overload.update(now, load > p.load_budget)
+        for agent, action, why in self.resources.decide(now, p.keep_kinds, p.inhibit_after):
+            self.ctx.publish(f"control/{agent}", Control(t=now, agent=agent, action=action, reason=why,
+                                                         by=self.ctx.name))
+
+    # -- verdicts -----------------------------------------------------------
+
+    def _reconcile(self, now: float) -> None:
+        ctx = self.ctx
+        touched: set[Target] = set()
+        for alarm in self.alarms:
+            if alarm.active == alarm.reported:
+                continue
+            reason = f"{alarm.event}: {alarm.subject}"
+            data = {k: _json(v) for k, v in alarm.detail.items()}
+            if alarm.active:
+                alarm.reported = True
+                alarm.bound = alarm.targets()
+                first = alarm.raised_at if alarm.raised_at is not None else now
+                ctx.event(alarm.event, f"{alarm.subject}: {alarm.event.split('.', 1)[1].replace('_', ' ')}",
+                          alarm.severity, subject=alarm.subject, first_seen=first, latency=now - first,
+                          targets=[f"{k}/{s or '*'}" for k, s in alarm.bound], **data)  # type: ignore[arg-type]
+                for target in alarm.bound:
+                    self.reasons.setdefault(target, set()).add(reason)
+                    touched.add(target)
+            else:
+                alarm.reported = False
+                if alarm.clear_event:
+                    ctx.event(alarm.clear_event, f"{alarm.subject}: {alarm.event} cleared after "
+                              f"{alarm.persistence.off:g} s without it", alarm.clear_severity, subject=alarm.subject,
+                              fault=alarm.event, window=alarm.persistence.off, **data)  # type: ignore[arg-type]
+                for target in alarm.bound:
+                    self.reasons.get(target, set()).discard(reason)
+                    touched.add(target)
+                alarm.bound = ()
+        for target in sorted(touched, key=lambda x: (x[0], x[1] or "")):
+            kind, source = target
+            reasons = self.reasons.get(target)
+            if reasons and target not in self.invalid:
+                self.invalid.add(target)
+                ctx.reps.invalidate(kind=kind, source=source, reason="; ".join(sorted(reasons)), by=ctx.name)
+            elif not reasons and target in self.invalid:
+                self.invalid.discard(target)
+                ctx.reps.restore(kind=kind, source=source, reason="every fault cleared", by=ctx.name)
+                if source is not None:
+                    self.trust_published[(kind, source)] = 1.0
+
+    def _trust(self, now: float) -> None:
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        for (kind, source), mon in self.reps.items():
+            ident = (kind, source)
+            if ident in self.invalid or (kind, None) in self.invalid:
+                continue
+            trust = mon.trust()
+            entry = self.vertical.get(source) if kind == "depth" else None
+            if entry is not None:
+                trust = min(trust, 1.0 - 0.5 * entry[0].fraction())
+            errors = self.errors.get(source)
+            if errors:
+                trust = min(trust, 1.0 - min(1.0, sum(1 for t in errors if now - t <= 10.0) / 10.0))
+            if kind == "hull_edges" and self.low_contrast.active:
+                trust = min(trust, 0.5)
+            last = self.trust_published.get(ident, 1.0)
+            if abs(trust - last) >= p.trust_step or (trust == 1.0 and last < 1.0):
+                self.trust_published[ident] = trust
+                self.ctx.event("diagnostic.trust", f"{kind}/{source}: trust {trust:.2f}", "info",
+                               stream=f"{kind}/{source}", trust=round(trust, 3))
+
+
+_SENSOR_OF: dict[type, str] = {model: name for name, model in SENSOR_MODELS.items()}
+
+
+def _json(v: Any) -> Any:
+    if isinstance(v, float):
+        return v if math.isfinite(v) else None
+    if isinstance(v, dict):
+        return {str(k): _json(x) for k, x in v.items()}
+    return v

@@ -1,0 +1,543 @@
+"""The checks of the diagnostic agent, each a small object fed with samples and ticked by the slow loop.
+
+- :class:`Alarm`: one fault condition of one subject, debounced by a
+  :class:`~eaauvs.diagnostics.Persistence` (raise after ``on`` s, clear after
+  ``off`` s), with DUNE-style flap damping: every raise within
+  ``flap_window`` doubles the clearing window, up to ``max_off``.
+- :class:`StreamMonitor`: one stream (a representation (kind, source) or a
+  raw sensor): timeout on the learned or configured period, stuck value,
+  spike gate on a line fitted to the recent accepted samples, arrival
+  latency, and a CUSUM on the normalised innovation (partial evidence only).
+- :class:`VerticalCheck`: depth rate against the DVL velocity projected into
+  NED with the attitude, CUSUM on the residual integrated over time (m).
+- :class:`YawRateCheck`: odometry yaw rate against the gyro's r.
+- :class:`CameraCheck`: lighting, contrast and temporal coherence, from
+  ``hull_edges`` or, without it, from the raw frames.
+- :class:`Coupling`: a behaviour's predictions against what is perceived.
+- :class:`Resources`: the processes' reports and which of them to inhibit or activate.
+
+Nothing here publishes: the agent (``agents/diagnostic.py``) turns alarm
+transitions into events, invalidations and restorations.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from functools import lru_cache
+from typing import Any, Callable, Iterable
+
+from pydantic import Field, NonNegativeInt, PositiveFloat
+
+from eaauvs import Message, Params
+from eaauvs.diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
+from eaauvs.messages import ActiveBehaviours, ProcessReport
+from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample,
+                                    InternalPressureSample, LeakSample, PressureSample, SonarSample)
+
+__all__ = ["Alarm", "StreamPolicy", "StreamMonitor", "VerticalCheck", "YawRateCheck", "CameraCheck", "Coupling",
+           "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
+           "interpolate", "Target"]
+
+Target = tuple[str, "str | None"]  # (kind, source); source None names every source of the kind
+INTERVALS_KEPT = 16  # inter-arrival intervals behind the learned period (median)
+MIN_INTERVALS = 3  # before this many, a stream without a configured rate has no timeout
+ACCEPTED_KEPT = 400  # accepted samples kept per stream for the cross-checks
+DENSITY_SAMPLES = 100  # PX4 DataValidator's error-density window
+
+
+class StreamPolicy(Params):
+    """How one kind of stream is checked. In a mission, give only the fields to change."""
+
+    field: str | None = Field(None, description="the value checked for stuck and spike ('attitude.2' indexes a "
+                                                "tuple); none: timeout and latency only")
+    angular: bool = Field(False, description="the field is an angle: innovations wrap to [-pi, pi]")
+    rate_hz: PositiveFloat | None = Field(None, description="expected rate; none: learned (median interval)")
+    timeout_periods: PositiveFloat = Field(5.0, description="timeout = this many periods")
+    min_timeout: PositiveFloat = Field(0.25, description="s; floor of the timeout (scheduling jitter)")
+    stuck_samples: NonNegativeInt = Field(8, description="unchanged samples that make a value stuck; 0: off")
+    stuck_duration: float = Field(0.7, ge=0.0, description="s the value must also be unchanged")
+    stuck_epsilon: float = Field(1e-9, ge=0.0, description="a change at most this large is no change")
+    spike_sigma_floor: PositiveFloat | None = Field(None, description="smallest innovation sigma, field units; "
+                                                    "none: no spike gate")
+    spike_gate: PositiveFloat = Field(6.0, description="sigmas; a larger innovation rejects the sample")
+    spike_repeat: int = Field(3, ge=2, description="rejections within spike_window that make a fault")
+    spike_window: PositiveFloat = Field(2.0, description="s")
+    predict_samples: int = Field(5, ge=2, le=50, description="accepted samples the prediction line is fitted to")
+    reseed_after: int = Field(10, ge=2, description="consecutive rejections after which the new level is accepted")
+    warmup_samples: NonNegativeInt = Field(10, description="first predicted samples accepted unjudged, teaching "
+                                           "the gate the stream's innovation sigma")
+    innovation_k: PositiveFloat = Field(1.5, description="CUSUM allowance on the normalised innovation (sigmas)")
+    innovation_h: PositiveFloat = Field(40.0, description="CUSUM threshold (sigmas); lowers trust only")
+    max_latency: PositiveFloat = Field(1.0, description="s from acquisition to arrival; later is 'delayed'")
+    latency_persist: float = Field(1.0, ge=0.0, description="s of late samples before 'delayed'")
+    restore_after: PositiveFloat = Field(5.0, description="s without the fault before the stream is trusted again")
+
+
+SENSOR_MODELS: dict[str, type[Message]] = {
+    "pressure": PressureSample, "imu": ImuSample, "dvl": DvlSample, "sonar": SonarSample,
+    "encoders": EncoderSample, "battery": BatterySample, "leak": LeakSample,
+    "internal_pressure": InternalPressureSample, "camera": CameraFrame,
+}
+# Built-in policies, per representation kind and per raw sensor. A mission gives only what it changes.
+REP_POLICIES: dict[str, StreamPolicy] = {
+    "depth": StreamPolicy(field="depth", spike_sigma_floor=0.01),
+    "heading": StreamPolicy(field="heading", angular=True, spike_sigma_floor=0.01),
+    "attitude": StreamPolicy(field="theta", spike_sigma_floor=0.01),  # psi and phi are not unique at 90 deg
+    "altitude": StreamPolicy(field="altitude", spike_sigma_floor=0.2, spike_repeat=5, reseed_after=3),  # a cliff
+    # is a level shift: followed after 3 samples, before the 5 rejections that would make a fault
+    "velocity": StreamPolicy(field="u", spike_sigma_floor=0.02),
+    "odometry": StreamPolicy(field="speed", stuck_samples=0),  # at rest an odometer legitimately repeats
+    "hull_edges": StreamPolicy(field="contrast"),  # a frozen camera repeats it; brightness is rounded to 0.01 DN
+}
+SENSOR_POLICIES: dict[str, StreamPolicy] = {
+    "pressure": StreamPolicy(field="pressure", spike_sigma_floor=100.0),  # Pa: 1 cm of water
+    "imu": StreamPolicy(field="attitude.1", spike_sigma_floor=0.01),  # theta: psi and phi are not unique at 90 deg
+    "dvl": StreamPolicy(field="velocity.0", spike_sigma_floor=0.02),
+    "sonar": StreamPolicy(field="range"),  # ranges jump at edges: no spike gate
+    "encoders": StreamPolicy(field="left_speed"),
+    "battery": StreamPolicy(field="voltage"),  # not soc: it clips at 1.0 and repeats
+    "leak": StreamPolicy(field="probe_voltage"),
+    "internal_pressure": StreamPolicy(field="pressure"),
+    "camera": StreamPolicy(),
+}
+PRODUCES: dict[str, list[str]] = {
+    "pressure": ["depth"], "imu": ["attitude", "heading"], "dvl": ["velocity"], "sonar": ["altitude"],
+    "encoders": ["odometry"], "camera": ["hull_edges"],
+}
+
+
+def _number(v: Any) -> float | None:
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return None
+    f = float(v)
+    return f if math.isfinite(f) else None
+
+
+@lru_cache(maxsize=256)
+def getter(path: str) -> Callable[[Any], float | None]:
+    """A reader of ``path`` ('depth', 'attitude.2') of a dict value or a message: None when absent or not a number."""
+    parts = tuple(int(x) if x.isdigit() else x for x in path.split("."))
+    if len(parts) == 1 and isinstance(parts[0], str):
+        name = parts[0]
+
+        def one(obj: Any) -> float | None:
+            v = obj.get(name) if isinstance(obj, dict) else getattr(obj, name, None)
+            return v if type(v) is float and math.isfinite(v) else _number(v)
+        return one
+
+    def walk(obj: Any) -> float | None:
+        cur = obj
+        for part in parts:
+            if cur is None:
+                return None
+            if isinstance(part, int):
+                cur = cur[part] if isinstance(cur, (tuple, list)) and part < len(cur) else None
+            elif isinstance(cur, dict):
+                cur = cur.get(part)
+            else:
+                cur = getattr(cur, part, None)
+        return _number(cur)
+    return walk
+
+
+def extract(obj: Any, path: str) -> float | None:
+    """``path`` of ``obj`` (see :func:`getter`)."""
+    return getter(path)(obj)
+
+
+def slope(points: Iterable[tuple[float, float]]) -> tuple[float, int, float] | None:
+    """Least-squares slope of (t, v) points: (slope, count, span); None with fewer than 3 points."""
+    pts = list(points)
+    n = len(pts)
+    if n < 3:
+        return None
+    tm = sum(t for t, _ in pts) / n
+    vm = sum(v for _, v in pts) / n
+    stt = sum((t - tm) ** 2 for t, _ in pts)
+    if stt <= 0.0:
+        return None
+    return sum((t - tm) * (v - vm) for t, v in pts) / stt, n, pts[-1][0] - pts[0][0]
+
+
+@dataclass
+class Alarm:
+    """One fault condition of one subject, debounced and flap-damped."""
+
+    event: str  # the event kind on raising, e.g. 'sensor.stuck'
+    subject: str  # what it is about, for people: 'depth/depth-from-pressure', 'sensor pressure'
+    on: float
+    off: float
+    severity: str = "warning"
+    clear_event: str = "sensor.recovered"
+    clear_severity: str = "info"
+    targets: Callable[[], tuple[Target, ...]] = lambda: ()
+    flap_window: float = 60.0
+    max_off: float = 60.0
+    detail: dict[str, Any] = field(default_factory=dict)
+    reported: bool = False
+    raised_at: float | None = None  # when the condition was first seen, for the event's latency field
+    bound: tuple[Target, ...] = ()  # the targets resolved at raise time, released at clear time
+
+    def __post_init__(self) -> None:
+        self.persistence = Persistence(on=self.on, off=self.off)
+        self._raises: deque[float] = deque()
+        self._first_true: float | None = None
+
+    @property
+    def active(self) -> bool:
+        return self.persistence.active
+
+    def update(self, t: float, condition: bool) -> bool:
+        persistence = self.persistence
+        if not condition and not persistence.active and self._first_true is None:
+            return persistence.update(t, False)  # the common case: nothing pending, nothing raised
+        if condition and self._first_true is None:
+            self._first_true = t
+        elif not condition and not self.active:
+            self._first_true = None
+        was = self.persistence.active
+        now = self.persistence.update(t, condition)
+        if now and not was:
+            self.raised_at = self._first_true
+            raises = self._raises
+            while raises and t - raises[0] > self.flap_window:
+                raises.popleft()
+            raises.append(t)
+            self.persistence.off = min(self.max_off, self.off * 2 ** (len(raises) - 1))
+        elif was and not now:
+            self._first_true = None
+        return now
+
+
+class StreamMonitor:
+    """The per-stream checks: timeout, stuck, spike, latency, innovation CUSUM; and the accepted samples."""
+
+    def __init__(self, name: str, policy: StreamPolicy, make_alarm: Callable[..., Alarm],
+                 targets: Callable[[], tuple[Target, ...]]) -> None:
+        self.name = name
+        self.policy = p = policy
+        self.read = getter(p.field) if p.field else None
+        self.period: float | None = 1.0 / p.rate_hz if p.rate_hz else None
+        self.timeout = TimeoutDetector(timeout=math.inf)
+        self._intervals: deque[float] = deque(maxlen=INTERVALS_KEPT)
+        self._last_arrival: float | None = None
+        self.stuck = StuckDetector(epsilon=p.stuck_epsilon, samples=p.stuck_samples, duration=p.stuck_duration) \
+            if p.field and p.stuck_samples else None
+        self.gate = SpikeGate(gate=p.spike_gate, sigma_floor=p.spike_sigma_floor) \
+            if p.field and p.spike_sigma_floor else None
+        self.innovation = Cusum(k=p.innovation_k, h=p.innovation_h)
+        self.history: deque[tuple[float, float]] = deque(maxlen=p.predict_samples)
+        self.accepted: deque[tuple[float, float]] = deque(maxlen=ACCEPTED_KEPT)
+        self.rejections: deque[float] = deque()
+        self.outcomes: deque[bool] = deque(maxlen=DENSITY_SAMPLES)  # True for a rejected sample
+        self._consecutive: list[tuple[float, float]] = []
+        self._warm = 0
+        self.samples = 0
+        self.pending_spike: tuple[float, float, float] | None = None  # (t, value, ratio) of a single rejection
+        self.alarms = {
+            "timeout": make_alarm("sensor.timeout", name, 0.0, p.restore_after, targets=targets),
+            "stuck": make_alarm("sensor.stuck", name, 0.0, p.restore_after, targets=targets),
+            "spike": make_alarm("sensor.spike", name, 0.0, p.restore_after, targets=targets),
+            "delayed": make_alarm("sensor.delayed", name, p.latency_persist, p.restore_after, targets=targets),
+        }
+
+    # -- samples ------------------------------------------------------------
+
+    def feed(self, t: float, arrival: float, value: float | None, gated: bool = True) -> None:
+        """One sample acquired at ``t`` and received at ``arrival``; ``value`` is the checked field.
+
+        ``gated=False`` accepts the value without the spike gate (an angle at a singularity).
+        """
+        p = self.policy
+        last = self._last_arrival
+        if last is not None and arrival > last:
+            gap = arrival - last
+            if gap <= self.timeout.timeout:  # a dropout must not teach a slow rate
+                self._intervals.append(gap)
+            else:  # after a silence the old samples predict nothing
+                self.history.clear()
+                self._consecutive.clear()
+        self._last_arrival = arrival
+        self.timeout.sample(arrival)
+        self.samples += 1
+        if self.period is None and len(self._intervals) >= MIN_INTERVALS:
+            self._learn()
+        self.alarms["delayed"].update(arrival, arrival - t > p.max_latency)
+        if value is None:
+            return
+        if self.history and t - self.history[-1][0] > self.timeout.timeout:
+            self.history.clear()  # values resume after a silence (or a spell without them): start afresh
+            self._consecutive.clear()
+        if self.stuck is not None:
+            stuck = self.stuck.sample(t, value)
+            if not stuck and self.alarms["stuck"].active:  # the value moves again, from wherever it now is
+                self.history.clear()
+                self._consecutive.clear()
+            self.alarms["stuck"].update(t, stuck)
+        if self.gate is None or not gated:
+            self.accepted.append((t, value))
+            self.history.clear()
+            return
+        self._gate(t, value)
+
+    def _predict(self, t: float) -> float | None:
+        """The least-squares line through the accepted history, evaluated at t."""
+        h = self.history
+        n = len(h)
+        if n < 2:
+            return None
+        st = sv = 0.0
+        for x, v in h:
+            st += x
+            sv += v
+        tm, vm = st / n, sv / n
+        stt = stv = 0.0
+        for x, v in h:
+            dx = x - tm
+            stt += dx * dx
+            stv += dx * (v - vm)
+        return vm + (stv / stt) * (t - tm) if stt > 0.0 else h[-1][1]
+
+    def _gate(self, t: float, value: float) -> None:
+        p = self.policy
+        gate = self.gate
+        assert gate is not None
+        if self.history and p.angular:  # unwrap against the previous accepted angle
+            value = self.history[-1][1] + math.remainder(value - self.history[-1][1], math.tau)
+        predicted = self._predict(t)
+        if predicted is None:
+            self._accept(t, value)
+        elif self._warm < p.warmup_samples:  # learn the stream's innovation sigma before judging it
+            self._warm += 1
+            gate.test(innovation=value - predicted)
+            self._accept(t, value)
+        else:
+            innovation = value - predicted
+            sigma = max(gate.sigma_floor, math.sqrt(gate.variance)) if gate.variance else gate.sigma_floor
+            ok = gate.test(innovation)
+            self.outcomes.append(not ok)
+            if ok:
+                self.innovation.sample(max(-3.0 * p.spike_gate, min(3.0 * p.spike_gate, innovation / sigma)))
+                self._consecutive.clear()
+                self._accept(t, value)
+            else:
+                self.rejections.append(t)
+                self._consecutive.append((t, value))
+                self.pending_spike = (t, value, gate.ratio)
+                if len(self._consecutive) >= p.reseed_after:  # a level shift: follow the new level
+                    self.history.clear()
+                    for tv in self._consecutive[-p.predict_samples:]:
+                        self._accept(*tv)
+                    self._consecutive.clear()
+        while self.rejections and t - self.rejections[0] > p.spike_window:
+            self.rejections.popleft()
+        self.alarms["spike"].update(t, len(self.rejections) >= p.spike_repeat)
+
+    def _accept(self, t: float, value: float) -> None:
+        self.history.append((t, value))
+        self.accepted.append((t, value))
+
+    # -- the slow tick ------------------------------------------------------
+
+    def _learn(self) -> None:
+        p = self.policy
+        if p.rate_hz is None and len(self._intervals) >= MIN_INTERVALS:
+            self.period = sorted(self._intervals)[len(self._intervals) // 2]
+        if self.period is not None:
+            self.timeout.timeout = max(p.min_timeout, p.timeout_periods * self.period)
+
+    def tick(self, now: float, suspended: bool) -> None:
+        self._learn()
+        timed_out = not suspended and self.period is not None and self.timeout.timed_out(now)
+        self.alarms["timeout"].update(now, timed_out)
+        if suspended:
+            self._last_arrival = None  # a reactivated stream starts a fresh interval
+
+    def trust(self) -> float:
+        """1 - error density (PX4), lowered by half the innovation CUSUM's fraction of its threshold."""
+        density = sum(self.outcomes) / len(self.outcomes) if self.outcomes else 0.0
+        cusum = min(1.0, max(self.innovation.high, self.innovation.low) / self.innovation.h)
+        return max(0.0, min(1.0 - density, 1.0 - 0.5 * cusum))
+
+    def window(self, t0: float, t1: float) -> list[tuple[float, float]]:
+        return [(t, v) for t, v in self.accepted if t0 <= t <= t1]
+
+
+class VerticalCheck:
+    """Depth rate (slope of the accepted depth samples) against the DVL heave in NED.
+
+    w_NED = -sin(theta) u + cos(theta) sin(phi) v + cos(theta) cos(phi) w
+    (Fossen 2021, eq. 2.18, third row). The residual r = dz/dt - mean(w_NED)
+    over ``window`` s enters a two-sided CUSUM as r dt with allowance
+    ``allowance`` dt, so its threshold is metres of depth change that the
+    DVL does not explain. The CUSUM is clipped at twice the threshold, so a
+    fault that ends is forgotten in bounded time.
+    """
+
+    def __init__(self, window: float, allowance: float, threshold: float, min_depth: float, dt: float) -> None:
+        self.window = window
+        self.dt = dt
+        self.cusum = Cusum(k=allowance * dt, h=threshold)
+        self.min_depth = min_depth
+        self.residual: float | None = None
+        self.condition = False
+
+    def tick(self, depth: list[tuple[float, float]], heave: list[tuple[float, float]]) -> None:
+        self.residual = None
+        fit = slope(depth)
+        if fit is None or len(heave) < 3 or fit[2] < 0.75 * self.window or \
+                heave[-1][0] - heave[0][0] < 0.6 * self.window or min(v for _, v in depth) < self.min_depth:
+            return  # not enough of either, or at the surface where the pressure depth clamps at 0
+        self.residual = fit[0] - sum(v for _, v in heave) / len(heave)
+        self.condition = _clipped(self.cusum, self.residual * self.dt)
+
+    def fraction(self) -> float:
+        return min(1.0, max(self.cusum.high, self.cusum.low) / self.cusum.h)
+
+
+def _clipped(c: Cusum, residual: float) -> bool:
+    """One CUSUM step, then clip both sums at twice the threshold so a fault that ends clears in bounded time."""
+    c.sample(residual)
+    c.high, c.low = min(c.high, 2.0 * c.h), min(c.low, 2.0 * c.h)
+    return c.high > c.h or c.low > c.h
+
+
+class YawRateCheck:
+    """Odometry yaw rate against the gyro r: CUSUM on the mean residual times dt (rad of unexplained turn)."""
+
+    def __init__(self, window: float, allowance: float, threshold: float, dt: float) -> None:
+        self.window = window
+        self.dt = dt
+        self.cusum = Cusum(k=allowance * dt, h=threshold)
+        self.residual: float | None = None
+        self.condition = False
+
+    def tick(self, odometry: list[tuple[float, float]], gyro: list[tuple[float, float]]) -> None:
+        self.residual = None
+        if len(odometry) < 3 or len(gyro) < 3:
+            return
+        self.residual = sum(v for _, v in odometry) / len(odometry) - sum(v for _, v in gyro) / len(gyro)
+        self.condition = _clipped(self.cusum, self.residual * self.dt)
+
+    def fraction(self) -> float:
+        return min(1.0, max(self.cusum.high, self.cusum.low) / self.cusum.h)
+
+
+class CameraCheck:
+    """Lighting (mean level, a fraction of full scale), contrast and temporal coherence (0-1).
+
+    Fed per frame, from ``hull_edges`` (brightness in DN, edge contrast in
+    1/px, coherence) or from the raw frame (mean and standard deviation of a
+    subsampled image, fractions of full scale).
+    """
+
+    def __init__(self, dark_level: float, min_coherence: float) -> None:
+        self.dark_level = dark_level
+        self.min_coherence = min_coherence
+        self.brightness: float | None = None
+        self.contrast: float | None = None
+        self.coherence: float | None = None
+        self.frames = 0
+
+    def feed(self, brightness: float | None, contrast: float | None, min_contrast: float,
+             coherence: float | None) -> tuple[bool, bool, bool]:
+        """(dark, low contrast, incoherent) for this frame; ``contrast`` and ``min_contrast`` in one unit."""
+        self.frames += 1
+        self.brightness, self.contrast, self.coherence = brightness, contrast, coherence
+        dark = brightness is not None and brightness < self.dark_level
+        low = not dark and contrast is not None and contrast < min_contrast
+        incoherent = not dark and coherence is not None and coherence < self.min_coherence
+        return dark, low, incoherent
+
+
+@dataclass
+class Coupling:
+    """Internal coupling of one behaviour: its predictions against the perception at t_for."""
+
+    behaviour: str
+    alarm: Alarm
+    residuals: deque[float] = field(default_factory=lambda: deque(maxlen=20))
+    checked: int = 0
+    unverifiable: int = 0
+
+    def judge(self, t_for: float, residual: float, tolerance: float) -> None:
+        self.checked += 1
+        self.residuals.append(residual)
+        self.alarm.detail = {"behaviour": self.behaviour, "residual": residual, "tolerance": tolerance,
+                             "rms": math.sqrt(sum(r * r for r in self.residuals) / len(self.residuals))}
+        self.alarm.update(t_for, abs(residual) > tolerance)
+
+
+def interpolate(samples: list[tuple[float, float]], t: float, angular: bool = False) -> float | None:
+    """The value at t from time-ordered (t, v) samples bracketing it (or the nearest after it)."""
+    before = None
+    for ts, v in samples:
+        if ts <= t:
+            before = (ts, v)
+            continue
+        if before is None:
+            return v
+        t0, v0 = before
+        dv = math.remainder(v - v0, math.tau) if angular else v - v0
+        return v0 + dv * (t - t0) / (ts - t0)
+    return before[1] if before is not None and abs(before[0] - t) < 1e-9 else None
+
+
+REPORT_FRESH_S = 3.0  # a process report older than this no longer counts (reports come once a second)
+CONTROL_REPEAT_S = 2.0  # a control message is repeated if the process has not acted on it by then
+
+
+class Resources:
+    """The perception processes' reports (``process/**``) and the active behaviours' needs.
+
+    A process none of whose kinds an active behaviour needs (nor ``keep``)
+    is inhibited once it has been unneeded for ``inhibit_after`` s; one that
+    is needed and inactive is activated at once. Before any
+    ``ActiveBehaviours`` message nothing is inhibited.
+    """
+
+    def __init__(self) -> None:
+        self.reports: dict[str, ProcessReport] = {}
+        self.behaviours: ActiveBehaviours | None = None
+        self.commanded: dict[str, tuple[str, float]] = {}
+        self.unneeded_since: dict[str, float] = {}
+
+    def load(self, now: float) -> tuple[float, dict[str, float]]:
+        """The declared load of the active processes (cores), in total and per process."""
+        loads = {a: r.load for a, r in self.reports.items() if r.active and now - r.t <= REPORT_FRESH_S}
+        return sum(loads.values()), loads
+
+    def suspended(self, agent: str) -> bool:
+        """True for a process that reports itself inactive or that was told to stop: its silence is no fault."""
+        report = self.reports.get(agent)
+        command = self.commanded.get(agent)
+        return (report is not None and not report.active) or (command is not None and command[0] == "inhibit")
+
+    def decide(self, now: float, keep: Iterable[str], inhibit_after: float) -> list[tuple[str, str, str]]:
+        """The (agent, 'inhibit' | 'activate', reason) control messages to send now."""
+        behaviours = self.behaviours
+        if behaviours is None:
+            return []
+        needs = set(behaviours.needs) | set(keep)
+        out = []
+        for agent, report in self.reports.items():
+            needed = not report.kinds or bool(needs.intersection(report.kinds))
+            if needed:
+                self.unneeded_since.pop(agent, None)
+            else:
+                self.unneeded_since.setdefault(agent, now)
+            want = "activate" if needed else "inhibit"
+            last = self.commanded.get(agent)
+            if (want == "activate") == report.active and (last is None or last[0] == want):
+                continue  # already as wanted
+            if want == "inhibit" and now - self.unneeded_since[agent] < inhibit_after:
+                continue
+            if last is not None and last[0] == want and now - last[1] < CONTROL_REPEAT_S:
+                continue  # sent; wait for the process's next report
+            self.commanded[agent] = (want, now)
+            why = (f"needed by {', '.join(behaviours.behaviours) or 'the safety envelope'}" if needed
+                   else f"no active behaviour needs {', '.join(report.kinds)}")
+            out.append((agent, want, why))
+        return out
