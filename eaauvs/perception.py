@@ -90,7 +90,7 @@ class PerceptionAgent(Agent):
             self._report(now)
 
     def on_sample(self, sample: Any) -> None:  # pragma: no cover - abstract
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement on_sample() or override run()")
 
     def admit(self, values: Iterable[tuple[str, float | None, float, float]]) -> bool:
         """True when every (name, value, low, high) is finite and within [low, high]; else count and refuse."""

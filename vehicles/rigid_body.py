@@ -96,7 +96,7 @@ class Contributor:
     name = "contributor"
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement force(state, inputs, env)")
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
         return None

@@ -202,7 +202,7 @@ class _FinAutopilot(Agent):
 
     def law(self, h: float) -> float | None:
         """Read the representations and advance the law by h; None to hold."""
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement law(h)")
 
     def step(self) -> None:
         ctx = self.ctx

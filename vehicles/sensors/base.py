@@ -82,7 +82,7 @@ class Sensor:
         return True
 
     def measure(self, state: Any, env: Any) -> Message | None:  # pragma: no cover - abstract
-        raise NotImplementedError
+        raise NotImplementedError(f"{type(self).__name__} must implement measure(state, env)")
 
     def on_fault(self, fault: ActiveFault, active: bool) -> None:
         """Hook for sensor-specific faults (``dark`` for cameras)."""
