@@ -21,6 +21,17 @@ from typing import Any, Iterable, Sequence
 import zenoh
 
 
+def bench_parser(description: str | None, quick_help: str = "a short run (figures not the reference)"):
+    """The options every benchmark takes: --quick, --json FILE and --core N."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=(description or "").split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true", help=quick_help)
+    ap.add_argument("--json", metavar="FILE", help="write the figures and the machine to FILE")
+    ap.add_argument("--core", type=int, default=0, help="the core to pin this process to (default 0)")
+    return ap
+
+
 def pin(core: int | None) -> int | None:
     """Pin this process (the calling thread and every thread it starts later) to one core.
 

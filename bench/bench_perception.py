@@ -24,7 +24,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import gc
 import math
 import sys
@@ -36,7 +35,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import machine, median, pin, quantile, table, write_json  # noqa: E402
+from _common import bench_parser, machine, median, pin, quantile, table, write_json  # noqa: E402
 
 from agents.perception.camera_edges import CameraEdges, EdgePipeline  # noqa: E402
 from eaauvs import AcquisitionContext, Representation  # noqa: E402
@@ -101,10 +100,7 @@ def time_frames(frames: list[Any]) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="60 frames per size instead of 300")
-    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
-    ap.add_argument("--core", type=int, default=0, help="the core to pin to (default 0)")
+    ap = bench_parser(__doc__, "60 frames per size instead of 300")
     args = ap.parse_args(argv)
     core = pin(args.core)
     n = 60 if args.quick else 300

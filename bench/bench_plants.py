@@ -25,7 +25,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import functools
 import gc
 import math
@@ -39,7 +38,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
 from vehicles.environment import Environment  # noqa: E402
 from vehicles.rigid_body import RigidBody, initial_state  # noqa: E402
@@ -279,10 +278,7 @@ def measure(case: Case, seconds: float) -> float:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a short run")
-    ap.add_argument("--json", metavar="FILE", help="write the figures to FILE")
-    ap.add_argument("--core", type=int, default=0, help="the core to pin this process to")
+    ap = bench_parser(__doc__, "a short run")
     args = ap.parse_args()
     core = pin(args.core)
     seconds, reps = (0.3, 3) if args.quick else (2.0, 5)

@@ -31,7 +31,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import gc
 import math
 import sys
@@ -45,7 +44,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(0, str(HERE.parent / "tests"))
 
-from _common import machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
 import test_remus100 as reference  # noqa: E402  (the plain-numpy reference model)
 from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100Params, build_remus100,  # noqa: E402
@@ -87,10 +86,7 @@ def ours_runner(n: int, integrator: str, fused: bool, substep: bool) -> Callable
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer steps per repeat (a smoke run)")
-    ap.add_argument("--json", metavar="FILE", help="write the figures as JSON")
-    ap.add_argument("--core", type=int, default=0, help="the core to pin to (default 0)")
+    ap = bench_parser(__doc__, "fewer steps per repeat (a smoke run)")
     args = ap.parse_args()
     core = pin(args.core)
     scale = 0.1 if args.quick else 1.0

@@ -30,7 +30,6 @@ Usage::
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import gc
 import heapq
@@ -44,7 +43,7 @@ from typing import Any, Callable
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from _common import free_port, machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
 
 from eaauvs.messages import Counter  # noqa: E402
 from eaauvs.mission import Mission  # noqa: E402
@@ -165,10 +164,7 @@ def run_framework(registry: Registry, until: float, messages: bool, record_dir: 
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true", help="a short run")
-    ap.add_argument("--json", metavar="FILE", help="write the figures to FILE")
-    ap.add_argument("--core", type=int, default=0, help="the core to pin this process to")
+    ap = bench_parser(__doc__, "a short run")
     args = ap.parse_args()
     core = pin(args.core)
     until = 20.0 if args.quick else 200.0
