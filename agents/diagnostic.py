@@ -34,8 +34,10 @@ perception processes' own error events (``sensor.implausible``,
   (``control/<agent>``) and activated again when needed;
 - dangers: ``danger.leak`` from ``sensor/leak`` (latched, as ArduSub latches
   its failsafes; corroborated by the housing pressure), ``danger.low_battery``
-  from ``sensor/battery``. There is no ``danger.adhesion``: no sensor or
-  representation of the Searazor gives its adhesion (only the truth does).
+  from ``sensor/battery``; ``danger.adhesion`` (latched, critical) when a
+  hull-range sonar representation (kind ``range``) grows beyond the range
+  learned while attached by a margin. There is no obstacle danger: no
+  vehicle has a forward-looking sonar yet.
 
 **Verdicts.** Every fault condition is an :class:`Alarm` with persistence
 (raise after ``on`` s, clear after ``restore_after`` s) and flap damping
@@ -128,6 +130,10 @@ class DiagnosticParams(Params):
     leak_persist: NonNegativeFloat = Field(1.5, description="s of 'detected' before danger.leak (latched)")
     leak_corroboration_pa: PositiveFloat = Field(300.0, description="housing pressure rise that confirms a leak "
                                                  "(60 sigma of the housing sensor; 0.015 l of water in 5 l of air)")
+    adhesion_margin_m: PositiveFloat = Field(0.03, description="hull range growth over the attached range "
+                                             "(learned in the first seconds) that means the wheels left the hull")
+    adhesion_learn_s: PositiveFloat = Field(1.0, description="s of hull range samples to learn the attached range")
+    adhesion_persist: NonNegativeFloat = Field(0.2, description="s beyond the margin before danger.adhesion (latched)")
     low_battery_soc: float = Field(0.25, ge=0.0, le=1.0)
     critical_battery_soc: float = Field(0.1, ge=0.0, le=1.0)
     battery_persist: NonNegativeFloat = Field(5.0, description="s")
@@ -196,6 +202,10 @@ class Diagnostic(Agent):
                                       targets=self._sensor_targets("camera"))
         self.leak = self._alarm("danger.leak", "leak detector", p.leak_persist, math.inf, severity="critical",
                                 clear_event="")
+        self.adhesion = self._alarm("danger.adhesion", "hull adhesion", p.adhesion_persist, math.inf,
+                                    severity="critical", clear_event="")
+        self.hull_range: list[float] = []  # the attached range, learned from the first samples
+        self.hull_range_t0: float | None = None
         self.low_battery = self._alarm("danger.low_battery", "battery", p.battery_persist, 30.0)
         self.critical_battery = self._alarm("danger.low_battery", "battery (critical)", p.battery_persist, 30.0,
                                             severity="error")
@@ -320,11 +330,27 @@ class Diagnostic(Agent):
             yaw_rate = extract(value, "yaw_rate")
             if yaw_rate is not None:
                 self.yaw.setdefault(rep.source, deque(maxlen=500)).append((t, yaw_rate))
+        elif kind == "range":  # a sonar looking at the hull (altitude-from-sonar, kind: range)
+            self._adhesion(t, extract(value, "range") if rep.valid else None)
         elif kind == "hull_edges":
             p: DiagnosticParams = self.params  # type: ignore[assignment]
             b = extract(value, "brightness")
             self._camera(t, None if b is None else b / p.full_scale_dn, extract(value, "contrast"),
                          p.min_edge_contrast, extract(value, "coherence"))
+
+    def _adhesion(self, t: float, hull_range: float | None) -> None:
+        """Loss of adhesion: the hull range grows beyond the attached range plus a margin (latched, critical)."""
+        if hull_range is None:
+            return
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        if self.hull_range_t0 is None:
+            self.hull_range_t0 = t
+        if t - self.hull_range_t0 <= p.adhesion_learn_s:
+            self.hull_range.append(hull_range)
+            return
+        attached = sorted(self.hull_range)[len(self.hull_range) // 2] if self.hull_range else hull_range
+        self.adhesion.detail = {"hull_range_m": hull_range, "attached_range_m": attached}
+        self.adhesion.update(t, hull_range > attached + p.adhesion_margin_m)
 
     def _on_sample(self, arrival: float, msg: Any) -> None:
         name = _SENSOR_OF.get(type(msg))
