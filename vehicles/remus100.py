@@ -80,7 +80,7 @@ from .kinematics import euler_to_quat, quat_derivative, quat_to_euler
 from .kinematics import quat_to_rotation
 from .sensors import Dvl, Imu, PressureSensor, Sensor, Sonar, power_sensors
 from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import STATE_SIZE, ForceContributor, PlantState, RigidBody
+from .rigid_body import STATE_SIZE, ForceContributor, PlantState, RigidBody, rk4_increment
 
 __all__ = ["Remus100", "Remus100Params", "Remus100Body", "Trajectory", "build_remus100", "fossen_environment",
            "simulate", "spheroid_mass", "SEMI_IMPLICIT_VS_FOSSEN_M"]
@@ -424,12 +424,7 @@ class Remus100Body(RigidBody):
             return _fused_rk4(x, h, self.commands(inputs), c0, c_half, c1, env.rho, env.g, self.M_inv, self.m_a,
                               self.M, self._k)
         x = _with_saturated_lags(x, self.lag_limits)
-        f = self.composed_derivative
-        k1 = f(t, x, inputs, env, contributors, internal)
-        k2 = f(t + 0.5 * h, x + 0.5 * h * k1, inputs, env, contributors, internal)
-        k3 = f(t + 0.5 * h, x + 0.5 * h * k2, inputs, env, contributors, internal)
-        k4 = f(t + h, x + h * k3, inputs, env, contributors, internal)
-        return _normalised(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        return _normalised(rk4_increment(self.composed_derivative, t, x, h, inputs, env, contributors, internal))
 
     def semi_implicit_euler(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
                             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:

@@ -25,7 +25,7 @@ from .environment import Environment
 from .kinematics import (euler_to_quat, mass_matrix_rb, quat_derivative,
                          quat_to_euler, quat_to_rotation)
 
-__all__ = ["RigidBody", "PlantState", "ForceContributor", "STATE_SIZE", "initial_state"]
+__all__ = ["RigidBody", "PlantState", "ForceContributor", "STATE_SIZE", "initial_state", "rk4_increment"]
 
 STATE_SIZE = 13
 _ZERO6 = np.zeros(6)
@@ -183,6 +183,15 @@ def _normalise(x: np.ndarray) -> np.ndarray:
     return y
 
 
+def rk4_increment(f, t: float, x: np.ndarray, h: float, *args) -> np.ndarray:
+    """x after one classical Runge-Kutta step of x_dot = f(t, x, *args) (no renormalisation)."""
+    k1 = f(t, x, *args)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1, *args)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2, *args)
+    k4 = f(t + h, x + h * k3, *args)
+    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
 def initial_state(position: Sequence[float] = (0, 0, 0), euler: Sequence[float] = (0, 0, 0),
                   nu: Sequence[float] = (0, 0, 0, 0, 0, 0)) -> np.ndarray:
     x = np.zeros(STATE_SIZE)
@@ -234,12 +243,7 @@ class RigidBody:
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         """One classical Runge-Kutta step; the quaternion is renormalised after it."""
-        f = self.derivative
-        k1 = f(t, x, inputs, env, contributors, internal)
-        k2 = f(t + 0.5 * h, x + 0.5 * h * k1, inputs, env, contributors, internal)
-        k3 = f(t + 0.5 * h, x + 0.5 * h * k2, inputs, env, contributors, internal)
-        k4 = f(t + h, x + h * k3, inputs, env, contributors, internal)
-        return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+        return _normalise(rk4_increment(self.derivative, t, x, h, inputs, env, contributors, internal))
 
     def semi_implicit_euler(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
                             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
