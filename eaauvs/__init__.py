@@ -10,17 +10,21 @@ from .clock import Clock, SimClock, WallClock
 from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
 from .messages import (
     AcquisitionContext,
+    Acknowledge,
     ActiveBehaviours,
     ActuatorCommand,
     Control,
     Counter,
+    Decision,
     Event,
     Health,
     Message,
     Prediction,
     ProcessReport,
     Representation,
+    SafetyState,
     ScalarSample,
+    Setpoint,
     Truth,
     Validity,
 )
@@ -32,6 +36,7 @@ from .runtime import MissionResult, Runtime, run_mission
 __version__ = "0.1.0"
 
 __all__ = [
+    "Acknowledge", "Decision", "SafetyState", "Setpoint",
     "AcquisitionContext", "ActiveBehaviours", "ActuatorCommand", "Control", "Prediction", "ProcessReport", "Agent", "AgentContext", "AgentStats", "Bus", "BusError",
     "Clock", "ClockError", "Counter", "EaauvsError", "Event", "Health", "Message", "Mission", "MissionError",
     "MissionResult", "NetworkError", "NoParams", "Params", "Plugin", "PluginError", "Registry",

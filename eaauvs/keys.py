@@ -15,7 +15,7 @@ ROOT = "eaauvs"
 
 CATEGORIES = frozenset(
     {"sensor", "actuator", "rep", "validity", "event", "behaviour", "operator",
-     "control", "telemetry", "health", "alive", "truth", "bench", "process"}
+     "control", "telemetry", "health", "alive", "truth", "bench", "process", "setpoint", "safety"}
 )
 # Streams where every message matters: commands and reports. Everything else
 # (samples, setpoints, telemetry, representations) keeps the newest.

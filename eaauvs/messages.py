@@ -33,6 +33,13 @@ __all__ = [
     "ProcessReport",
     "Prediction",
     "ActiveBehaviours",
+    "Setpoint",
+    "SafetyLevel",
+    "SAFETY_LEVELS",
+    "SafetyState",
+    "Acknowledge",
+    "CandidateScore",
+    "Decision",
 ]
 
 Severity = Literal["debug", "info", "warning", "error", "critical"]
@@ -236,3 +243,81 @@ class ActiveBehaviours(Message):
     t: float
     behaviours: list[str]
     needs: list[str]
+
+
+class Setpoint(Message):
+    """A reference for the low-level controllers (``setpoint/<variable>``), SI units.
+
+    Variables: ``depth`` (m), ``heading`` (rad, from north), ``speed`` (m/s,
+    surge through the water), ``pitch`` (rad), ``north``/``east`` (m, NED
+    position), ``theta_surface`` (rad, the Searazor's chassis-to-hull angle),
+    ``hull_speed`` (m/s along the hull), ``turn_rate`` (rad/s, positive to
+    starboard), ``wheel_left_speed``/``wheel_right_speed`` (rad/s).
+
+    ``value`` may carry NaN or an infinity on the wire (JSON ``NaN``,
+    ``Infinity``) so that the action agent, not the transport, is the one
+    that refuses it, holds the last valid setpoint and says so.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid", allow_inf_nan=True, ser_json_inf_nan="constants")
+    t: float
+    variable: str = Field(min_length=1)
+    value: float
+    source: str = ""
+    behaviour: str = ""
+
+
+SafetyLevel = Literal["nominal", "warn", "hold", "surface", "all_stop"]
+SAFETY_LEVELS: tuple[SafetyLevel, ...] = ("nominal", "warn", "hold", "surface", "all_stop")
+
+
+class SafetyState(Message):
+    """The safety envelope's state (``safety/state``), published on every slow tick and on change.
+
+    ``level`` is the most severe of the active and latched responses.
+    ``override`` holds the setpoints the envelope imposes at ``hold`` and
+    ``surface`` (the action agents prefer them to the decision agent's);
+    at ``all_stop`` the action agents command their safe state.
+    ``latched`` lists the limits whose response holds until acknowledged.
+    """
+
+    t: float
+    level: SafetyLevel
+    reasons: list[str] = Field(default_factory=list)
+    latched: list[str] = Field(default_factory=list)
+    override: dict[str, float] = Field(default_factory=dict)
+
+
+class Acknowledge(Message):
+    """An operator's acknowledgement (``operator/ack``) of latched safety responses.
+
+    ``limits`` empty acknowledges every latched limit whose condition has cleared.
+    """
+
+    t: float
+    by: str = Field(min_length=1)
+    limits: list[str] = Field(default_factory=list)
+    text: str = ""
+
+
+class CandidateScore(Message):
+    """One candidate behaviour's score: sum over kinds of weight x confidence x validity."""
+
+    behaviour: str
+    type: str
+    score: float
+    terms: dict[str, float] = Field(default_factory=dict, description="kind -> weight x confidence x validity")
+    eligible: bool
+    reason: str = ""
+
+
+class Decision(Message):
+    """What the decision agent chose and why (``behaviour/decision``), on every change."""
+
+    t: float
+    task: str
+    task_index: int
+    active: list[str]
+    inhibited: list[str] = Field(default_factory=list)
+    scores: list[CandidateScore] = Field(default_factory=list)
+    reason: str

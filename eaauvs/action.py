@@ -1,0 +1,169 @@
+"""The base of action agents: setpoints in, actuator commands out, on the fast loop.
+
+An action agent runs low-level controllers. It never decides *what* to do:
+it tracks the setpoints (``setpoint/<variable>``, :class:`~eaauvs.messages.Setpoint`)
+that the decision agent's behaviours propose, or that a script publishes, and
+it obeys the safety envelope (``safety/state``) first. This base gives every
+action agent, the same way:
+
+- **setpoint checks**: each variable has a range (:class:`SetpointRange`). A
+  NaN, an infinity or an out-of-range value is refused when it arrives, the
+  last valid setpoint is held, and a ``setpoint.refused`` warning event says
+  so (at most one a second per variable, with the count);
+- **freshness**: a setpoint older than ``setpoint_timeout`` (s) is dropped
+  with a ``setpoint.stale`` event, and that controller goes to its safe
+  output: a controller never chases a reference whose author has gone;
+- **the safety envelope**: at ``hold`` and ``surface`` the envelope's
+  ``override`` setpoints take precedence over everyone else's; at
+  ``all_stop`` the agent commands its safe state and nothing else until the
+  envelope clears (the envelope is independent of the decision agent, so a
+  crashed decision agent cannot keep a vehicle from surfacing);
+- **publishing**: :meth:`ActionAgent.control` returns ``{actuator: value}``;
+  the base publishes each as an :class:`~eaauvs.messages.ActuatorCommand`.
+
+Subclasses declare ``actuators`` (name -> safe value) and implement
+:meth:`setpoint_ranges` and :meth:`control`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
+from pydantic import Field, PositiveFloat
+
+from .agent import Agent, Params
+from .messages import ActuatorCommand, SafetyState, Setpoint
+
+__all__ = ["ActionAgent", "ActionParams", "SetpointRange", "SetpointInput"]
+
+
+@dataclass(frozen=True)
+class SetpointRange:
+    low: float
+    high: float
+    unit: str
+    wrap: bool = False  # an angle: any finite value is taken modulo 2 pi into [-pi, pi)
+
+
+class ActionParams(Params):
+    setpoint_timeout: PositiveFloat | None = Field(
+        5.0, description="s; a setpoint not renewed for this long is dropped (none: setpoints never expire)")
+
+
+class SetpointInput:
+    """The checked, current setpoints of one action agent (see the module doc)."""
+
+    def __init__(self, agent: "ActionAgent", ranges: dict[str, SetpointRange], timeout: float | None) -> None:
+        self.agent = agent
+        self.ctx = agent.ctx
+        self.ranges = ranges
+        self.timeout = timeout
+        self.values: dict[str, float] = {}
+        self.stamps: dict[str, float] = {}
+        self.sources: dict[str, str] = {}
+        self.refused: dict[str, int] = {}
+        self._last_warning: dict[str, float] = {}
+        self.safety: SafetyState | None = None
+        for var in ranges:
+            self.ctx.subscribe(f"setpoint/{var}", Setpoint, callback=self._on_setpoint)
+        self.ctx.subscribe("safety/state", SafetyState, callback=self._on_safety)
+
+    def _on_setpoint(self, key: str, sp: Setpoint) -> None:
+        var = key.rsplit("/", 1)[-1]
+        rng = self.ranges.get(var)
+        if rng is None:
+            return
+        value = sp.value
+        if math.isfinite(value) and rng.wrap:
+            value = math.remainder(value, math.tau)
+        if not math.isfinite(value) or not rng.low <= value <= rng.high:
+            self.refuse(var, value, sp.source or sp.behaviour or "?")
+            return
+        self.values[var] = value
+        self.stamps[var] = self.ctx.now()
+        self.sources[var] = sp.behaviour or sp.source
+
+    def refuse(self, var: str, value: float, source: str) -> None:
+        rng = self.ranges[var]
+        self.refused[var] = self.refused.get(var, 0) + 1
+        now = self.ctx.now()
+        if now - self._last_warning.get(var, -math.inf) < 1.0:
+            return
+        self._last_warning[var] = now
+        held = self.values.get(var)
+        holding = f"holding {held:g} {rng.unit}" if held is not None else "no valid setpoint yet: safe output"
+        self.ctx.event("setpoint.refused", f"{self.ctx.name}: refused {var} = {value!r} from {source} (expected a "
+                       f"finite value in [{rng.low:g}, {rng.high:g}] {rng.unit}); {holding}; "
+                       f"{self.refused[var]} refused so far", "warning", variable=var,
+                       value=value if math.isfinite(value) else str(value), count=self.refused[var])
+
+    def _on_safety(self, key: str, state: SafetyState) -> None:
+        self.safety = state
+
+    @property
+    def all_stop(self) -> bool:
+        return self.safety is not None and self.safety.level == "all_stop"
+
+    def get(self, var: str) -> float | None:
+        """The setpoint in force: the envelope's override, else the newest valid one, else None."""
+        s = self.safety
+        if s is not None and s.level in ("hold", "surface") and var in s.override:
+            value = s.override[var]
+            rng = self.ranges[var]
+            return math.remainder(value, math.tau) if rng.wrap else min(rng.high, max(rng.low, value))
+        value = self.values.get(var)
+        if value is None:
+            return None
+        if self.timeout is not None and self.ctx.now() - self.stamps[var] > self.timeout:
+            del self.values[var]
+            self.ctx.event("setpoint.stale", f"{self.ctx.name}: no {var} setpoint for {self.timeout:g} s "
+                           f"(last from {self.sources.get(var) or '?'}); that controller goes to its safe output",
+                           "warning", variable=var)
+            return None
+        return value
+
+    def overridden(self, var: str) -> bool:
+        s = self.safety
+        return s is not None and s.level in ("hold", "surface") and var in s.override
+
+
+class ActionAgent(Agent):
+    """Fast-loop controller from setpoints to actuators. Subclasses implement ``setpoint_ranges`` and ``control``."""
+
+    Params: ClassVar[type[Params]] = ActionParams
+    loop = "fast"
+    actuators: ClassVar[dict[str, float]] = {}  # actuator name -> safe value (in its unit)
+
+    async def setup(self) -> None:
+        timeout = getattr(self.params, "setpoint_timeout", None)
+        self.setpoints = SetpointInput(self, self.setpoint_ranges(), timeout)
+        self.last_t: float | None = None
+        await self.prepare()
+
+    async def prepare(self) -> None:
+        """Subclass hook for extra setup (controllers, subscriptions)."""
+
+    def setpoint_ranges(self) -> dict[str, SetpointRange]:  # pragma: no cover - abstract
+        raise NotImplementedError(f"{type(self).__name__} must say which setpoints it tracks (setpoint_ranges)")
+
+    def control(self, now: float, dt: float) -> dict[str, float]:  # pragma: no cover - abstract
+        raise NotImplementedError(f"{type(self).__name__} must implement control(now, dt)")
+
+    def step(self) -> None:
+        ctx = self.ctx
+        now = ctx.now()
+        dt = now - self.last_t if self.last_t is not None else (ctx.period or 0.02)
+        self.last_t = now
+        if self.setpoints.all_stop:
+            self.safe()
+            return
+        commands = self.control(now, dt) if dt > 0.0 else {}
+        for name, value in commands.items():
+            ctx.publish(f"actuator/{name}", ActuatorCommand(t=now, value=value, source=ctx.name))
+
+    def safe(self) -> None:
+        now = self.ctx.now()
+        for name, value in self.actuators.items():
+            self.ctx.publish(f"actuator/{name}", ActuatorCommand(t=now, value=value, source=self.ctx.name))
