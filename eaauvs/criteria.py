@@ -2,7 +2,10 @@
 
 Each criterion watches one signal (a truth field or a field of a
 representation's value) and fails as soon as a sample inside its time window
-falls outside [min, max]; it also fails if no sample fell in the window.
+falls outside [min, max]; it also fails if no sample fell in the window. A
+``final`` criterion checks only the last sample. An ``event`` criterion counts
+the events of a kind (or of a prefix ending in '.') in its window and checks
+the count.
 """
 
 from __future__ import annotations
@@ -13,7 +16,7 @@ from dataclasses import dataclass
 from .bus import Bus
 from .clock import Clock
 from .mission import TRUTH_FIELDS, Criterion
-from .messages import Representation, Truth
+from .messages import Event, Representation, Truth
 
 __all__ = ["CriteriaEvaluator", "CriterionResult"]
 
@@ -33,10 +36,15 @@ class _Check:
         self.failure: str | None = None
         self.lo = math.inf
         self.hi = -math.inf
+        self.last: tuple[float, float] | None = None
 
     def sample(self, t: float, value: float) -> None:
         s = self.spec
         if t < s.from_ or t > self.t1 or self.failure is not None:
+            return
+        if s.final:
+            self.samples = 1
+            self.last = (t, value)
             return
         self.samples += 1
         self.lo = min(self.lo, value)
@@ -44,8 +52,22 @@ class _Check:
         if not math.isfinite(value) or (s.min is not None and value < s.min) or (s.max is not None and value > s.max):
             self.failure = f"{value:.4g} at t={t:.2f} s is outside [{s.min}, {s.max}]"
 
+    def count(self, t: float) -> None:
+        if self.spec.from_ <= t <= self.t1:
+            self.samples += 1
+
     def result(self) -> CriterionResult:
         s = self.spec
+        if s.event is not None:
+            n = self.samples
+            ok = (s.min is None or n >= s.min) and (s.max is None or n <= s.max)
+            what = f"{n} '{s.event}' event{'s' if n != 1 else ''} between t={s.from_:g} s and t={self.t1:g} s"
+            return CriterionResult(s.name, ok, what if ok else f"{what}; expected [{s.min}, {s.max}]")
+        if s.final and self.last is not None:
+            t, value = self.last
+            ok = math.isfinite(value) and (s.min is None or value >= s.min) and (s.max is None or value <= s.max)
+            what = f"final value {value:.4g} at t={t:.2f} s"
+            return CriterionResult(s.name, ok, what if ok else f"{what} is outside [{s.min}, {s.max}]")
         if self.failure is not None:
             return CriterionResult(s.name, False, self.failure)
         if self.samples == 0:
@@ -61,6 +83,9 @@ class CriteriaEvaluator:
         self._subs = []
         if self._truth:
             self._subs.append(bus.subscribe(f"{root}/truth", Truth, owner="criteria", callback=self._on_truth))
+        self._events = [c for c in self.checks if c.spec.event is not None]
+        if self._events:
+            self._subs.append(bus.subscribe(f"{root}/event/**", Event, owner="criteria", callback=self._on_event))
         for kind in sorted({c.spec.rep for c in self.checks if c.spec.rep is not None}):
             checks = [c for c in self.checks if c.spec.rep == kind]
             self._subs.append(bus.subscribe(
@@ -77,6 +102,12 @@ class CriteriaEvaluator:
                 i = TRUTH_FIELDS.index(name)
                 value = msg.eta[i] if i < 6 else msg.nu[i - 6]
             check.sample(msg.t, value)
+
+    def _on_event(self, key: str, ev: Event) -> None:
+        for check in self._events:
+            want = check.spec.event or ""
+            if ev.kind == want or (want.endswith(".") and ev.kind.startswith(want)):
+                check.count(ev.t)
 
     def _on_rep(self, checks: list[_Check], rep: Representation) -> None:
         if not rep.valid:

@@ -10,7 +10,7 @@ expected``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
@@ -20,12 +20,13 @@ from .yamlsource import MissionSourceError, SourceMap, format_validation_errors,
 
 __all__ = [
     "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "AgentSpec",
-    "PlanTask", "Until", "Criterion", "SafetySpec", "RecordSpec", "NetworkSpec", "load_mission",
-    "DEFAULT_LISTEN",
+    "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "load_mission",
+    "DEFAULT_LISTEN", "SAFETY_AGENT",
 ]
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+SAFETY_AGENT = "safety-envelope"  # the agent that enforces the mission's 'safety' section
 TRUTH_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 
 
@@ -93,6 +94,51 @@ class WaterSpec(Strict):
     temperature_c: float = Field(10.0, ge=-2.5, le=40.0)
 
 
+class _VerticalExtent(Strict):
+    top: float = Field(0.0, ge=0.0, description="depth of the top edge (m); 0 reaches the surface")
+    bottom: float | None = Field(None, gt=0.0, description="depth of the bottom edge (m); none: down to the "
+                                                           "sea floor (or without end in deep water)")
+
+    @model_validator(mode="after")
+    def _extent(self) -> "_VerticalExtent":
+        if self.bottom is not None and self.bottom <= self.top:
+            raise ValueError(f"'bottom' ({self.bottom:g} m) must be deeper than 'top' ({self.top:g} m)")
+        return self
+
+
+class SphereObstacle(Strict):
+    """A sphere (a buoy, a boulder, a mooring float): centre (NED, m) and radius (m)."""
+
+    type: Literal["sphere"]
+    center: tuple[float, float, float] = Field(description="NED, m")
+    radius: PositiveFloat = Field(description="m")
+
+
+class CylinderObstacle(_VerticalExtent):
+    """A vertical cylinder (a pile, a mooring line's riser, a jacket leg) between the depths top and bottom."""
+
+    type: Literal["cylinder"]
+    center: tuple[float, float] = Field(description="north, east of its axis, m")
+    radius: PositiveFloat = Field(description="m")
+
+
+class WallObstacle(_VerticalExtent):
+    """A vertical wall (a quay, a dam, a ship's side) from ``start`` to ``end`` (north, east, m), top to bottom."""
+
+    type: Literal["wall"]
+    start: tuple[float, float] = Field(description="north, east of one end, m")
+    end: tuple[float, float] = Field(description="north, east of the other end, m")
+
+    @model_validator(mode="after")
+    def _length(self) -> "WallObstacle":
+        if self.start == self.end:
+            raise ValueError("a wall's 'start' and 'end' must differ")
+        return self
+
+
+Obstacle = Annotated[SphereObstacle | CylinderObstacle | WallObstacle, Field(discriminator="type")]
+
+
 class EnvironmentSpec(Strict):
     seed: int = Field(0, ge=0, description="the random seed; --seed overrides it")
     water: WaterSpec = WaterSpec()
@@ -100,6 +146,8 @@ class EnvironmentSpec(Strict):
     disturbance: DisturbanceSpec = DisturbanceSpec()
     hull: HullSpec | None = None
     bottom_depth: float | None = Field(None, gt=0.0, description="sea-floor depth (m); none for deep water")
+    obstacles: list[Obstacle] = Field(default_factory=list, description="fixed obstacles the sonars see: "
+                                      "sphere, cylinder (vertical), wall (vertical); the camera does not draw them")
 
 
 class ClockSpec(Strict):
@@ -107,6 +155,9 @@ class ClockSpec(Strict):
     until: PositiveFloat = Field(60.0, description="mission end time (s)")
     fast_hz: PositiveFloat = Field(50.0, description="rate of the fast (perception-action) loop")
     slow_hz: PositiveFloat = Field(2.0, description="rate of the slow (diagnostic-decision) loop")
+    end_with_plan: bool = Field(True, description="end the mission when the plan ends (completed, failed or "
+                                "aborted), ``linger`` s later; otherwise run to ``until``")
+    linger: float = Field(2.0, ge=0.0, description="s the mission goes on after the plan has ended")
 
 
 class AgentSpec(Strict):
@@ -125,21 +176,102 @@ class AgentSpec(Strict):
 
 
 class Until(Strict):
-    time: PositiveFloat | None = Field(None, description="seconds after the task starts")
+    """When a task ends. With neither field, it ends when every behaviour that can complete has completed."""
+
+    time: PositiveFloat | None = Field(None, description="s after the task starts; reaching it ends the task "
+                                       "(as a success unless 'completed' is also given: then it is a timeout)")
+    completed: list[str] = Field(default_factory=list, description="behaviour names: the task ends (succeeded) "
+                                 "when all of these have completed")
+
+
+class BehaviourSpec(Strict):
+    """One behaviour of a task: a plug-in of ``eaauvs.behaviours`` with its parameters.
+
+    Behaviours in the same ``group`` are alternatives: the decision agent runs
+    the eligible one (score at least ``min_score``) of highest ``priority``,
+    the best score breaking ties. Behaviours in different groups run together;
+    where two propose the same setpoint, the higher priority wins.
+    """
+
+    type: str = Field(description="a plug-in name in the eaauvs.behaviours group")
+    name: str | None = Field(None, pattern=NAME_PATTERN, description="defaults to the type; unique in the task")
+    group: str | None = Field(None, description="alternatives share a group; defaults to the behaviour's name")
+    priority: int = Field(0, description="higher wins a conflict over a setpoint, and a choice within a group")
+    min_score: float | None = Field(None, ge=0.0, description="the score below which it is not eligible; "
+                                    "default half the sum of its weights")
+    weights: dict[str, float] = Field(default_factory=dict, description="kind -> weight; overrides the "
+                                      "behaviour's own weights for these kinds")
+    params: dict[str, Any] = Field(default_factory=dict, description="validated by the behaviour plug-in")
+
+    @property
+    def behaviour_name(self) -> str:
+        return self.name or self.type
 
 
 class PlanTask(Strict):
-    behaviour: str
-    params: dict[str, Any] = Field(default_factory=dict)
-    until: Until | None = None
+    """A task: behaviours run together until the until-condition; what a failure leads to."""
+
+    name: str = Field(pattern=NAME_PATTERN)
+    behaviours: list[BehaviourSpec] = Field(min_length=1)
+    until: Until = Until()
+    on_failure: str = Field("abort", description="'abort' (the plan fails), 'next' (go on with the next task) "
+                            "or the name of a contingency to run")
+
+    @model_validator(mode="after")
+    def _names(self) -> "PlanTask":
+        names = [b.behaviour_name for b in self.behaviours]
+        twice = sorted({n for n in names if names.count(n) > 1})
+        if twice:
+            raise ValueError(f"two behaviours named {twice[0]!r} in one task; give one a 'name'")
+        unknown = [n for n in self.until.completed if n not in names]
+        if unknown:
+            raise ValueError(f"until.completed names {unknown[0]!r}, which is not a behaviour of this task "
+                             f"(expected one of: {', '.join(names)})")
+        return self
+
+
+class Contingency(Strict):
+    """Re-planning on an event: when an event of kind ``on`` (and matching ``match``) arrives, run ``task``.
+
+    ``then``: ``end`` ends the plan when the contingency's task ends (as
+    ``aborted``: the plan did not do its job, whatever the contingency did),
+    ``resume`` goes back to the interrupted task.
+    """
+
+    name: str = Field(pattern=NAME_PATTERN)
+    on: list[str] = Field(min_length=1, description="event kinds, or prefixes of them ending with '.'")
+    match: dict[str, str] = Field(default_factory=dict, description="event data fields that must be equal "
+                                  "(as text), e.g. {kind: depth}")
+    min_severity: Literal["debug", "info", "warning", "error", "critical"] = "warning"
+    task: PlanTask
+    then: Literal["end", "resume"] = "end"
+
+
+class Plan(Strict):
+    tasks: list[PlanTask] = Field(default_factory=list)
+    contingencies: list[Contingency] = Field(default_factory=list)
+    always_needed: list[str] = Field(default_factory=list, description="representation kinds the action agents "
+                                     "and the safety envelope need whatever the behaviours: never inhibited")
+
+    @model_validator(mode="after")
+    def _references(self) -> "Plan":
+        names = [c.name for c in self.contingencies]
+        for t in self.tasks + [c.task for c in self.contingencies]:
+            if t.on_failure not in ("abort", "next") and t.on_failure not in names:
+                raise ValueError(f"task {t.name!r}: on_failure {t.on_failure!r} is neither 'abort', 'next' nor a "
+                                 f"contingency (expected one of: abort, next{''.join(', ' + n for n in names)})")
+        return self
 
 
 class Criterion(Strict):
     """A success criterion: a signal stays within [min, max] over [from, to].
 
-    The signal is a truth field (``truth: z``) or a representation field
+    The signal is a truth field (``truth: z``), a representation field
     (``rep: depth, field: depth``: the ``depth`` entry of the value of each
-    valid representation of kind ``depth``).
+    valid representation of kind ``depth``), or the number of events of a
+    kind (``event: danger.`` counts every event whose kind starts with
+    ``danger.``; ``event: plan.completed`` that kind exactly) in the window.
+    ``final: true`` checks only the signal's last sample of the mission.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True, populate_by_name=True, allow_inf_nan=False)
@@ -147,6 +279,8 @@ class Criterion(Strict):
     truth: str | None = None
     rep: str | None = None
     field: str | None = None
+    event: str | None = Field(None, min_length=1, description="an event kind, or a prefix ending with '.'")
+    final: bool = Field(False, description="check only the last sample before the mission ends")
     min: float | None = None
     max: float | None = None
     from_: float = Field(0.0, alias="from", ge=0.0)
@@ -161,8 +295,10 @@ class Criterion(Strict):
 
     @model_validator(mode="after")
     def _one_signal(self) -> "Criterion":
-        if (self.truth is None) == (self.rep is None):
-            raise ValueError("a criterion names exactly one signal: 'truth' or 'rep'")
+        if sum(x is not None for x in (self.truth, self.rep, self.event)) != 1:
+            raise ValueError("a criterion names exactly one signal: 'truth', 'rep' or 'event'")
+        if self.event is not None and self.final:
+            raise ValueError("'final' applies to a truth or rep signal, not to an event count")
         if self.rep is not None and self.field is None:
             raise ValueError("a 'rep' criterion also names the 'field' of the value to check")
         if self.min is None and self.max is None:
@@ -170,12 +306,6 @@ class Criterion(Strict):
         if self.to is not None and self.to <= self.from_:
             raise ValueError("'to' must come after 'from'")
         return self
-
-
-class SafetySpec(Strict):
-    max_depth: PositiveFloat | None = None
-    min_altitude: PositiveFloat | None = None
-    operator_link_timeout: PositiveFloat | None = None
 
 
 class RecordSpec(Strict):
@@ -200,11 +330,17 @@ class Mission(Strict):
     environment: EnvironmentSpec = EnvironmentSpec()
     clock: ClockSpec = ClockSpec()
     agents: list[AgentSpec] = Field(default_factory=list)
-    plan: list[PlanTask] = Field(default_factory=list)
+    plan: Plan = Plan()
     success: list[Criterion] = Field(default_factory=list)
-    safety: SafetySpec = SafetySpec()
+    safety: dict[str, Any] | None = Field(None, description="limits of the safety envelope: the parameters of "
+                                          "the 'safety-envelope' agent, which runs whenever this is given")
     record: RecordSpec | None = None
     network: NetworkSpec = NetworkSpec()
+
+    @field_validator("plan", mode="before")
+    @classmethod
+    def _plan_shorthand(cls, v: Any) -> Any:
+        return {"tasks": v} if isinstance(v, list) else v
 
     @field_validator("record", mode="before")
     @classmethod
@@ -308,8 +444,49 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
             problems.append(_at(shown, source, ("agents", i, "name" if spec.get("name") else "type"),
                                 f"a second agent named {name!r} (the first is agents[{seen[name]}]); give it a 'name'"))
         seen.setdefault(name, i)
+    problems += _check_plan(shown, data.get("plan"), source, registry)
+    safety = data.get("safety")
+    if isinstance(safety, dict):
+        splug = registry.get("agents", SAFETY_AGENT)
+        if splug is None:
+            problems.append(_at(shown, source, ("safety",), f"the mission sets safety limits but no "
+                                f"{SAFETY_AGENT!r} agent is installed to enforce them"))
+        else:
+            problems += _check_params(shown, source, ("safety",), splug.params_model, safety)
+        if SAFETY_AGENT in seen:
+            problems.append(_at(shown, source, ("safety",), f"give the limits either in 'safety' or in the "
+                                f"params of agents[{seen[SAFETY_AGENT]}], not both"))
     if isinstance(vehicle, dict) and vehicle.get("name", "auv1") in seen:
         problems.append(_at(shown, source, ("vehicle", "name"), "the vehicle's name is also an agent's name"))
+    return problems
+
+
+def _check_plan(shown: str, plan: Any, source: SourceMap, registry: Registry) -> list[str]:
+    """Each behaviour's type and parameters, in the tasks and the contingencies' tasks."""
+    if isinstance(plan, list):
+        plan, base = {"tasks": plan}, ("plan",)
+        where = [(base + (i,), t) for i, t in enumerate(plan["tasks"])]
+    elif isinstance(plan, dict):
+        where = [(("plan", "tasks", i), t) for i, t in enumerate(plan.get("tasks") or [])]
+        for i, c in enumerate(plan.get("contingencies") or []):
+            if isinstance(c, dict):
+                where.append((("plan", "contingencies", i, "task"), c.get("task")))
+    else:
+        return []
+    problems: list[str] = []
+    for loc, task in where:
+        if not isinstance(task, dict) or not isinstance(task.get("behaviours"), list):
+            continue
+        for j, b in enumerate(task["behaviours"]):
+            if not isinstance(b, dict) or not isinstance(b.get("type"), str):
+                continue
+            plug = registry.get("behaviours", b["type"])
+            bloc = loc + ("behaviours", j)
+            if plug is None:
+                problems.append(_at(shown, source, bloc + ("type",), f"unknown behaviour type {b['type']!r}; "
+                                    f"expected one of: {', '.join(registry.names('behaviours'))}"))
+            elif isinstance(b.get("params", {}), dict):
+                problems += _check_params(shown, source, bloc + ("params",), plug.params_model, b.get("params", {}))
     return problems
 
 

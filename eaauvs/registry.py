@@ -17,6 +17,7 @@ from typing import Any
 from pydantic import BaseModel
 
 from .agent import Agent, Vehicle
+from .behaviour import Behaviour
 from .errors import PluginError
 
 __all__ = ["Plugin", "Registry", "GROUPS"]
@@ -44,7 +45,7 @@ def _check(group: str, name: str, obj: Any, origin: str) -> None:
     where = f"plug-in {name!r} in {group} ({origin})"
     if not inspect.isclass(obj):
         raise PluginError(f"{where} is not a class")
-    base = {"agents": Agent, "vehicles": Vehicle}.get(group)
+    base = {"agents": Agent, "vehicles": Vehicle, "behaviours": Behaviour}.get(group)
     if base is not None and not issubclass(obj, base):
         raise PluginError(f"{where} is not a subclass of eaauvs.{base.__name__}")
     params = getattr(obj, "Params", None)
@@ -52,7 +53,16 @@ def _check(group: str, name: str, obj: Any, origin: str) -> None:
         raise PluginError(f"{where} lacks a Params class derived from pydantic.BaseModel")
     if params.model_config.get("extra") != "forbid":
         raise PluginError(f"{where}: its Params model must set extra='forbid', so that a typo in a mission is an error")
-    if base is not None:
+    if group == "behaviours":
+        uses = getattr(obj, "uses", None)
+        if not isinstance(uses, dict) or not all(isinstance(k, str) and isinstance(w, (int, float)) and w >= 0
+                                                 for k, w in uses.items()):
+            raise PluginError(f"{where}: 'uses' must map representation kinds to non-negative weights")
+        if not obj.proposes:
+            raise PluginError(f"{where} proposes no setpoint; declare the variables of its control law in 'proposes'")
+        if obj.propose is Behaviour.propose:
+            raise PluginError(f"{where} does not override propose(), its control law")
+    elif base is not None:
         loop = getattr(obj, "loop", None)
         if not (loop in ("fast", "slow", "event") or (isinstance(loop, (int, float)) and loop > 0)):
             raise PluginError(f"{where} declares loop={loop!r}; expected 'fast', 'slow', 'event' or a rate in Hz")

@@ -32,7 +32,7 @@ from .criteria import CriteriaEvaluator, CriterionResult
 from .errors import EaauvsError
 from .keys import vehicle_root
 from .messages import Event, Health
-from .mission import AgentSpec, Mission, NetworkSpec
+from .mission import SAFETY_AGENT, AgentSpec, Mission, NetworkSpec
 from .network import open_session
 from .recording import Recorder
 from .registry import Registry
@@ -44,6 +44,7 @@ log = logging.getLogger("eaauvs.runtime")
 
 Status = Literal["succeeded", "failed", "aborted"]
 
+PLAN_ENDS = frozenset({"plan.completed", "plan.failed", "plan.aborted"})
 TEARDOWN_TIMEOUT_S = 0.5
 BACKOFF_INITIAL_S = 0.1
 BACKOFF_MAX_S = 5.0
@@ -164,6 +165,9 @@ class Runtime:
         self._criteria: CriteriaEvaluator | None = None
         self._set_up = 0
         self._all_set_up = asyncio.Event()
+        self._plan_ended = False
+        self._plan_failed = False
+        self._end_task: asyncio.Task[None] | None = None
 
     # -- public control ----------------------------------------------------
 
@@ -236,7 +240,7 @@ class Runtime:
             progress = tg.create_task(self._progress(), name="progress") if self.on_progress else None
             await self._stop.wait()
             await self._shutdown(agent_slots, vehicle_slots)
-            for task in (housekeeping, progress, driver):
+            for task in (housekeeping, progress, driver, self._end_task):
                 if task is not None:
                     task.cancel()
 
@@ -260,6 +264,15 @@ class Runtime:
             rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
             specs.append((spec.agent_name, cls, cls.Params.model_validate(spec.params), spec,
                           None if rate is None else float(rate), spec.overrun or cls.overrun, None))
+        if m.safety is not None:
+            splug = self.registry.get("agents", SAFETY_AGENT)
+            assert splug is not None, "load_mission checks that the safety envelope is installed"
+            scls = splug.obj
+            srate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(scls.loop, scls.loop)
+            sspec = AgentSpec(type=SAFETY_AGENT, on_crash="restart")
+            specs.append((SAFETY_AGENT, scls, scls.Params.model_validate(m.safety), sspec, float(srate),
+                          scls.overrun, None))
+            seeds = np.random.SeedSequence(self.seed).spawn(len(specs))
         for (name, cls, params, spec, rate, overrun, env), ss in zip(specs, seeds):
             period_ns = None if rate is None else max(1, to_ns(1.0 / rate))
             ctx = AgentContext(
@@ -471,6 +484,21 @@ class Runtime:
 
     def _on_event(self, key: str, ev: Event) -> None:
         self._events[ev.severity] = self._events.get(ev.severity, 0) + 1
+        if ev.kind in PLAN_ENDS and not self._plan_ended:
+            self._plan_ended = True
+            if ev.kind == "plan.failed":
+                self._reasons.append(f"the plan failed: {ev.text}")
+                self._plan_failed = True
+            if self.mission.clock.end_with_plan and not self._stopping:
+                self.clock.activity.enter()  # the ending task is busy until its first wait
+                self._end_task = asyncio.get_running_loop().create_task(self._end_after_plan(), name="plan-end")
+
+    async def _end_after_plan(self) -> None:
+        try:
+            await self.clock.sleep(self.mission.clock.linger)
+            self.request_stop(status=None)
+        finally:
+            self.clock.activity.leave()
 
     # -- ending --------------------------------------------------------------
 
@@ -491,7 +519,7 @@ class Runtime:
 
     def _result(self, wall: float) -> MissionResult:
         criteria = self._criteria.results() if self._criteria is not None else []
-        status: Status = self._status or "succeeded"
+        status: Status = self._status or ("failed" if self._plan_failed else "succeeded")
         reasons = list(self._reasons)
         if status == "succeeded":
             failed = [c for c in criteria if not c.passed]
