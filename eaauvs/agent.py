@@ -83,6 +83,7 @@ class AgentContext:
         self.log = logging.getLogger(f"eaauvs.agent.{name}")
         self._subs: list["Subscription[Any]"] = []
         self._seq = 0
+        self.registry: Any = None  # the runtime's plug-in registry (the decision agent builds behaviours from it)
 
     def key(self, suffix: str) -> str:
         return f"{self.root}/{suffix}"

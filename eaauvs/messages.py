@@ -21,6 +21,7 @@ __all__ = [
     "Message",
     "Event",
     "Severity",
+    "SEVERITY_ORDER",
     "AcquisitionContext",
     "Representation",
     "Validity",
@@ -43,6 +44,7 @@ __all__ = [
 ]
 
 Severity = Literal["debug", "info", "warning", "error", "critical"]
+SEVERITY_ORDER: dict[str, int] = {"debug": 0, "info": 1, "warning": 2, "error": 3, "critical": 4}
 
 
 class Message(BaseModel):

@@ -21,12 +21,13 @@ from .yamlsource import MissionSourceError, SourceMap, format_validation_errors,
 __all__ = [
     "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "AgentSpec",
     "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "load_mission",
-    "DEFAULT_LISTEN", "SAFETY_AGENT",
+    "DEFAULT_LISTEN", "SAFETY_AGENT", "DECISION_AGENT",
 ]
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 SAFETY_AGENT = "safety-envelope"  # the agent that enforces the mission's 'safety' section
+DECISION_AGENT = "decision"  # the agent that executes the mission's 'plan'
 TRUTH_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 
 
@@ -231,7 +232,7 @@ class PlanTask(Strict):
 
 
 class Contingency(Strict):
-    """Re-planning on an event: when an event of kind ``on`` (and matching ``match``) arrives, run ``task``.
+    """Re-planning on an event: when an event of a kind in ``events`` (and matching ``match``) arrives, run ``task``.
 
     ``then``: ``end`` ends the plan when the contingency's task ends (as
     ``aborted``: the plan did not do its job, whatever the contingency did),
@@ -239,9 +240,10 @@ class Contingency(Strict):
     """
 
     name: str = Field(pattern=NAME_PATTERN)
-    on: list[str] = Field(min_length=1, description="event kinds, or prefixes of them ending with '.'")
-    match: dict[str, str] = Field(default_factory=dict, description="event data fields that must be equal "
-                                  "(as text), e.g. {kind: depth}")
+    events: list[str] = Field(min_length=1, description="event kinds, or prefixes of them ending with '.'")
+    match: dict[str, str] = Field(default_factory=dict, description="event data fields that must match: equal "
+                                  "as text, or starting with the value and '/'; for a list, any element. "
+                                  "E.g. {targets: depth} matches a diagnostic event about depth representations")
     min_severity: Literal["debug", "info", "warning", "error", "critical"] = "warning"
     task: PlanTask
     then: Literal["end", "resume"] = "end"
@@ -445,6 +447,10 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
                                 f"a second agent named {name!r} (the first is agents[{seen[name]}]); give it a 'name'"))
         seen.setdefault(name, i)
     problems += _check_plan(shown, data.get("plan"), source, registry)
+    plan = data.get("plan")
+    if plan and registry.get("agents", DECISION_AGENT) is None:
+        problems.append(_at(shown, source, ("plan",), f"the mission has a plan but no {DECISION_AGENT!r} agent "
+                            "is installed to execute it"))
     safety = data.get("safety")
     if isinstance(safety, dict):
         splug = registry.get("agents", SAFETY_AGENT)

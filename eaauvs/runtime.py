@@ -32,7 +32,7 @@ from .criteria import CriteriaEvaluator, CriterionResult
 from .errors import EaauvsError
 from .keys import vehicle_root
 from .messages import Event, Health
-from .mission import SAFETY_AGENT, AgentSpec, Mission, NetworkSpec
+from .mission import DECISION_AGENT, SAFETY_AGENT, AgentSpec, Mission, NetworkSpec
 from .network import open_session
 from .recording import Recorder
 from .registry import Registry
@@ -247,7 +247,6 @@ class Runtime:
     def _build_slots(self) -> None:
         m = self.mission
         assert self.bus is not None and self.reps is not None
-        seeds = np.random.SeedSequence(self.seed).spawn(len(m.agents) + 1)
         vplug = self.registry.get("vehicles", m.vehicle.type)
         assert vplug is not None, "load_mission checks vehicle types"
         vcls = vplug.obj
@@ -264,6 +263,22 @@ class Runtime:
             rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
             specs.append((spec.agent_name, cls, cls.Params.model_validate(spec.params), spec,
                           None if rate is None else float(rate), spec.overrun or cls.overrun, None))
+        # The plan goes to the decision agent: the one listed, or one added for it.
+        deciders = [i for i, sp in enumerate(specs) if sp[3] is not None and sp[3].type == DECISION_AGENT]
+        if m.plan.tasks or deciders:
+            dplug = self.registry.get("agents", DECISION_AGENT)
+            assert dplug is not None, "load_mission checks that the decision agent is installed"
+            dcls = dplug.obj
+            plan = m.plan.model_dump(by_alias=True)
+            if deciders:
+                i = deciders[0]
+                name, cls, params, spec, rate, overrun, env = specs[i]
+                specs[i] = (name, cls, cls.Params.model_validate({**spec.params, "plan": plan}), spec, rate,
+                            overrun, env)
+            else:
+                drate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(dcls.loop, dcls.loop)
+                specs.append((DECISION_AGENT, dcls, dcls.Params.model_validate({"plan": plan}),
+                              AgentSpec(type=DECISION_AGENT, on_crash="restart"), float(drate), dcls.overrun, None))
         if m.safety is not None:
             splug = self.registry.get("agents", SAFETY_AGENT)
             assert splug is not None, "load_mission checks that the safety envelope is installed"
@@ -272,7 +287,7 @@ class Runtime:
             sspec = AgentSpec(type=SAFETY_AGENT, on_crash="restart")
             specs.append((SAFETY_AGENT, scls, scls.Params.model_validate(m.safety), sspec, float(srate),
                           scls.overrun, None))
-            seeds = np.random.SeedSequence(self.seed).spawn(len(specs))
+        seeds = np.random.SeedSequence(self.seed).spawn(len(specs))
         for (name, cls, params, spec, rate, overrun, env), ss in zip(specs, seeds):
             period_ns = None if rate is None else max(1, to_ns(1.0 / rate))
             ctx = AgentContext(
@@ -280,6 +295,7 @@ class Runtime:
                 bus=self.bus, reps=self.reps, clock=self.clock, rng=np.random.default_rng(ss),
                 period=None if period_ns is None else period_ns / NS_PER_S, stats=AgentStats(),
             )
+            ctx.registry = self.registry
             self._slots.append(_Slot(name, cls, params, spec, period_ns, overrun, ctx, env))
 
     # -- supervision -------------------------------------------------------

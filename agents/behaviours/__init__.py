@@ -1,0 +1,1 @@
+"""The built-in behaviours (entry points under ``eaauvs.behaviours``)."""

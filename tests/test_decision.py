@@ -1,0 +1,244 @@
+"""The decision agent on the real runtime and bus: plan execution, scoring, switching, contingencies.
+
+A scripted perception agent publishes representations of two made-up kinds
+(``alpha``, ``beta``) with set confidences, stops one at a given time, and
+raises events; test behaviours use them. Everything asserted comes from the
+recording or the mission result: decisions with their scores, setpoints,
+events and the mission's end.
+"""
+
+from __future__ import annotations
+
+import asyncio
+
+from pydantic import Field
+
+from conftest import endpoint
+from eaauvs import Agent, Params, Registry, Runtime, load_mission
+from eaauvs.behaviour import RUNNING, Behaviour, PredictionSpec, Status
+from eaauvs.recording import read_json as _read_json
+
+
+def read_json(record, prefixes):
+    """Messages of the recording whose topic starts with one of ``prefixes`` (a trailing ** matches below)."""
+    heads = [p[:-2] if p.endswith("**") else p for p in prefixes]
+    return [(t, ts, d) for t, ts, d in _read_json(record) if any(
+        t == h or (h.endswith("/") and t.startswith(h)) for h in heads)]
+
+
+class ScriptParams(Params):
+    alpha_until: float = 1e9
+    alpha_confidence: float = 0.9
+    beta_confidence: float = 0.6
+    event_at: float | None = None
+    event_kind: str = "sensor.stuck"
+
+
+class Script(Agent):
+    """Publishes 'alpha' (until alpha_until) and 'beta' every fast tick; one event at event_at."""
+
+    Params = ScriptParams
+    loop = "fast"
+
+    async def setup(self) -> None:
+        self.fired = False
+
+    def step(self) -> None:
+        p: ScriptParams = self.params  # type: ignore[assignment]
+        now = self.ctx.now()
+        if now < p.alpha_until:
+            self.ctx.represent("alpha", {"x": now}, p.alpha_confidence)
+        self.ctx.represent("beta", {"x": now}, p.beta_confidence)
+        if p.event_at is not None and now >= p.event_at and not self.fired:
+            self.fired = True
+            self.ctx.event(p.event_kind, "scripted fault", "warning", subject="depth/x",
+                           targets=["depth/depth-from-pressure"])
+
+
+class ProposeParams(Params):
+    value: float = 1.0
+    complete_after: float | None = None
+
+
+class UsesAlpha(Behaviour):
+    """Proposes depth = value from 'alpha'."""
+
+    Params = ProposeParams
+    uses = {"alpha": 1.0}
+    proposes = ("depth",)
+
+    def propose(self) -> dict[str, float]:
+        return {"depth": self.params.value}
+
+    def predict(self, horizon: float) -> list[PredictionSpec]:
+        rep = self.ctx.best("alpha")
+        return [] if rep is None else [PredictionSpec("alpha", "x", rep.value["x"] + horizon,  # type: ignore[operator]
+                                                      self.ctx.now() + horizon, 0.5)]
+
+    def status(self) -> Status:
+        after = self.params.complete_after
+        if after is not None and self.ctx.elapsed >= after:
+            return Status("completed", f"{after} s elapsed")
+        return RUNNING
+
+
+class UsesBeta(UsesAlpha):
+    """Proposes depth = value from 'beta'."""
+
+    uses = {"beta": 1.0}
+
+
+def _registry() -> Registry:
+    reg = Registry.from_entry_points()
+    reg.register("agents", "test-script", Script)
+    reg.register("behaviours", "uses-alpha", UsesAlpha)
+    reg.register("behaviours", "uses-beta", UsesBeta)
+    return reg
+
+
+def _run(write_mission, text: str, tmp_path):
+    reg = _registry()
+    path = write_mission(text.replace("ENDPOINT", endpoint()))
+    mission = load_mission(path, reg)
+    record = tmp_path / "run.mcap"
+    result = asyncio.run(Runtime(mission, reg, record=record).run())
+    return result, record
+
+
+def test_scores_choose_by_priority_and_a_lost_representation_switches_within_a_slow_period(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: choose
+        vehicle: {type: idle}
+        clock: {until: 12, fast_hz: 10, slow_hz: 2}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script, params: {alpha_until: 5.0, alpha_confidence: 0.9, beta_confidence: 0.6}}
+        plan:
+          - name: work
+            behaviours:
+              - {type: uses-alpha, group: g, priority: 2, params: {value: 3.0}}
+              - {type: uses-beta, group: g, priority: 1, params: {value: 7.0}}
+    """, tmp_path)
+    decisions = [d for _, _, d in read_json(record, ["eaauvs/auv1/behaviour/decision"])]
+    # at t = 0 the slow tick runs before the first representation: nothing is eligible yet
+    assert decisions[0]["t"] == 0.0 and decisions[0]["active"] == []
+    first = decisions[1]
+    assert first["t"] == 0.5 and first["active"] == ["uses-alpha"] and first["inhibited"] == ["uses-beta"]
+    scores = {s["behaviour"]: s for s in first["scores"]}
+    assert abs(scores["uses-alpha"]["score"] - 0.9) < 1e-9 and abs(scores["uses-beta"]["score"] - 0.6) < 1e-9
+    switch = next(d for d in decisions if d["active"] == ["uses-beta"])
+    # alpha stops at 5.0 s (last one at 4.9 s); it counts as absent past max_age = 2 s, i.e. from 6.9 s;
+    # the first slow tick after that is 7.0 s.
+    assert switch["t"] == 7.0, switch
+    assert "uses-beta activated" in switch["reason"] and "uses-alpha" in switch["reason"]
+    assert {s["behaviour"]: s["eligible"] for s in switch["scores"]} == {"uses-alpha": False, "uses-beta": True}
+    sps = [(d["t"], d["value"], d["behaviour"]) for _, _, d in read_json(record, ["eaauvs/auv1/setpoint/depth"])]
+    assert all(v == 3.0 and b == "uses-alpha" for t, v, b in sps if t < 7.0)
+    assert all(v == 7.0 and b == "uses-beta" for t, v, b in sps if t >= 7.0)
+    preds = [d for _, _, d in read_json(record, ["eaauvs/auv1/behaviour/prediction/uses-alpha"])]
+    assert preds and all(p["t_for"] == p["t"] + 0.5 for p in preds)
+    active = [d for _, _, d in read_json(record, ["eaauvs/auv1/behaviour/active"])]
+    assert active[0]["needs"] == [] and active[1]["needs"] == ["alpha"] and active[-1]["needs"] == ["beta"]
+
+
+def test_a_plan_completes_task_by_task_and_ends_the_mission(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: complete
+        vehicle: {type: idle}
+        clock: {until: 100, fast_hz: 10, slow_hz: 2, linger: 1.0}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script}
+        plan:
+          - name: first
+            behaviours: [{type: uses-alpha, params: {value: 1.0, complete_after: 3.0}}]
+          - name: second
+            behaviours: [{type: uses-beta, params: {value: 2.0, complete_after: 2.0}}]
+        success:
+          - {name: plan completed, event: plan.completed, min: 1, max: 1}
+          - {name: no task failed, event: task.failed, max: 0}
+    """, tmp_path)
+    assert result.status == "succeeded", result.reasons
+    events = [(d["t"], d["kind"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])
+              if d["kind"].startswith(("task.", "plan."))]
+    # nothing is eligible at the 0 s tick (no representation yet): the first behaviour starts at 0.5 s, and
+    # completes 3 s later; the next task's behaviour starts on that same tick, and completes 2 s later
+    assert events == [(0.0, "task.started"), (3.5, "task.completed"), (3.5, "task.started"),
+                      (5.5, "task.completed"), (5.5, "plan.completed")]
+    assert result.sim_time == 6.5  # the plan's end plus linger, not the 100 s of 'until'
+
+
+def test_a_contingency_replans_on_an_event_and_ends_the_plan(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: contingency
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script, params: {event_at: 4.0, event_kind: sensor.stuck}}
+        plan:
+          tasks:
+            - name: survey
+              behaviours: [{type: uses-alpha, params: {value: 10.0}}]
+          contingencies:
+            - name: go-up
+              events: [sensor.stuck, danger.]
+              match: {targets: depth}
+              task:
+                name: surface
+                behaviours: [{type: uses-beta, params: {value: 0.0, complete_after: 2.0}}]
+        success:
+          - {name: aborted by the contingency, event: plan.aborted, min: 1}
+    """, tmp_path)
+    assert result.status == "succeeded", result.reasons
+    events = [(d["t"], d["kind"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])
+              if d["kind"].startswith(("task.", "plan."))]
+    # the event of 4.0 s arrives after the slow tick of 4.0 s has run: it is handled on the next one, one
+    # slow period later at most
+    assert events[:3] == [(0.0, "task.started"), (4.5, "plan.contingency"), (4.5, "task.started")]
+    assert events[3:] == [(6.5, "task.completed"), (6.5, "plan.aborted")]
+    sps = [(d["t"], d["value"]) for _, _, d in read_json(record, ["eaauvs/auv1/setpoint/depth"])]
+    assert {v for t, v in sps if t < 4.5} == {10.0} and {v for t, v in sps if t >= 4.5} == {0.0}
+
+
+def test_no_eligible_behaviour_fails_the_task_and_the_mission(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: nothing-eligible
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.0}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script, params: {alpha_until: 1.0}}
+        plan:
+          - name: work
+            behaviours: [{type: uses-alpha}]
+    """, tmp_path)
+    assert result.status == "failed"
+    assert any("no eligible behaviour in group 'uses-alpha'" in r for r in result.reasons), result.reasons
+    failed = [d for _, _, d in read_json(record, ["eaauvs/auv1/event/**"]) if d["kind"] == "task.failed"]
+    # alpha's last sample at 0.9 s is too old from 2.9 s: not eligible at the 3.0 s tick; 2 s of grace
+    assert [f["t"] for f in failed] == [5.0]
+
+
+def test_plan_errors_name_file_line_and_field(write_mission):
+    reg = _registry()
+    path = write_mission("""
+        name: bad
+        vehicle: {type: idle}
+        plan:
+          tasks:
+            - name: work
+              behaviours:
+                - {type: uses-gamma}
+                - {type: uses-alpha, params: {valu: 1}}
+              until: {completed: [nobody]}
+              on_failure: panic
+    """)
+    import pytest
+    from eaauvs import MissionError
+    with pytest.raises(MissionError) as err:
+        load_mission(path, reg)
+    text = str(err.value)
+    assert f"{path}:7:" in text and "unknown behaviour type 'uses-gamma'; expected one of:" in text
+    assert f"{path}:8:" in text and "plan.tasks[0].behaviours[1].params.valu: unknown field 'valu'" in text
+    assert "until.completed names 'nobody'" in text
