@@ -110,6 +110,7 @@ class VectoredThruster(Contributor):
         return {
             "thruster_angle_rad": a,
             "thruster_angle_cmd_rad": self.cmd,
+            "thruster_angle_limited_rad": self.limited,  # the rate limiter's output, before the lag
             "thruster_moment_nm": self.moment,
             "thruster_force_along_surface_n": self.thrust * math.cos(self.theta + a),  # eq. 9, F_x
             "thruster_force_off_surface_n": self.thrust * math.sin(self.theta + a),  # eq. 9, F_z

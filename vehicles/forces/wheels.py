@@ -57,7 +57,7 @@ from numba import njit
 from ..environment import Environment
 from ..rigid_body import Contributor, PlantState
 
-__all__ = ["MagneticWheel", "WheelPair"]
+__all__ = ["MagneticWheel", "WheelPair", "surface_heading"]
 
 _DIAG = 9  # delta, N, F_m, F_x, F_y, v_x, F_x demanded (drive), friction cap, contact 0/1
 
@@ -140,6 +140,22 @@ def _wheel(p: np.ndarray, r: np.ndarray, r_c: np.ndarray, n_in: np.ndarray, t: n
     return tau, s_y, s_x, diag
 
 
+def surface_heading(r: np.ndarray, n_out: np.ndarray) -> float:
+    """The chassis' heading on the hull (rad): the angle about the inward normal from "up the slope"
+    (north on a level floor or ceiling) to the chassis axis projected on the surface, positive
+    turning right (towards body +y), in (-pi, pi]."""
+    n = n_out / np.linalg.norm(n_out)
+    up = np.array((0.0, 0.0, -1.0))
+    u = up - (up @ n) * n
+    if np.linalg.norm(u) < 1e-6:
+        north = np.array((1.0, 0.0, 0.0))
+        u = north - (north @ n) * n
+    u = u / np.linalg.norm(u)
+    right = np.cross(-n, u)
+    xb = r[:, 0]
+    return math.atan2(float(xb @ right), float(xb @ u))
+
+
 class MagneticWheel(Contributor):
     """One magnetic wheel. ``side`` is ``"left"`` (port, -y) or ``"right"`` (starboard, +y).
 
@@ -189,6 +205,7 @@ class MagneticWheel(Contributor):
         self.t0 = np.array((1.0, 0.0, 0.0))
         self.diag = np.zeros(_DIAG)
         self.diag[2] = self.adhesion
+        self.tau = np.zeros(6)  # the last generalised force at a step's end (reporting only)
 
     # -- the model -------------------------------------------------------------
 
@@ -221,7 +238,8 @@ class MagneticWheel(Contributor):
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
         """Integrate the spin over ``dt`` and re-base the shears at the new state (dt = 0 only primes)."""
-        _, s_y, s_x, diag, r_c, p_c, t_ned, l_ned = self._evaluate(state, inputs, env)
+        tau_end, s_y, s_x, diag, r_c, p_c, t_ned, l_ned = self._evaluate(state, inputs, env)
+        self.tau = tau_end
         contact = diag[8] > 0.0
         cap, v_x, demanded = diag[7], diag[5], diag[6]
         tau = self.torque(inputs)
@@ -305,6 +323,7 @@ class MagneticWheel(Contributor):
             f"{s}_gap_m": self.gap,
             f"{s}_slipping": 1.0 if self.slipping and self.attached else 0.0,
             f"{s}_attached": 1.0 if self.attached else 0.0,
+            f"{s}_moment_nm": float(self.tau[4]),
         }
 
 
@@ -312,10 +331,15 @@ class WheelPair(Contributor):
     """The two wheels on the hub, with the vehicle-level contact report.
 
     ``internal`` adds ``contact_normal_force_n`` (sum), ``attached`` (1.0 when both
-    wheels touch) and ``adhesion_margin_n`` (the smaller wheel's margin).
+    wheels touch), ``adhesion_margin_n`` (the smaller wheel's margin),
+    ``wheels_moment_nm`` (M_y of both wheels about the wheel axis: traction's
+    reaction, the wheels' share of the balancing moment in seed 000's Figure 16)
+    and ``heading_surface_rad`` (the rolling direction on the hull, see
+    :func:`surface_heading`).
     """
 
     name = "wheels"
+    heading = 0.0
 
     def __init__(self, left: MagneticWheel, right: MagneticWheel) -> None:
         if left.side != "left" or right.side != "right":
@@ -329,6 +353,8 @@ class WheelPair(Contributor):
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
         self.left.advance(dt, state, inputs, env)
         self.right.advance(dt, state, inputs, env)
+        if env.hull is not None:
+            self.heading = surface_heading(state.R, np.asarray(env.hull.normal(state.x[0:3]), dtype=float))
 
     def internal(self) -> dict[str, float]:
         out = self.left.internal()
@@ -336,4 +362,6 @@ class WheelPair(Contributor):
         out["contact_normal_force_n"] = self.left.normal_force + self.right.normal_force
         out["attached"] = 1.0 if self.left.attached and self.right.attached else 0.0
         out["adhesion_margin_n"] = min(self.left.adhesion_margin, self.right.adhesion_margin)
+        out["wheels_moment_nm"] = float(self.left.tau[4] + self.right.tau[4])
+        out["heading_surface_rad"] = self.heading
         return out
