@@ -37,8 +37,9 @@ contingency.
 from the active behaviours; ``behaviour/prediction/<behaviour>``
 (:class:`Prediction`) for the diagnostic agent's internal coupling;
 ``behaviour/active`` (:class:`ActiveBehaviours`: the active behaviours and the
-kinds they need, plus ``plan.always_needed``, so that the diagnostic agent
-inhibits only processes nobody needs); ``behaviour/decision``
+kinds the current task's behaviours need -- the inhibited alternatives too,
+or they could never become eligible again -- plus ``plan.always_needed``, so
+that the diagnostic agent inhibits only processes nobody needs); ``behaviour/decision``
 (:class:`Decision`) on every change of the active set, with every
 candidate's score terms and the reason; and events ``task.*``, ``plan.*``,
 ``decision.*`` a person can read.
@@ -194,11 +195,12 @@ class DecisionAgent(Agent):
             self._deactivate_all(self.current)
         registry = self.ctx.registry
         candidates = []
+        shared: dict[str, Any] = {}
         for spec in task.behaviours:
             plug = registry.get("behaviours", spec.type)
             assert plug is not None, "load_mission checks behaviour types"
             cls = plug.obj
-            bctx = BehaviourContext(self.ctx, spec.behaviour_name, task.name, p.max_age)
+            bctx = BehaviourContext(self.ctx, spec.behaviour_name, task.name, p.max_age, shared)
             behaviour = cls(bctx, cls.Params.model_validate(spec.params))
             weights = {**cls.uses, **spec.weights}
             total = sum(weights.values())
@@ -295,7 +297,8 @@ class DecisionAgent(Agent):
         active = tuple(c.name for c in run.candidates if c.active)
         if not force and active == self._last_active and now - self._last_active_t < p.active_period:
             return
-        needs = sorted({k for c in run.candidates if c.active for k, w in c.weights.items() if w > 0}
+        # An inhibited alternative needs its representations too: without them it can never be eligible again.
+        needs = sorted({k for c in run.candidates if c.done is None for k, w in c.weights.items() if w > 0}
                        | set(self.plan.always_needed))
         self.ctx.publish("behaviour/active", ActiveBehaviours(t=now, behaviours=list(active), needs=needs))
         self._last_active = active

@@ -63,8 +63,11 @@ class PredictionSpec:
 class BehaviourContext:
     """What a behaviour sees: the representations, the time, and its task's start."""
 
-    def __init__(self, agent_ctx: "AgentContext", name: str, task: str, max_age: float) -> None:
+    def __init__(self, agent_ctx: "AgentContext", name: str, task: str, max_age: float,
+                 shared: dict[str, Any] | None = None) -> None:
         self._ctx = agent_ctx
+        #: one dict per running task, shared by its behaviours (what one learns, its alternative can use)
+        self.shared: dict[str, Any] = shared if shared is not None else {}
         self.name = name
         self.task = task
         self.max_age = max_age
