@@ -77,6 +77,13 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("inspect", help="show a recording's channels and message counts")
     i.add_argument("recording", type=Path)
     i.add_argument("--json", action="store_true")
+
+    pl = sub.add_parser("plot", help="write PNG figures from a recording (presets: the Searazor paper's figures)")
+    pl.add_argument("recording", type=Path)
+    pl.add_argument("--preset", action="append", metavar="NAME",
+                    help="figure13, figure14, figure15 or figure16 (repeatable); default: every overview figure")
+    pl.add_argument("--output", "-o", type=Path, default=Path("."), metavar="DIR",
+                    help="directory for the PNG files (created if needed; default: the current directory)")
     return p
 
 
@@ -107,6 +114,8 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _schema(args)
     if args.command == "inspect":
         return _inspect(args)
+    if args.command == "plot":
+        return _plot(args)
     registry = Registry.from_entry_points()
     if args.command == "agents":
         return _agents(registry, args)
@@ -143,6 +152,23 @@ def _inspect(args: argparse.Namespace) -> int:
                                        for c in s.channels]}, indent=2))
     else:
         print(format_summary(s))
+    return EXIT_OK
+
+
+def _plot(args: argparse.Namespace) -> int:
+    from .plot import PRESETS, PlotError, load_signals, plot_preset, plot_recording, prepare_output
+
+    try:
+        unknown = [n for n in args.preset or [] if n not in PRESETS]
+        if unknown:
+            raise PlotError(f"there is no preset {unknown[0]!r}; the presets are: {', '.join(PRESETS)}")
+        signals = load_signals(args.recording)
+        out = prepare_output(args.output)
+        files = [plot_preset(signals, n, out) for n in args.preset] if args.preset else plot_recording(signals, out)
+    except PlotError as exc:
+        return _fail(str(exc))
+    for f in files:
+        print(f)
     return EXIT_OK
 
 
