@@ -3,7 +3,11 @@
 The plant takes generalised demands for surge force X (``thrust``, N), heave
 force Z (``heave``, N, positive down) and yaw moment N (``yaw``, N m),
 allocates them over the three thrusters (:mod:`vehicles.allocation`), and
-passes each thruster force through a first-order lag. Sway, roll and pitch are
+passes each thruster force through a first-order lag. With ``thruster_inputs:
+true`` the plant takes the three thruster forces instead (``thruster_port_n``,
+``thruster_starboard_n``, ``thruster_vertical_n``, N, each clipped to its
+limits) and allocates nothing: a controller that allocates itself (the
+``rov-autopilot``) drives the thrusters directly. Sway, roll and pitch are
 not actuated; the vehicle is bottom-heavy (CG below CB) so roll and pitch are
 passively stable.
 
@@ -23,9 +27,9 @@ from .environment import Environment
 from .forces import Damping, Restoring
 from .plant import ActuatorSpec, Plant, PlantParams
 from .rigid_body import Contributor, ForceContributor, PlantState, RigidBody
-from .sensors import Camera, CameraParams, Imu, PressureSensor, Sensor, power_sensors
+from .sensors import Camera, CameraParams, Dvl, DvlParams, Imu, PressureSensor, Sensor, power_sensors
 
-__all__ = ["OpenROV", "OpenROVParams", "Thrusters"]
+__all__ = ["OpenROV", "OpenROVParams", "THRUSTER_INPUTS", "Thrusters"]
 
 
 class OpenROVParams(PlantParams):
@@ -45,6 +49,13 @@ class OpenROVParams(PlantParams):
     thruster_reverse_ratio: float = Field(0.6, gt=0.0, le=1.0, description="reverse thrust / forward (assumed)")
     thruster_time_constant: PositiveFloat = Field(0.15, description="s (assumed)")
     thruster_half_spacing: PositiveFloat = Field(0.09, description="m, horizontal thrusters at y = +-this")
+    thruster_inputs: bool = Field(
+        False, description="false: the actuators are the wrench demand (thrust N, heave N, yaw N m), allocated "
+                           "by the plant; true: the three thruster forces (thruster_port_n, thruster_starboard_n, "
+                           "thruster_vertical_n, N), for a controller that allocates itself")
+
+
+THRUSTER_INPUTS = ("thruster_port_n", "thruster_starboard_n", "thruster_vertical_n")  # the columns of B
 
 
 class Thrusters(Contributor):
@@ -60,12 +71,17 @@ class Thrusters(Contributor):
         fmin = -fmax * p.thruster_reverse_ratio
         self.allocator = ThrustAllocator(self.B, [fmin] * 3, [fmax] * 3)
         self.tau_time = p.thruster_time_constant
+        self.direct = p.thruster_inputs
         self.f = np.zeros(3)
         self.f_cmd = np.zeros(3)
         self.saturated = False
         self._demand = (0.0, 0.0, 0.0)
 
     def _allocate(self, inputs: dict[str, float]) -> None:
+        if self.direct:  # the thruster forces themselves, each within its limits
+            f = np.array([inputs.get(name, 0.0) for name in THRUSTER_INPUTS])
+            self.f_cmd = np.clip(f, self.allocator.f_min, self.allocator.f_max)
+            return
         demand = (inputs.get("thrust", 0.0), inputs.get("heave", 0.0), inputs.get("yaw", 0.0))
         if demand != self._demand:
             self._demand = demand
@@ -96,11 +112,18 @@ class OpenROV(Plant):
 
     def sensor_models(self) -> list[Sensor]:
         """IMU, depth, battery, leak and housing pressure; the camera is there but off unless a mission
-        enables it (``params: {sensors: {camera: {enabled: true}}}``), since rendering costs real time."""
-        return [Imu(), PressureSensor(), Camera(CameraParams(enabled=False)), *power_sensors()]
+        enables it (``params: {sensors: {camera: {enabled: true}}}``), since rendering costs real time. A
+        small DVL (bottom lock within its altitude range, so the environment needs a ``bottom_depth``), off
+        unless a mission enables it: ``params: {sensors: {dvl: {enabled: true}}}``; station keeping needs
+        its velocity (last, so the others keep their seeds)."""
+        return [Imu(), PressureSensor(), Camera(CameraParams(enabled=False)), *power_sensors(),
+                Dvl(DvlParams(enabled=False))]
 
     def actuators(self) -> list[ActuatorSpec]:
         p: OpenROVParams = self.params  # type: ignore[assignment]
+        if p.thruster_inputs:
+            reverse = -p.thruster_max_n * p.thruster_reverse_ratio
+            return [ActuatorSpec(name, "N", reverse, p.thruster_max_n) for name in THRUSTER_INPUTS]
         limit = 2 * p.thruster_max_n
         return [ActuatorSpec("thrust", "N", -limit, limit), ActuatorSpec("heave", "N", -p.thruster_max_n,
                                                                          p.thruster_max_n),
