@@ -18,7 +18,8 @@ with the intrinsic evaluation of the data representation"): the confidence of
 the best fresh valid representation of each kind, validity 0 when there is
 none (invalidated by the diagnostic agent, or older than ``max_age``). A
 behaviour is eligible when its score reaches its ``min_score`` (default: half
-the sum of its weights). In each group the eligible behaviour of highest
+the sum of its weights); once running, it stays eligible down to
+``(1 - hysteresis)`` of it, so a score hovering at the threshold does not flap. In each group the eligible behaviour of highest
 priority runs (the best score breaks ties; the running one keeps its place on
 a tie, so scores that wobble do not flap it); the others are inhibited.
 Behaviours of different groups run together; where two propose the same
@@ -77,6 +78,9 @@ class DecisionParams(Params):
     prediction_horizon: PositiveFloat | None = Field(None, description="s ahead the behaviours predict; "
                                                      "default one slow period")
     active_period: PositiveFloat = Field(1.0, description="s between repeats of behaviour/active")
+    hysteresis: float = Field(0.25, ge=0.0, lt=1.0, description="a running behaviour stays eligible down to "
+                              "(1 - hysteresis) x its min_score, so a score hovering at the threshold does not "
+                              "flap it")
 
 
 @dataclass
@@ -204,8 +208,9 @@ class DecisionAgent(Agent):
             behaviour = cls(bctx, cls.Params.model_validate(spec.params))
             weights = {**cls.uses, **spec.weights}
             total = sum(weights.values())
+            floor = spec.min_score if spec.min_score is not None else cls.min_score
             candidates.append(_Candidate(spec, behaviour, spec.group or spec.behaviour_name, weights,
-                                         spec.min_score if spec.min_score is not None else 0.5 * total))
+                                         floor if floor is not None else 0.5 * total))
         self.current = _RunningTask(task, index, now, candidates, contingency)
         self._last_active = None
         self.ctx.event("task.started", f"task {task.name!r} started ({reason})", "info", task=task.name,
@@ -222,7 +227,9 @@ class DecisionAgent(Agent):
             terms[kind] = w * rep.confidence if rep is not None else 0.0
         c.terms = terms
         c.score = sum(terms.values())
-        c.eligible = c.score >= c.min_score - 1e-12
+        # hysteresis: a running behaviour keeps running down to (1 - hysteresis) of its threshold
+        floor = c.min_score * (1.0 - p.hysteresis) if c.active else c.min_score
+        c.eligible = c.score >= floor - 1e-9
 
     def _score_and_choose(self, run: _RunningTask, now: float) -> None:
         p: DecisionParams = self.params  # type: ignore[assignment]

@@ -104,6 +104,8 @@ class Behaviour:
     uses: ClassVar[dict[str, float]] = {}
     proposes: ClassVar[tuple[str, ...]] = ()
     description: ClassVar[str] = ""
+    #: the score below which it is not eligible; None: half the sum of its weights (a mission may override)
+    min_score: ClassVar[float | None] = None
 
     def __init__(self, ctx: BehaviourContext, params: Any) -> None:
         self.ctx = ctx

@@ -199,7 +199,7 @@ class BehaviourSpec(Strict):
     group: str | None = Field(None, description="alternatives share a group; defaults to the behaviour's name")
     priority: int = Field(0, description="higher wins a conflict over a setpoint, and a choice within a group")
     min_score: float | None = Field(None, ge=0.0, description="the score below which it is not eligible; "
-                                    "default half the sum of its weights")
+                                    "default: the behaviour's own, else half the sum of its weights")
     weights: dict[str, float] = Field(default_factory=dict, description="kind -> weight; overrides the "
                                       "behaviour's own weights for these kinds")
     params: dict[str, Any] = Field(default_factory=dict, description="validated by the behaviour plug-in")

@@ -49,3 +49,25 @@ def write_mission(tmp_path: Path):
         path.write_text(textwrap.dedent(text).lstrip("\n"))
         return path
     return write
+
+
+@pytest.fixture(scope="session")
+def shipped_run(tmp_path_factory):
+    """Run a shipped mission through the CLI once per test session: (result JSON, recording path).
+
+    The generic every-mission test and the mission-specific tests share the run, so each mission in
+    ``missions/`` costs its simulation once.
+    """
+    import json
+
+    cache: dict[str, tuple[dict, Path]] = {}
+
+    def run(name: str) -> tuple[dict, Path]:
+        if name not in cache:
+            record = tmp_path_factory.mktemp(name) / "run.mcap"
+            proc = run_cli("run", str(MISSIONS / f"{name}.yaml"), "--listen", endpoint(), "--record", str(record),
+                           "--json", "--no-progress", timeout=600)
+            assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+            cache[name] = (json.loads(proc.stdout), record)
+        return cache[name]
+    return run

@@ -138,7 +138,9 @@ def test_scores_choose_by_priority_and_a_lost_representation_switches_within_a_s
     preds = [d for _, _, d in read_json(record, ["eaauvs/auv1/behaviour/prediction/uses-alpha"])]
     assert preds and all(p["t_for"] == p["t"] + 0.5 for p in preds)
     active = [d for _, _, d in read_json(record, ["eaauvs/auv1/behaviour/active"])]
-    assert active[0]["needs"] == [] and active[1]["needs"] == ["alpha"] and active[-1]["needs"] == ["beta"]
+    # the inhibited alternative's kinds are needed too, or it could never become eligible again
+    assert all(a["needs"] == ["alpha", "beta"] for a in active)
+    assert active[1]["behaviours"] == ["uses-alpha"] and active[-1]["behaviours"] == ["uses-beta"]
 
 
 def test_a_plan_completes_task_by_task_and_ends_the_mission(write_mission, tmp_path):

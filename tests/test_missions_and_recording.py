@@ -16,12 +16,9 @@ from conftest import MISSIONS, REPO, endpoint, run_cli
 
 
 @pytest.mark.parametrize("path", sorted(MISSIONS.glob("*.yaml")), ids=lambda p: p.stem)
-def test_every_shipped_mission_succeeds(path, tmp_path):
-    record = tmp_path / "run.mcap"
-    proc = run_cli("run", str(path), "--listen", endpoint(), "--record", str(record), "--json", "--no-progress")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    result = json.loads(proc.stdout)
-    assert result["status"] == "succeeded" and all(c["passed"] for c in result["criteria"])
+def test_every_shipped_mission_succeeds(path, shipped_run):
+    result, record = shipped_run(path.stem)
+    assert result["status"] == "succeeded" and all(c["passed"] for c in result["criteria"]), result
     assert summarize(record).message_count == result["recorded"] > 0
 
 

@@ -112,12 +112,15 @@ class OpenROV(Plant):
 
     def sensor_models(self) -> list[Sensor]:
         """IMU, depth, battery, leak and housing pressure; the camera is there but off unless a mission
-        enables it (``params: {sensors: {camera: {enabled: true}}}``), since rendering costs real time. A
-        small DVL (bottom lock within its altitude range, so the environment needs a ``bottom_depth``), off
-        unless a mission enables it: ``params: {sensors: {dvl: {enabled: true}}}``; station keeping needs
-        its velocity (last, so the others keep their seeds)."""
+        enables it (``params: {sensors: {camera: {enabled: true}}}``), since rendering costs real time; and
+        the forward obstacle sonar ``sonar_forward``, an accessory, off unless a mission enables it the same
+        way (last, so the others keep their seeds). A small DVL (bottom lock within its altitude range, so
+        the environment needs a ``bottom_depth``), off unless a mission enables it:
+        ``params: {sensors: {dvl: {enabled: true}}}``; station keeping needs its velocity."""
+        from .sensors import forward_sonar  # here, so that only this list changes
+
         return [Imu(), PressureSensor(), Camera(CameraParams(enabled=False)), *power_sensors(),
-                Dvl(DvlParams(enabled=False))]
+                forward_sonar((0.2, 0.0, 0.0), enabled=False), Dvl(DvlParams(enabled=False))]
 
     def actuators(self) -> list[ActuatorSpec]:
         p: OpenROVParams = self.params  # type: ignore[assignment]

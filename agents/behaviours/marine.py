@@ -306,6 +306,7 @@ class Surface(Behaviour):
     Params = SurfaceParams
     uses = {"depth": 0.5, "navigation": 0.5}
     proposes = ("depth", "heading", "speed")
+    min_score = 0.0  # surfacing must be possible blind: with no depth estimate it still goes up
 
     def start(self) -> None:
         self.heading = heading_estimate(self.ctx)
