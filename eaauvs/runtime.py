@@ -134,6 +134,9 @@ class Runtime:
         connect: list[str] | None = None,
         on_progress: Callable[[float, float, float], None] | None = None,
         on_started: Callable[["Runtime"], None] | None = None,
+        clock: Clock | None = None,
+        session: zenoh.Session | None = None,
+        handle_signals: bool = True,
     ) -> None:
         self.mission = mission
         self.registry = registry
@@ -151,8 +154,14 @@ class Runtime:
         self.on_progress = on_progress
         self.on_started = on_started
         self.root = vehicle_root(mission.vehicle.name)
-        self.clock: Clock = WallClock() if self.realtime else SimClock()
-        self.session: zenoh.Session | None = None
+        # A clock and a session may be shared by several runtimes in one process (eaauvs.fleet): then
+        # this runtime neither drives nor stops the clock, nor closes the session.
+        self._own_clock = clock is None
+        self._own_session = session is None
+        self.clock: Clock = clock if clock is not None else (WallClock() if self.realtime else SimClock())
+        self.session: zenoh.Session | None = session
+        self.handle_signals = handle_signals
+        self._end_t: float | None = None
         self.bus: Bus | None = None
         self.reps: RepresentationDB | None = None
         self.recorder: Recorder | None = None
@@ -180,7 +189,8 @@ class Runtime:
             self._status = status
         if reason:
             self._reasons.append(reason)
-        if isinstance(self.clock, SimClock):
+        self._end_t = self.clock.now()
+        if isinstance(self.clock, SimClock) and self._own_clock:
             self.clock.stop()  # time stands still from here: the recording ends where the mission did
         self._stop.set()
 
@@ -197,14 +207,15 @@ class Runtime:
         loop = asyncio.get_running_loop()
         wall0 = time.perf_counter()
         installed: list[int] = []
-        for sig in (signal.SIGINT, signal.SIGTERM):
+        for sig in (signal.SIGINT, signal.SIGTERM) if self.handle_signals else ():
             try:
                 loop.add_signal_handler(sig, self.request_stop, f"interrupted by {signal.Signals(sig).name}")
                 installed.append(sig)
             except (NotImplementedError, RuntimeError, ValueError):  # not the main thread
                 pass
         try:
-            self.session = open_session(self.network)
+            if self.session is None:
+                self.session = open_session(self.network)
             try:
                 await self._run_in_session()
             finally:
@@ -225,7 +236,7 @@ class Runtime:
         self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
         self._build_slots()
         async with asyncio.TaskGroup() as tg:
-            if isinstance(self.clock, SimClock):
+            if isinstance(self.clock, SimClock) and self._own_clock:
                 driver = tg.create_task(self.clock.drive(), name="clock")
             else:
                 driver = None
@@ -527,7 +538,7 @@ class Runtime:
             self.bus.close()
         if self.recorder is not None:
             self.recorder.close()
-        if self.session is not None:
+        if self.session is not None and self._own_session:
             try:
                 self.session.close()
             except zenoh.ZError as exc:
@@ -543,7 +554,8 @@ class Runtime:
                 status = "failed"
                 reasons += [f"criterion '{c.name}' failed: {c.detail}" for c in failed]
         return MissionResult(
-            mission=self.mission.name, status=status, reasons=reasons, sim_time=self.clock.now(), wall_time=wall,
+            mission=self.mission.name, status=status, reasons=reasons,
+            sim_time=self._end_t if self._end_t is not None else self.clock.now(), wall_time=wall,
             agents=[AgentReport(s.name, s.ctx.type, s.stats.state, s.stats.steps, s.stats.restarts,
                                 s.stats.deadline_misses, s.stats.error) for s in self._slots],
             events=dict(self._events), criteria=criteria, record_path=self.record_path,

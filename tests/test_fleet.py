@@ -1,0 +1,34 @@
+"""Several vehicles in one process on one simulated clock (eaauvs.fleet)."""
+
+from __future__ import annotations
+
+import asyncio
+
+import pytest
+
+from conftest import MISSIONS, endpoint
+from eaauvs import MissionError, load_mission
+from eaauvs.fleet import renamed, run_fleet
+from eaauvs.mission import NetworkSpec
+from eaauvs.recording import read_json
+
+
+def test_three_vehicles_share_one_clock_and_fly_alike(registry, tmp_path):
+    base = load_mission(MISSIONS / "default.yaml", registry)
+    fleet = [renamed(base, f"rov{i}") for i in (1, 2, 3)]
+    results = asyncio.run(run_fleet(fleet, registry, network=NetworkSpec(listen=[endpoint()]),
+                                    record_dir=tmp_path))
+    assert [r.status for r in results] == ["succeeded"] * 3, [r.reasons for r in results]
+    assert {r.sim_time for r in results} == {60.0}
+    truths = []
+    for i in (1, 2, 3):
+        rec = tmp_path / f"rov{i}.mcap"
+        truths.append([(d["t"], d["eta"]) for _, _, d in read_json(rec, [f"eaauvs/rov{i}/truth"])])
+    # same mission, same seed, same start: the same trajectory, sample for sample, whatever the interleaving
+    assert len(truths[0]) == 601 and truths[0] == truths[1] == truths[2]
+
+
+def test_two_vehicles_of_one_name_are_refused(registry):
+    base = load_mission(MISSIONS / "default.yaml", registry)
+    with pytest.raises(MissionError, match="two missions of the fleet drive a vehicle named 'rov1'"):
+        asyncio.run(run_fleet([base, base], registry, network=NetworkSpec(listen=[endpoint()])))
