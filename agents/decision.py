@@ -264,9 +264,12 @@ class DecisionAgent(Agent):
                 if current is not None:
                     self._set_active(current, False)
                 self._set_active(best, True)
-                why = (f"{best.name} activated (priority {best.spec.priority}, score {best.score:.2f})"
-                       + (f" in place of {current.name} (score {current.score:.2f}, eligible {current.eligible})"
-                          if current is not None else ""))
+                why = f"{best.name} activated (priority {best.spec.priority}, score {best.score:.2f})"
+                if current is not None:
+                    why += (f" in place of {current.name} (priority {current.spec.priority}: lower)"
+                            if current.eligible else
+                            f" in place of {current.name} (score {current.score:.2f}: below its "
+                            f"{current.min_score * (1 - p.hysteresis):.2f})")
                 changes.append(why)
         if changes or self._last_active is None:
             self._publish_decision(run, now, "; ".join(changes) or "task started")

@@ -78,6 +78,12 @@ def build_parser() -> argparse.ArgumentParser:
     i.add_argument("recording", type=Path)
     i.add_argument("--json", action="store_true")
 
+    lg = sub.add_parser("log", help="what the vehicle did and why, from a recording: decisions with their scores, "
+                                    "the plan, safety levels, warnings")
+    lg.add_argument("recording", type=Path)
+    lg.add_argument("--all-events", action="store_true", help="also the info events")
+    lg.add_argument("--json", action="store_true")
+
     pl = sub.add_parser("plot", help="write PNG figures from a recording (presets: the Searazor paper's figures)")
     pl.add_argument("recording", type=Path)
     pl.add_argument("--preset", action="append", metavar="NAME",
@@ -116,6 +122,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _inspect(args)
     if args.command == "plot":
         return _plot(args)
+    if args.command == "log":
+        from .missionlog import print_log
+        summarize(args.recording)  # a clear sentence for a missing or broken file
+        return print_log(args.recording, args.json, args.all_events)
     registry = Registry.from_entry_points()
     if args.command == "agents":
         return _agents(registry, args)
