@@ -23,13 +23,18 @@ def test_the_two_commands_are_in_the_readme_and_ci_runs_the_test_one():
     assert test_command in ci.splitlines()
 
 
-def test_python_example_runs(tmp_path):
-    (code,) = blocks("python")
-    script = tmp_path / "example.py"
-    script.write_text(code)
-    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.startswith("succeeded {")
+def test_python_examples_run(tmp_path):
+    code_blocks = blocks("python")
+    assert len(code_blocks) == 2
+    behaviour_example = next(b for b in code_blocks if "Behaviour" in b)
+    agent_example = next(b for b in code_blocks if b is not behaviour_example)
+    for name, code, start in (("agent", agent_example, "succeeded {"), ("behaviour", behaviour_example, "succeeded ")):
+        script = tmp_path / f"{name}.py"
+        script.write_text(code)
+        proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120,
+                              cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr
+        assert proc.stdout.startswith(start), proc.stdout
 
 
 def test_console_examples_give_what_the_readme_shows():
