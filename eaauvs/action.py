@@ -13,6 +13,10 @@ action agent, the same way:
 - **freshness**: a setpoint older than ``setpoint_timeout`` (s) is dropped
   with a ``setpoint.stale`` event, and that controller goes to its safe
   output: a controller never chases a reference whose author has gone;
+- **the decision agent's choice**: a setpoint proposed by a behaviour is
+  dropped as soon as ``behaviour/active`` no longer lists that behaviour
+  (inhibited, completed, or the plan has ended), so a task that ends leaves
+  no reference behind;
 - **the safety envelope**: at ``hold`` and ``surface`` the envelope's
   ``override`` setpoints take precedence over everyone else's; at
   ``all_stop`` the agent commands its safe state and nothing else until the
@@ -34,7 +38,7 @@ from typing import ClassVar
 from pydantic import Field, PositiveFloat
 
 from .agent import Agent, Params
-from .messages import ActuatorCommand, SafetyState, Setpoint
+from .messages import ActiveBehaviours, ActuatorCommand, SafetyState, Setpoint
 
 __all__ = ["ActionAgent", "ActionParams", "SetpointRange", "SetpointInput"]
 
@@ -69,6 +73,8 @@ class SetpointInput:
         for var in ranges:
             self.ctx.subscribe(f"setpoint/{var}", Setpoint, callback=self._on_setpoint)
         self.ctx.subscribe("safety/state", SafetyState, callback=self._on_safety)
+        self.ctx.subscribe("behaviour/active", ActiveBehaviours, callback=self._on_active)
+        self.behaviours: dict[str, str] = {}  # variable -> the behaviour that proposed it ('' for a script)
 
     def _on_setpoint(self, key: str, sp: Setpoint) -> None:
         var = key.rsplit("/", 1)[-1]
@@ -84,6 +90,7 @@ class SetpointInput:
         self.values[var] = value
         self.stamps[var] = self.ctx.now()
         self.sources[var] = sp.behaviour or sp.source
+        self.behaviours[var] = sp.behaviour
 
     def refuse(self, var: str, value: float, source: str) -> None:
         rng = self.ranges[var]
@@ -101,6 +108,12 @@ class SetpointInput:
 
     def _on_safety(self, key: str, state: SafetyState) -> None:
         self.safety = state
+
+    def _on_active(self, key: str, active: ActiveBehaviours) -> None:
+        running = set(active.behaviours)
+        for var, behaviour in list(self.behaviours.items()):
+            if behaviour and behaviour not in running and var in self.values:
+                del self.values[var]  # its author was inhibited or has ended: that loop goes to its safe output
 
     @property
     def all_stop(self) -> bool:
