@@ -11,7 +11,10 @@ inputs held, then ``body.state`` and every contributor's ``advance``. Rows:
   torpedo (matrices from ``skew``, cross products as S(a) b, ``Minv @``, a
   loop over the fins, no numba) with the same RK4 and actuator lags;
 - any other vehicle that imports (openrov, searazor): the plant as built;
-  a vehicle that is missing is listed with a note.
+  a vehicle that is missing is listed with a note;
+- searazor, composed: the Searazor through the composed path (``fused=False``),
+  for the fused/composed ratio of the same run (both on the wall, climbing
+  and turning, the thruster at 0.2 rad).
 
 Goal: the torpedo plant >= 20,000 steps/s and >= 10x the numpy version.
 The figures are medians over repeats of about 2 s each, measured round-robin
@@ -244,19 +247,32 @@ def other_vehicles() -> tuple[list[Case], list[str]]:
     except ImportError as exc:
         notes.append(f"openrov skipped: {exc}")
     try:
-        from vehicles.searazor import SearazorParams, build_searazor, prime, searazor_initial_state
+        from vehicles.searazor import SearazorParams  # noqa: F401
 
-        def make_searazor() -> Callable[[int], np.ndarray]:
-            p, env = SearazorParams(), Environment()
-            body, contributors = build_searazor(p, env)
-            x0 = searazor_initial_state(p, env)
-            inputs = {"wheel_left_torque_nm": 0.5, "wheel_right_torque_nm": 0.5, "thruster_angle_rad": 0.0}
-            prime(body, contributors, x0, inputs, env)
-            return plant_run(body, contributors, env, x0, inputs, p.integration_step)
-        cases.append(Case("searazor", SearazorParams().integration_step, make_searazor))
+        h = SearazorParams().integration_step
+        cases.append(Case("searazor", h, searazor_case(fused=True)))
+        cases.append(Case("searazor, composed", h, searazor_case(fused=False)))
     except ImportError as exc:
         notes.append(f"searazor skipped: {exc}")
     return cases, notes
+
+
+SEARAZOR_INPUTS = {"wheel_left_torque_nm": 0.5, "wheel_right_torque_nm": 0.3, "thruster_angle_rad": 0.2}
+
+
+def searazor_case(fused: bool) -> Callable[[], Callable[[int], np.ndarray]]:
+    """The Searazor on the wall as the plant builds it (``WALL``), climbing and turning with the thruster at
+    0.2 rad: the fused step (the default) or the composed path (``fused=False``)."""
+    def make() -> Callable[[int], np.ndarray]:
+        from vehicles.searazor import WALL, SearazorParams, build_searazor, prime, searazor_initial_state
+
+        p, env = SearazorParams(fused=fused), Environment(hull=WALL)
+        body, contributors = build_searazor(p, env)
+        x0 = searazor_initial_state(p, env)
+        inputs = dict(SEARAZOR_INPUTS)
+        prime(body, contributors, x0, inputs, env)
+        return plant_run(body, contributors, env, x0, inputs, p.integration_step)
+    return make
 
 
 def measure(case: Case, seconds: float) -> float:
@@ -295,6 +311,10 @@ def main() -> None:
     x_numpy = numpy_case()(steps_10s)
     diff = float(np.max(np.abs(x_plant - x_numpy)))
     diff_composed = float(np.max(np.abs(x_plant - x_composed)))
+    searazor_diff = float("nan")
+    if any(c.name == "searazor" for c in cases):  # fused and composed after 10 s on the wall
+        n_s = int(round(10.0 / next(c.h for c in cases if c.name == "searazor")))
+        searazor_diff = float(np.max(np.abs(searazor_case(True)()(n_s) - searazor_case(False)()(n_s))))
 
     failed: dict[str, str] = {}
     for r in range(reps):
@@ -322,6 +342,11 @@ def main() -> None:
           f" {ratio:.1f}x the numpy version (goal >= {GOAL_RATIO:g}x: {'yes' if ratio >= GOAL_RATIO else 'NO'})")
     print(f"same trajectory after 10 s: max |x_plant - x_numpy| = {diff:.2e},"
           f" max |x_plant - x_composed| = {diff_composed:.2e}")
+    searazor_ratio = float("nan")
+    if med.get("searazor, composed"):
+        searazor_ratio = med["searazor"] / med["searazor, composed"]
+        print(f"searazor: fused {med['searazor']:,.0f} steps/s, composed {med['searazor, composed']:,.0f} steps/s:"
+              f" {searazor_ratio:.1f}x; after 10 s on the wall max |x_fused - x_composed| = {searazor_diff:.2e}")
     for note in notes + [f"{k} failed: {v}" for k, v in failed.items()]:
         print(f"note: {note}")
     write_json(args.json, {
@@ -330,7 +355,8 @@ def main() -> None:
         "median_steps_per_s": med, "runs": {c.name: c.steps_per_s for c in cases},
         "integration_step_s": {c.name: c.h for c in cases},
         "torpedo_ratio_to_numpy": ratio, "goal_steps_per_s": GOAL_STEPS, "goal_ratio": GOAL_RATIO,
-        "trajectory_max_abs_diff_10s": {"numpy": diff, "composed": diff_composed},
+        "trajectory_max_abs_diff_10s": {"numpy": diff, "composed": diff_composed, "searazor_composed": searazor_diff},
+        "searazor_fused_over_composed": searazor_ratio,
         "notes": notes, "failed": failed,
     })
     if not math.isfinite(diff) or diff > 1e-6:

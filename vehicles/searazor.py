@@ -39,6 +39,20 @@ heave-critical damper over-damps the lighter roll). RK4's real-axis limit
 agree with 0.25 ms to 0.05 %, at 2.5 ms to 0.1 %, at 3 ms they are off by 1 %
 and at 3.5 ms the lateral stick chatters. The default ``integration_step`` is
 2 ms, a 1.5x margin (the plant's 100 Hz tick is 5 such steps).
+
+Fast path: :class:`SearazorBody` integrates the contributors of
+:func:`build_searazor` with one compiled Runge-Kutta step on a plate hull
+(``fused``, the default): the wheel pair's scalar kernel
+(``vehicles.forces.wheels.pair_force``: tyre, adhesion, traction, the lateral
+stick/slip spring from the step's anchors), the thrust, damping, restoring and
+the disturbance, summed in the contributors' order, then the hub's
+``_derivative``. The wheels advance in one compiled call
+(``pair_advance``). Any other contributor list or hull, or ``fused=False``,
+takes the composed path (the hub's loop over the contributors), which
+``tests/test_searazor_fused.py`` checks it against, step for step (they agree
+to the bit). numba caches each module's kernels under that module's own file
+stamp: after changing a kernel in ``forces/wheels.py`` or ``rigid_body.py``,
+touch this file too (or clear ``__pycache__``), as for the torpedo.
 """
 
 from __future__ import annotations
@@ -48,21 +62,22 @@ from dataclasses import dataclass, field
 from typing import Callable, Iterable, Sequence
 
 import numpy as np
+from numba import njit
 from pydantic import Field, PositiveFloat
 
 from .environment import Environment, PlateHull
 from .forces.damping import Damping
 from .forces.disturbance import Disturbance
 from .forces.restoring import Restoring
-from .forces.vectored_thruster import VectoredThruster
-from .forces.wheels import MagneticWheel, WheelPair
+from .forces.vectored_thruster import VectoredThruster, _thrust
+from .forces.wheels import WORK_SIZE, MagneticWheel, WheelPair, pair_force
 from .sensors import Camera, CameraParams, Imu, PressureSensor, Sonar, SonarParams, WheelEncoders, power_sensors
 from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import ForceContributor, RigidBody, STATE_SIZE
+from .rigid_body import ForceContributor, RigidBody, STATE_SIZE, _derivative, _normalise, _relative
 from .sensors.base import Sensor
 
-__all__ = ["Searazor", "SearazorParams", "build_searazor", "searazor_initial_state", "simulate", "SimRun",
-           "prime", "WALL"]
+__all__ = ["Searazor", "SearazorParams", "SearazorBody", "build_searazor", "searazor_initial_state", "simulate",
+           "SimRun", "prime", "WALL"]
 
 WALL = PlateHull(math.pi / 2)  # the default hull: a vertical plate through the origin, facing south
 
@@ -75,6 +90,8 @@ class SearazorParams(PlantParams):
     integration_step: PositiveFloat = Field(
         0.002, le=0.1, description="s; 2 ms: the tyre contact's fastest mode is -905 1/s, so RK4 is stable "
         "below 3.0 ms; at 2 ms the figures agree with 0.25 ms to 0.05 % (see the module doc)")
+    fused: bool = Field(True, description="one compiled RK4 step on a plate hull; False: the contributor "
+                        "composition (the same equations, for checking)")
     # -- chassis -----------------------------------------------------------------
     mass: PositiveFloat = Field(
         12.0, description="kg in air; assumed: a 0.4 m chassis with one thruster and two ~1 kg magnetic "
@@ -145,12 +162,155 @@ class SearazorParams(PlantParams):
     initial_theta_surface_deg: float = Field(0.0, description="deg, chassis-to-surface angle at the start")
 
 
+# -- the fused path ------------------------------------------------------------------
+
+# The constants of the fused step, packed in one float array ``k``: thrust F_th and its position r_th, the
+# damping D_p (6x6, row-major) and D_t (6), the restoring CG and CB, the disturbance's direction and its moment
+# per newton.
+K_THRUST, K_RTH, K_DLIN, K_DQUAD, K_RG, K_RB, K_DIR, K_MPN = 0, 1, 4, 40, 46, 49, 52, 55
+K_SIZE = 58
+
+
+@njit(cache=True)
+def _f_searazor(x: np.ndarray, cur: np.ndarray, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray,
+                tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float, thrust: np.ndarray, k: np.ndarray,
+                weight: float, buoyancy: float, f_dis: float, minv: np.ndarray, ma: np.ndarray, packed: np.ndarray,
+                e: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """x_dot with the contributors of build_searazor, summed in their order (``thrust``: the thruster's tau)."""
+    r, nu_r = _relative(x, cur)
+    pair_force(x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e, tau)  # the wheel pair: left + right
+    down0, down1, down2 = r[2, 0], r[2, 1], r[2, 2]  # restoring: NED z in the body frame
+    fw0, fw1, fw2 = weight * down0, weight * down1, weight * down2
+    nb = -buoyancy
+    fb0, fb1, fb2 = nb * down0, nb * down1, nb * down2
+    g0, g1, g2 = k[K_RG], k[K_RG + 1], k[K_RG + 2]
+    b0, b1, b2 = k[K_RB], k[K_RB + 1], k[K_RB + 2]
+    rest = ((fw0 + fb0), (fw1 + fb1), (fw2 + fb2),
+            (g1 * fw2 - g2 * fw1) + (b1 * fb2 - b2 * fb1),
+            (g2 * fw0 - g0 * fw2) + (b2 * fb0 - b0 * fb2),
+            (g0 * fw1 - g1 * fw0) + (b0 * fb1 - b1 * fb0))
+    for i in range(6):
+        lin = 0.0
+        for j in range(6):
+            lin += k[K_DLIN + 6 * i + j] * nu_r[j]
+        damp = -lin - k[K_DQUAD + i] * abs(nu_r[i]) * nu_r[i]
+        dis = f_dis * k[K_DIR + i] if i < 3 else f_dis * k[K_MPN + i - 3]
+        tau[i] = (((tau[i] + thrust[i]) + damp) + rest[i]) + dis
+    return _derivative(minv, ma, packed, x, r, nu_r, tau)
+
+
+@njit(cache=True)
+def _rk4_searazor(x: np.ndarray, h: float, c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, d0: float, d1: float,
+                  d2: float, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray,
+                  ws_r: np.ndarray, tq_r: float, alpha: float, k: np.ndarray, weight: float, buoyancy: float,
+                  minv: np.ndarray, ma: np.ndarray, packed: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """RigidBody.rk4, term for term: currents c0, c1, c2 and disturbances d0, d1, d2 at t, t + h/2, t + h;
+    ``e``: the wheel pair's work vector (2 * WORK_SIZE)."""
+    tau = np.empty(6)
+    thrust = np.empty(6)  # _thrust: constant over the step
+    f_th = k[K_THRUST]
+    thrust[0] = f_th * math.cos(alpha)
+    thrust[1] = 0.0
+    thrust[2] = -f_th * math.sin(alpha)
+    r0, r1, r2 = k[K_RTH], k[K_RTH + 1], k[K_RTH + 2]
+    thrust[3] = r1 * thrust[2] - r2 * thrust[1]
+    thrust[4] = r2 * thrust[0] - r0 * thrust[2]
+    thrust[5] = r0 * thrust[1] - r1 * thrust[0]
+    k1 = _f_searazor(x, c0, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d0, minv, ma,
+                     packed, e, tau)
+    k2 = _f_searazor(x + 0.5 * h * k1, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy,
+                     d1, minv, ma, packed, e, tau)
+    k3 = _f_searazor(x + 0.5 * h * k2, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy,
+                     d1, minv, ma, packed, e, tau)
+    k4 = _f_searazor(x + h * k3, c2, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d2,
+                     minv, ma, packed, e, tau)
+    return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+
+
+class SearazorBody(RigidBody):
+    """The hub with a compiled RK4 step for the contributors of :func:`build_searazor` on a plate hull."""
+
+    def __init__(self, mass: float, r_g: Sequence[float], i_g: np.ndarray, added_mass: np.ndarray) -> None:
+        super().__init__(mass, r_g, i_g, added_mass)
+        self._parts: tuple[ForceContributor, ...] | None = None
+
+    def fuse(self, contributors: Sequence[ForceContributor]) -> None:
+        """Enable the fused step for exactly this list (wheels, thruster, damping, restoring, disturbance).
+
+        The contributors' coefficients are read here, once: to change one, build again.
+        """
+        kinds = [type(c) for c in contributors]
+        if kinds != [WheelPair, VectoredThruster, Damping, Restoring, Disturbance]:
+            raise ValueError("the fused Searazor step needs the contributors of build_searazor, in its order")
+        wheels, thruster, damping, restoring, disturbance = contributors
+        assert isinstance(wheels, WheelPair) and isinstance(thruster, VectoredThruster)
+        assert isinstance(damping, Damping) and isinstance(restoring, Restoring)
+        assert isinstance(disturbance, Disturbance)
+        if restoring.pressure_dependent:
+            raise ValueError("the fused Searazor step takes a buoyancy that does not vary with depth")
+        k = np.zeros(K_SIZE)
+        k[K_THRUST] = thruster.thrust
+        k[K_RTH:K_RTH + 3] = thruster.r_th
+        k[K_DLIN:K_DLIN + 36] = damping.d_lin.ravel()
+        k[K_DQUAD:K_DQUAD + 6] = damping.d_quad
+        k[K_RG:K_RG + 3] = restoring.r_g
+        k[K_RB:K_RB + 3] = restoring.r_b
+        k[K_DIR:K_DIR + 3] = disturbance.direction
+        k[K_MPN:K_MPN + 3] = disturbance._moment_per_newton
+        self._k = k
+        self._work = np.empty(2 * WORK_SIZE)
+        wheels.fuse()
+        self.wheels, self.thruster, self.restoring, self.disturbance = wheels, thruster, restoring, disturbance
+        self._parts = tuple(contributors)
+
+    def _plate(self, contributors: Sequence[ForceContributor], env: Environment) -> np.ndarray | None:
+        """The hull as the kernels take it when the fused step applies, else None."""
+        if self._parts is None or tuple(contributors) != self._parts:
+            return None
+        left, right = self.wheels.left, self.wheels.right
+        if left.p_cp0 is None or right.p_cp0 is None:  # not primed
+            return None
+        return self.wheels.plate(env.hull)
+
+    def fused_derivative(self, t: float, x: np.ndarray, inputs: dict[str, float], env: Environment) -> np.ndarray:
+        """x_dot from the fused kernel (what :meth:`derivative` gives through the contributors)."""
+        plate = self._plate(self._parts or (), env)
+        if plate is None:
+            raise RuntimeError("the fused step does not apply: not fused, not primed, or not on a plate hull")
+        th, left, right = self.thruster, self.wheels.left, self.wheels.right
+        thrust = _thrust(th.thrust, th.alpha, th.r_th)
+        rest = self.restoring
+        return _f_searazor(x, env.current_ned(t), plate, self.wheels.wc_l, left.ws, left.torque(inputs),
+                           self.wheels.wc_r, right.ws, right.torque(inputs), thrust, self._k, rest.mass * env.g,
+                           rest.buoyancy(env, 0.0), env.disturbance(t), self.M_inv, self.m_a, self._packed,
+                           self._work, np.empty(6))
+
+    def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
+            contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
+        plate = self._plate(contributors, env)
+        if plate is None:
+            return super().rk4(t, x, h, inputs, env, contributors, internal)
+        wheels, dist = self.wheels, self.disturbance
+        left, right = wheels.left, wheels.right
+        t_half, t_end = t + 0.5 * h, t + h
+        d0, d1, d2 = env.disturbance(t), env.disturbance(t_half), env.disturbance(t_end)
+        dist.last = d2  # as the composed path leaves it: the last stage's value
+        rest = self.restoring
+        return _rk4_searazor(x, h, env.current_ned(t), env.current_ned(t_half), env.current_ned(t_end), d0, d1, d2,
+                             plate, wheels.wc_l, left.ws, left.torque(inputs), wheels.wc_r, right.ws,
+                             right.torque(inputs), self.thruster.alpha, self._k, rest.mass * env.g,
+                             rest.buoyancy(env, 0.0), self.M_inv, self.m_a, self._packed, self._work)
+
+
 # -- construction ------------------------------------------------------------------
 
 
 def build_searazor(p: SearazorParams, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
-    """The hub and its contributors: wheels, thruster, damping, restoring, disturbance."""
-    body = RigidBody(p.mass, p.r_g, np.diag(p.inertia), np.diag(p.added_mass))
+    """The hub and its contributors: wheels, thruster, damping, restoring, disturbance.
+
+    With ``p.fused`` the body is a :class:`SearazorBody` with its fused step enabled for this list.
+    """
+    body = SearazorBody(p.mass, p.r_g, np.diag(p.inertia), np.diag(p.added_mass))
     wheel = dict(radius=p.wheel_radius, z_axle=p.wheel_axis_z, adhesion=p.adhesion,
                  gap_length=p.adhesion_gap_length, k_normal=p.tyre_stiffness, c_normal=p.tyre_damping,
                  mu=p.friction, k_shear=p.shear_stiffness, c_shear=p.shear_damping,
@@ -165,6 +325,8 @@ def build_searazor(p: SearazorParams, env: Environment) -> tuple[RigidBody, list
         Restoring(p.mass, p.r_g, p.r_b, volume=volume),
         Disturbance(direction=(0.0, 0.0, -1.0), lever_arm=(p.disturbance_lever, 0.0, 0.0)),
     ]
+    if p.fused:
+        body.fuse(contributors)
     return body, contributors
 
 

@@ -34,7 +34,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
+from ..environment import Environment, PlateHull
 from ..rigid_body import Contributor, PlantState
 
 __all__ = ["VectoredThruster", "surface_pitch"]
@@ -79,7 +79,9 @@ class VectoredThruster(Contributor):
         self.alpha = self._clip(alpha0)
         self.limited = self.alpha  # the rate limiter's output, the lag's input
         self.cmd = self.alpha
-        self.theta = 0.0
+        self._theta = 0.0
+        self._theta_at: tuple[np.ndarray, np.ndarray] | None = None  # (R, n_out) of the last advance
+        self._normal_of: tuple[object, np.ndarray] | None = None
 
     def _clip(self, a: float) -> float:
         return min(self.max_angle, max(-self.max_angle, float(a)))
@@ -97,8 +99,23 @@ class VectoredThruster(Contributor):
             self.alpha += (1.0 - math.exp(-dt / self.time_constant)) * (self.limited - self.alpha)
         else:
             self.alpha = self.limited
-        if env.hull is not None:
-            self.theta = surface_pitch(state.R, np.asarray(env.hull.normal(state.x[0:3]), dtype=float))
+        hull = env.hull
+        if hull is not None:  # theta is computed when reported
+            cached = self._normal_of
+            if cached is not None and cached[0] is hull:  # a plate: one normal everywhere
+                n_out = cached[1]
+            else:
+                n_out = np.asarray(hull.normal(state.x[0:3]), dtype=float)
+                self._normal_of = (hull, n_out) if type(hull) is PlateHull else None
+            self._theta_at = (state.R, n_out)
+
+    @property
+    def theta(self) -> float:
+        """The chassis-to-surface angle at the last ``advance`` (:func:`surface_pitch`), rad."""
+        if self._theta_at is not None:
+            self._theta = surface_pitch(*self._theta_at)
+            self._theta_at = None
+        return self._theta
 
     @property
     def moment(self) -> float:

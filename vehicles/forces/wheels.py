@@ -45,6 +45,17 @@ the longitudinal shear s_x becomes a stick spring like the lateral one.
 The shears and the slip flag are re-based once per step in ``advance``; within a
 step, ``force`` measures the contact point's displacement since the step started
 from the state itself, so every Runge-Kutta stage sees a consistent spring.
+
+Fused path. Each wheel keeps its spin, slip and contact state in one float
+vector ``ws`` (the attributes ``angle``, ``speed``, ``slipping``, ``s_y``,
+``r_cp0``, ... read and write it; the arrays are views) and its coefficients in
+``wc`` (read once, by :meth:`WheelPair.fuse`). On a flat plate
+(:class:`~vehicles.environment.PlateHull`) the kernels :func:`pair_force`
+and :func:`pair_advance` evaluate ``force`` and ``advance`` with the same
+operations in one compiled call (scalars, and the same BLAS products), so that
+:class:`vehicles.searazor.SearazorBody` runs a whole Runge-Kutta step in one
+compiled call; ``tests/test_searazor_fused.py`` checks them against this
+composed path.
 """
 
 from __future__ import annotations
@@ -54,12 +65,29 @@ import math
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
+from ..environment import Environment, PlateHull
 from ..rigid_body import Contributor, PlantState
 
-__all__ = ["MagneticWheel", "WheelPair", "surface_heading"]
+__all__ = ["MagneticWheel", "WheelPair", "surface_heading", "pair_force", "pair_advance", "WS_SIZE",
+           "WC_SIZE"]
 
 _DIAG = 9  # delta, N, F_m, F_x, F_y, v_x, F_x demanded (drive), friction cap, contact 0/1
+
+# A wheel's state vector ``ws``: spin angle and speed, slip flag and sign, the shears, primed (anchors set),
+# the step's contact anchors (body r_cp0, NED p_cp0, NED lateral l0 and rolling t0 directions), the last
+# diagnostics and the last generalised force.
+WS_ANGLE, WS_SPEED, WS_SLIPPING, WS_SLIP_SIGN, WS_SY, WS_SX, WS_PRIMED = range(7)
+WS_RCP0, WS_PCP0, WS_L0, WS_T0, WS_DIAG, WS_TAU = 7, 10, 13, 16, 19, 28
+WS_SIZE = WS_TAU + 6
+# Its coefficients ``wc``: axle centre (body), r, k_n, c_n, F_adh, lambda, mu, k_t, c_t, brake 0/1, b, I_w.
+WC_RW, WC_RADIUS, WC_KN, WC_CN, WC_ADH, WC_GAP, WC_MU, WC_KT, WC_CT, WC_BRAKE, WC_B, WC_INERTIA = (
+    0, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13)
+WC_SIZE = 14
+# A plate hull for the kernels: outward normal (3) then the origin (3), NED.
+# The kernels' work vector: tau (6), diag (9), r_c (3), p_c (3), t and lat in NED (3 + 3), s_y, s_x, then
+# scratch 3-vectors. The 3x3 products are the BLAS calls the composed path makes (so the two agree to the bit).
+_E_TAU, _E_DIAG, _E_RC, _E_PC, _E_T, _E_L, _E_SY, _E_SX, _E_V = 0, 6, 15, 18, 21, 24, 27, 28, 29
+WORK_SIZE = 32
 
 
 @njit(cache=True)
@@ -140,20 +168,257 @@ def _wheel(p: np.ndarray, r: np.ndarray, r_c: np.ndarray, n_in: np.ndarray, t: n
     return tau, s_y, s_x, diag
 
 
+@njit(cache=True)
+def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws: np.ndarray, torque: float,
+             e: np.ndarray) -> None:
+    """``_geometry``, ``PlateHull.distance`` and ``_wheel`` in one: fills the work vector ``e`` (tau, diag,
+    r_c, p_c, the rolling and lateral directions in the body frame, s_y, s_x) with the same operations in
+    the same order, so the result is the composed path's to the bit."""
+    n_out = plate[0:3]
+    r_n = r.T @ n_out
+    a, b, c = -r_n[0], -r_n[1], -r_n[2]  # n_in = -(R^T n_out)
+    h = math.sqrt(a * a + c * c)
+    if h < 1e-9:
+        d0, d2 = 0.0, 1.0
+        t0, t2 = 1.0, 0.0
+    else:
+        d0, d2 = a / h, c / h
+        t0, t2 = c / h, -a / h
+    radius = wc[WC_RADIUS]
+    rc0 = wc[WC_RW] + radius * d0
+    rc1 = wc[WC_RW + 1] + radius * 0.0
+    rc2 = wc[WC_RW + 2] + radius * d2
+    # lat = n_in x t (t1 = 0)
+    l0 = b * t2 - c * 0.0
+    l1 = c * t0 - a * t2
+    l2 = a * 0.0 - b * t0
+    u, v, w, p, q, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+    vc0 = u + (q * rc2 - rr * rc1)
+    vc1 = v + (rr * rc0 - p * rc2)
+    vc2 = w + (p * rc1 - q * rc0)
+    r_c = e[_E_RC:_E_RC + 3]
+    r_c[0], r_c[1], r_c[2] = rc0, rc1, rc2
+    r_rc = r @ r_c
+    pc0, pc1, pc2 = x[0] + r_rc[0], x[1] + r_rc[1], x[2] + r_rc[2]
+    e[_E_PC], e[_E_PC + 1], e[_E_PC + 2] = pc0, pc1, pc2
+    gap = e[_E_V:_E_V + 3]
+    gap[0], gap[1], gap[2] = pc0 - plate[3], pc1 - plate[4], pc2 - plate[5]
+    distance = np.dot(n_out, gap)  # PlateHull.distance
+    if ws[WS_PRIMED] > 0.0:
+        r_a = r @ ws[WS_RCP0:WS_RCP0 + 3]
+        q0, q1, q2 = ws[WS_PCP0], ws[WS_PCP0 + 1], ws[WS_PCP0 + 2]
+    else:  # not primed: the anchors are the contact point itself
+        r_a = r_rc
+        q0, q1, q2 = pc0, pc1, pc2
+    # _wheel
+    delta = -distance
+    n_force = 0.0
+    f_x = 0.0
+    f_y = 0.0
+    demanded = 0.0
+    cap = 0.0
+    contact = 0.0
+    v_x = vc0 * t0 + vc1 * 0.0 + vc2 * t2
+    if delta > 0.0:
+        rate = vc0 * a + vc1 * b + vc2 * c
+        n_force = max(0.0, wc[WC_KN] * delta + wc[WC_CN] * rate)
+        f_m = wc[WC_ADH]
+        cap = wc[WC_MU] * n_force
+        m0 = x[0] + r_a[0] - q0
+        m1 = x[1] + r_a[1] - q1
+        m2 = x[2] + r_a[2] - q2
+        s_y = ws[WS_SY] + m0 * ws[WS_L0] + m1 * ws[WS_L0 + 1] + m2 * ws[WS_L0 + 2]
+        v_y = vc0 * l0 + vc1 * l1 + vc2 * l2
+        k_t, c_t = wc[WC_KT], wc[WC_CT]
+        f_y = -(k_t * s_y + c_t * v_y)
+        if wc[WC_BRAKE] > 0.0:
+            s_x = ws[WS_SX] + m0 * ws[WS_T0] + m1 * ws[WS_T0 + 1] + m2 * ws[WS_T0 + 2]
+            f_x = -(k_t * s_x + c_t * v_x)
+            demanded = f_x
+            mag = math.sqrt(f_x * f_x + f_y * f_y)
+            if mag > cap:
+                scale = cap / mag if mag > 0.0 else 0.0
+                f_x *= scale
+                f_y *= scale
+        else:
+            f_y = min(cap, max(-cap, f_y))
+            spare = math.sqrt(max(0.0, cap * cap - f_y * f_y))
+            demanded = (torque - wc[WC_B] * v_x / radius) / radius
+            f_x = spare * ws[WS_SLIP_SIGN] if ws[WS_SLIPPING] > 0.0 else min(spare, max(-spare, demanded))
+        contact = 1.0
+    else:
+        s_y = 0.0
+        s_x = 0.0
+        f_m = wc[WC_ADH] * math.exp(delta / wc[WC_GAP])
+    fn = f_m - n_force
+    f0 = fn * a + f_x * t0 + f_y * l0
+    f1 = fn * b + f_x * 0.0 + f_y * l1
+    f2 = fn * c + f_x * t2 + f_y * l2
+    e[0] = f0
+    e[1] = f1
+    e[2] = f2
+    e[3] = rc1 * f2 - rc2 * f1
+    e[4] = rc2 * f0 - rc0 * f2
+    e[5] = rc0 * f1 - rc1 * f0
+    e[6] = delta
+    e[7] = n_force
+    e[8] = f_m
+    e[9] = f_x
+    e[10] = f_y
+    e[11] = v_x
+    e[12] = demanded
+    e[13] = cap
+    e[14] = contact
+    e[_E_T], e[_E_T + 1], e[_E_T + 2] = t0, 0.0, t2  # in the body frame here; advance turns them to NED
+    e[_E_L], e[_E_L + 1], e[_E_L + 2] = l0, l1, l2
+    e[_E_SY] = s_y  # the shears this evaluation measured (for advance)
+    e[_E_SX] = s_x
+
+
+@njit(cache=True)
+def pair_force(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray,
+               torque_l: float, wc_r: np.ndarray, ws_r: np.ndarray, torque_r: float, e: np.ndarray,
+               tau: np.ndarray) -> None:
+    """The wheel pair's generalised force (left + right, body frame) into ``tau``; ``e``: a work vector of
+    2 * WORK_SIZE."""
+    _contact(x, r, plate, wc_l, ws_l, torque_l, e[0:WORK_SIZE])
+    _contact(x, r, plate, wc_r, ws_r, torque_r, e[WORK_SIZE:2 * WORK_SIZE])
+    for i in range(6):
+        tau[i] = e[i] + e[WORK_SIZE + i]
+
+
+@njit(cache=True)
+def _advance_wheel(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws: np.ndarray,
+                   torque: float, e: np.ndarray) -> None:
+    """:meth:`MagneticWheel.advance` on a plate hull, on the state vector ``ws``, line for line."""
+    _contact(x, r, plate, wc, ws, torque, e)
+    contact = e[_E_DIAG + 8] > 0.0
+    cap, v_x, demanded = e[_E_DIAG + 7], e[_E_DIAG + 5], e[_E_DIAG + 6]
+    s_y, s_x = e[_E_SY], e[_E_SX]
+    radius, inertia, b = wc[WC_RADIUS], wc[WC_INERTIA], wc[WC_B]
+    brake = wc[WC_BRAKE] > 0.0
+    slipping = ws[WS_SLIPPING] > 0.0
+    slip_sign = ws[WS_SLIP_SIGN]
+    old = ws[WS_SPEED]
+    speed = old
+    if brake:
+        speed = 0.0
+        slipping = False
+    elif not contact:  # spins freely against its bearing (semi-implicit in the viscous term)
+        speed = (old + dt * torque / inertia) / (1.0 + dt * b / inertia)
+        slipping = True
+        slip_sign = 0.0
+    else:
+        f_y = e[_E_DIAG + 4]
+        spare = math.sqrt(max(0.0, cap * cap - f_y * f_y))
+        rolling = v_x / radius
+        if slipping and slip_sign == 0.0:  # touching down: slipping if the rim speed differs
+            rim = radius * old - v_x
+            slipping = abs(rim) > 1e-3
+            slip_sign = math.copysign(1.0, rim) if slipping else 0.0
+        if not slipping and abs(demanded) > spare:
+            slipping = True
+            slip_sign = math.copysign(1.0, demanded)
+            old = rolling
+        if slipping:
+            drive = torque - radius * spare * slip_sign
+            speed = (old + dt * drive / inertia) / (1.0 + dt * b / inertia)
+            if (radius * speed - v_x) * slip_sign <= 0.0 and abs(demanded) <= spare:
+                slipping = False
+                slip_sign = 0.0
+                speed = rolling
+        else:
+            speed = rolling
+    ws[WS_ANGLE] += 0.5 * dt * (old + speed)
+    ws[WS_SPEED] = speed
+    ws[WS_SLIPPING] = 1.0 if slipping else 0.0
+    ws[WS_SLIP_SIGN] = slip_sign
+    if contact:  # elasto-plastic shear: the anchor slides when the spring alone would pass the friction cap
+        sx = s_x if brake else 0.0
+        spring = wc[WC_KT] * math.hypot(sx, s_y)
+        if spring > cap:
+            scale = cap / spring
+            sx *= scale
+            s_y *= scale
+        ws[WS_SX] = sx
+        ws[WS_SY] = s_y
+    else:
+        ws[WS_SX] = 0.0
+        ws[WS_SY] = 0.0
+    t_ned = r @ e[_E_T:_E_T + 3]
+    l_ned = r @ e[_E_L:_E_L + 3]
+    for i in range(3):
+        ws[WS_RCP0 + i] = e[_E_RC + i]
+        ws[WS_PCP0 + i] = e[_E_PC + i]
+        ws[WS_T0 + i] = t_ned[i]
+        ws[WS_L0 + i] = l_ned[i]
+    for i in range(_DIAG):
+        ws[WS_DIAG + i] = e[_E_DIAG + i]
+    for i in range(6):
+        ws[WS_TAU + i] = e[_E_TAU + i]
+    ws[WS_PRIMED] = 1.0
+
+
+@njit(cache=True)
+def pair_advance(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray,
+                 torque_l: float, wc_r: np.ndarray, ws_r: np.ndarray, torque_r: float, e: np.ndarray) -> None:
+    """Both wheels' ``advance`` on a plate hull, left then right, in place on their state vectors."""
+    _advance_wheel(dt, x, r, plate, wc_l, ws_l, torque_l, e[0:WORK_SIZE])
+    _advance_wheel(dt, x, r, plate, wc_r, ws_r, torque_r, e[WORK_SIZE:2 * WORK_SIZE])
+
+
 def surface_heading(r: np.ndarray, n_out: np.ndarray) -> float:
     """The chassis' heading on the hull (rad): the angle about the inward normal from "up the slope"
     (north on a level floor or ceiling) to the chassis axis projected on the surface, positive
-    turning right (towards body +y), in (-pi, pi]."""
-    n = n_out / np.linalg.norm(n_out)
-    up = np.array((0.0, 0.0, -1.0))
-    u = up - (up @ n) * n
-    if np.linalg.norm(u) < 1e-6:
-        north = np.array((1.0, 0.0, 0.0))
-        u = north - (north @ n) * n
-    u = u / np.linalg.norm(u)
-    right = np.cross(-n, u)
-    xb = r[:, 0]
-    return math.atan2(float(xb @ right), float(xb @ u))
+    turning right (towards body +y), in (-pi, pi]. Scalar arithmetic (3-vectors)."""
+    n0, n1, n2 = (float(v) for v in n_out)
+    k = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    n0, n1, n2 = n0 / k, n1 / k, n2 / k
+    up_n = -n2  # up = (0, 0, -1)
+    u0, u1, u2 = -up_n * n0, -up_n * n1, -1.0 - up_n * n2
+    if math.sqrt(u0 * u0 + u1 * u1 + u2 * u2) < 1e-6:  # a floor or a ceiling: north instead of up
+        u0, u1, u2 = 1.0 - n0 * n0, -n0 * n1, -n0 * n2
+    k = math.sqrt(u0 * u0 + u1 * u1 + u2 * u2)
+    u0, u1, u2 = u0 / k, u1 / k, u2 / k
+    right0, right1, right2 = n2 * u1 - n1 * u2, n0 * u2 - n2 * u0, n1 * u0 - n0 * u1  # (-n) x u
+    x0, x1, x2 = float(r[0, 0]), float(r[1, 0]), float(r[2, 0])
+    return math.atan2(x0 * right0 + x1 * right1 + x2 * right2, x0 * u0 + x1 * u1 + x2 * u2)
+
+
+class _Scalar:
+    """One float of a wheel's state vector ``ws``, as an attribute."""
+
+    def __init__(self, i: int) -> None:
+        self.i = i
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else float(obj.ws[self.i])
+
+    def __set__(self, obj, value: float) -> None:
+        obj.ws[self.i] = value
+
+
+class _Flag(_Scalar):
+    """A 0/1 entry of ``ws``, as a bool attribute."""
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else bool(obj.ws[self.i] > 0.0)
+
+    def __set__(self, obj, value: bool) -> None:
+        obj.ws[self.i] = 1.0 if value else 0.0
+
+
+class _Vector:
+    """A slice of ``ws``, as an array attribute (a view: copy it to keep it); assigning copies into it."""
+
+    def __init__(self, i: int, n: int) -> None:
+        self.s = slice(i, i + n)
+
+    def __get__(self, obj, owner=None):
+        return self if obj is None else obj.ws[self.s]
+
+    def __set__(self, obj, value: np.ndarray) -> None:
+        obj.ws[self.s] = value
 
 
 class MagneticWheel(Contributor):
@@ -192,20 +457,48 @@ class MagneticWheel(Contributor):
         self.inertia = float(inertia)
         self.b = float(bearing_friction)
         self.brake = bool(brake)
-        # spin and contact state, re-based in advance()
-        self.angle = 0.0
-        self.speed = 0.0
-        self.slipping = False
-        self.slip_sign = 0.0
-        self.s_y = 0.0
-        self.s_x = 0.0
+        # spin and contact state, re-based in advance(): one vector (see WS_*), read through the attributes below
+        self.ws = np.zeros(WS_SIZE)
         self.r_cp0 = self.r_w + np.array((0.0, 0.0, self.radius))
-        self.p_cp0: np.ndarray | None = None
         self.l0 = np.array((0.0, 1.0, 0.0))
         self.t0 = np.array((1.0, 0.0, 0.0))
-        self.diag = np.zeros(_DIAG)
-        self.diag[2] = self.adhesion
-        self.tau = np.zeros(6)  # the last generalised force at a step's end (reporting only)
+        self.ws[WS_DIAG + 2] = self.adhesion
+
+    # -- the state vector, by name (arrays are views of ``ws``) ------------------------------
+
+    def coefficients(self) -> np.ndarray:
+        """``wc``, the coefficients as the kernels read them (see WC_*)."""
+        wc = np.zeros(WC_SIZE)
+        wc[WC_RW:WC_RW + 3] = self.r_w
+        wc[WC_RADIUS], wc[WC_KN], wc[WC_CN], wc[WC_ADH] = self.radius, self.k_n, self.c_n, self.adhesion
+        wc[WC_GAP], wc[WC_MU], wc[WC_KT], wc[WC_CT] = self.gap_length, self.mu, self.k_t, self.c_t
+        wc[WC_BRAKE], wc[WC_B], wc[WC_INERTIA] = float(self.brake), self.b, self.inertia
+        return wc
+
+    angle = _Scalar(WS_ANGLE)
+    speed = _Scalar(WS_SPEED)
+    slipping = _Flag(WS_SLIPPING)
+    slip_sign = _Scalar(WS_SLIP_SIGN)
+    s_y = _Scalar(WS_SY)
+    s_x = _Scalar(WS_SX)
+    r_cp0 = _Vector(WS_RCP0, 3)
+    l0 = _Vector(WS_L0, 3)
+    t0 = _Vector(WS_T0, 3)
+    diag = _Vector(WS_DIAG, _DIAG)
+    tau = _Vector(WS_TAU, 6)  # the last generalised force at a step's end (reporting only)
+
+    @property
+    def p_cp0(self) -> np.ndarray | None:
+        """The step's contact point in NED; None until the first ``advance`` (priming)."""
+        return self.ws[WS_PCP0:WS_PCP0 + 3] if self.ws[WS_PRIMED] > 0.0 else None
+
+    @p_cp0.setter
+    def p_cp0(self, v: np.ndarray | None) -> None:
+        if v is None:
+            self.ws[WS_PRIMED] = 0.0
+        else:
+            self.ws[WS_PCP0:WS_PCP0 + 3] = v
+            self.ws[WS_PRIMED] = 1.0
 
     # -- the model -------------------------------------------------------------
 
@@ -339,22 +632,58 @@ class WheelPair(Contributor):
     """
 
     name = "wheels"
-    heading = 0.0
 
     def __init__(self, left: MagneticWheel, right: MagneticWheel) -> None:
         if left.side != "left" or right.side != "right":
             raise ValueError("WheelPair takes the left wheel, then the right wheel")
         self.left = left
         self.right = right
+        self.fused = False
+        self._heading = 0.0
+        self._heading_at: tuple[np.ndarray, np.ndarray] | None = None  # (R, n_out) of the last advance
+        self._plate_of: tuple[object, np.ndarray] | None = None
+
+    def fuse(self) -> None:
+        """Advance both wheels with :func:`pair_advance` when the hull is a plate (the coefficients are
+        read here, once)."""
+        self.wc_l, self.wc_r = self.left.coefficients(), self.right.coefficients()
+        self.work = np.zeros(2 * WORK_SIZE)
+        self.fused = True
+
+    def plate(self, hull: object) -> np.ndarray | None:
+        """A :class:`PlateHull` as the kernels take it (normal, origin), or None for any other hull."""
+        cached = self._plate_of
+        if cached is not None and cached[0] is hull:
+            return cached[1]
+        plate = None
+        if type(hull) is PlateHull:
+            plate = np.concatenate((np.asarray(hull.normal(), dtype=float), np.asarray(hull.origin, dtype=float)))
+        self._plate_of = (hull, plate)
+        return plate
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         return self.left.force(state, inputs, env) + self.right.force(state, inputs, env)
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
+        hull = env.hull
+        plate = self.plate(hull) if self.fused else None
+        if plate is not None:
+            pair_advance(dt, state.x, state.R, plate, self.wc_l, self.left.ws, self.left.torque(inputs),
+                         self.wc_r, self.right.ws, self.right.torque(inputs), self.work)
+            self._heading_at = (state.R, plate[0:3])
+            return
         self.left.advance(dt, state, inputs, env)
         self.right.advance(dt, state, inputs, env)
-        if env.hull is not None:
-            self.heading = surface_heading(state.R, np.asarray(env.hull.normal(state.x[0:3]), dtype=float))
+        if hull is not None:  # the heading is computed when reported
+            self._heading_at = (state.R, np.asarray(hull.normal(state.x[0:3]), dtype=float))
+
+    @property
+    def heading(self) -> float:
+        """The rolling direction on the hull at the last ``advance`` (:func:`surface_heading`)."""
+        if self._heading_at is not None:
+            self._heading = surface_heading(*self._heading_at)
+            self._heading_at = None
+        return self._heading
 
     def internal(self) -> dict[str, float]:
         out = self.left.internal()

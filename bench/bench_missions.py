@@ -1,0 +1,210 @@
+"""Benchmark of whole missions: the real-time factor on the simulated clock, every agent in the loop (issue 6).
+
+Each mission runs in this process as ``eaauvs run`` runs it (``load_mission``,
+then :class:`eaauvs.runtime.Runtime` on the simulated clock, a Zenoh peer on a
+free loopback port, recording off), pinned to one core with Zenoh's threads.
+The figure is ``MissionResult.real_time_factor``: simulated time over the wall
+time of ``Runtime.run`` (agent setup and the Zenoh session included), the
+median of ``--repeats`` runs after one warm-up run of each mission (the
+warm-up loads numba's cache and the camera texture, once per process). The
+missions are run round-robin, the order rotated each round. The CPU-time
+factor (simulated time over this process's CPU time during the run) is given
+beside it: on a shared machine it moves less than the wall-clock one.
+
+``--breakdown`` adds one more run of each mission with timers around the
+parts (the plant's integration, each sensor's measurement, each agent's steps
+and samples); what is left is the runtime, the bus and asyncio.
+
+Goals (issue 6): ``hull-inspection`` at least 30x real time with the camera at
+10 Hz, ``torpedo-survey`` at least 100x.
+
+Usage::
+
+    python bench/bench_missions.py [missions ...] [--repeats N] [--breakdown] [--quick] [--json FILE] [--core N]
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import gc
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, Callable
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
+
+GOALS = {"hull-inspection": 30.0, "torpedo-survey": 100.0}
+DEFAULT = ["missions/hull-inspection.yaml"]
+
+
+def run_mission(path: Path, registry: Any, until: float | None = None) -> dict[str, Any]:
+    """One run, in this process: the mission's result and the CPU time it took."""
+    from eaauvs.mission import load_mission
+    from eaauvs.runtime import Runtime
+
+    mission = load_mission(path, registry)
+    runtime = Runtime(mission, registry, until=until, record=None, listen=[f"tcp/127.0.0.1:{free_port()}"],
+                      handle_signals=False)
+    gc.collect()
+    c0 = time.process_time()
+    result = asyncio.run(runtime.run())
+    cpu = time.process_time() - c0
+    return {"status": result.status, "sim_s": result.sim_time, "wall_s": result.wall_time,
+            "rtf": result.real_time_factor, "cpu_s": cpu, "rtf_cpu": result.sim_time / cpu if cpu > 0 else 0.0}
+
+
+# -- the breakdown: timers around the parts ---------------------------------------------------
+
+
+class Timers:
+    """Wall time per part, summed over the calls; parts nest (the plant's tick contains its sensors)."""
+
+    def __init__(self) -> None:
+        self.total: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
+        self._undo: list[Callable[[], None]] = []
+        self._inside: set[str] = set()
+
+    def wrap(self, owner: Any, attr: str, part: str | Callable[[Any], str]) -> None:
+        """Time ``owner.attr`` (a method) as ``part`` (or ``part(self)``, the instance's part name)."""
+        original = owner.__dict__[attr]
+        total, calls, perf = self.total, self.calls, time.perf_counter
+
+        if asyncio.iscoroutinefunction(original):
+            raise TypeError(f"{owner.__name__}.{attr} is a coroutine function: time its synchronous parts")
+
+        inside = self._inside  # a part that calls itself (a subclass's rk4 through super()) counts once
+
+        @functools.wraps(original)
+        def timed(obj, *args, **kwargs):
+            name = part if isinstance(part, str) else part(obj)
+            if name in inside:
+                return original(obj, *args, **kwargs)
+            inside.add(name)
+            w0 = perf()
+            try:
+                return original(obj, *args, **kwargs)
+            finally:
+                total[name] += perf() - w0
+                calls[name] += 1
+                inside.discard(name)
+
+        setattr(owner, attr, timed)
+        self._undo.append(lambda: setattr(owner, attr, original))
+
+    def undo(self) -> None:
+        for u in reversed(self._undo):
+            u()
+        self._undo.clear()
+
+
+def instrument(timers: Timers) -> None:
+    """Timers on the plant's integration, every sensor's measure, perception samples, periodic agent steps."""
+    import eaauvs.perception as perception
+    import vehicles.plant as plant
+    import vehicles.rigid_body as rigid_body
+    from vehicles.sensors.base import Sensor
+
+    timers.wrap(plant.Plant, "step", "plant tick (all)")
+    seen: set[type] = set()
+    for mod_name in [m for m in sys.modules if m.startswith("vehicles.")]:
+        for obj in vars(sys.modules[mod_name]).values():
+            if not isinstance(obj, type) or obj in seen:
+                continue
+            seen.add(obj)
+            if issubclass(obj, rigid_body.RigidBody) and "rk4" in obj.__dict__:
+                timers.wrap(obj, "rk4", "plant: rk4")
+            elif issubclass(obj, Sensor) and obj is not Sensor and "measure" in obj.__dict__:
+                timers.wrap(obj, "measure", lambda s: f"sensor: {s.name}")
+            elif mod_name.startswith("vehicles.forces.") and "advance" in obj.__dict__:
+                timers.wrap(obj, "advance", "plant: advance")
+    timers.wrap(perception.PerceptionAgent, "process", lambda a: f"perception: {a.ctx.name}")
+
+
+def breakdown(path: Path, registry: Any) -> dict[str, Any]:
+    """One instrumented run: the wall time of each part, and the periodic agents' own step times."""
+    from eaauvs.mission import load_mission
+    from eaauvs.runtime import Runtime
+
+    timers = Timers()
+    instrument(timers)
+    try:
+        mission = load_mission(path, registry)
+        runtime = Runtime(mission, registry, record=None, listen=[f"tcp/127.0.0.1:{free_port()}"],
+                          handle_signals=False)
+        result = asyncio.run(runtime.run())
+    finally:
+        timers.undo()
+    parts = dict(timers.total)
+    for slot in runtime._slots:  # periodic agents: the runtime times their steps itself
+        if slot.stats.step_wall_total_s > 0.0 and slot.name != mission.vehicle.name:
+            parts[f"agent: {slot.name}"] = slot.stats.step_wall_total_s
+    return {"sim_s": result.sim_time, "wall_s": result.wall_time, "parts_s": parts, "calls": dict(timers.calls)}
+
+
+def main() -> int:
+    ap = bench_parser(__doc__, "one repeat of 10 simulated seconds (figures not the reference)")
+    ap.add_argument("missions", nargs="*", default=DEFAULT, help="mission files (default: hull-inspection)")
+    ap.add_argument("--repeats", type=int, default=5, help="timed runs per mission (default 5)")
+    ap.add_argument("--breakdown", action="store_true", help="one more, instrumented run: where the time goes")
+    args = ap.parse_args()
+    core = pin(args.core)
+    from eaauvs.registry import Registry
+
+    registry = Registry.from_entry_points()
+    paths = [Path(m) if Path(m).is_absolute() else ROOT / m for m in args.missions]
+    until = 10.0 if args.quick else None
+    repeats = 1 if args.quick else args.repeats
+    names = [p.stem for p in paths]
+    runs: dict[str, list[dict[str, Any]]] = {n: [] for n in names}
+    for p in paths:  # warm-up: numba's cache, the camera texture, imports
+        run_mission(p, registry, until=min(until or 2.0, 2.0))
+    for k in range(repeats):
+        order = paths[k % len(paths):] + paths[:k % len(paths)]
+        for p in order:
+            r = run_mission(p, registry, until=until)
+            runs[p.stem].append(r)
+            print(f"  round {k + 1}: {p.stem:<22} {r['status']:<9} {r['sim_s']:6.1f} s simulated in "
+                  f"{r['wall_s']:6.2f} s wall: x{r['rtf']:.1f} (CPU x{r['rtf_cpu']:.1f})", flush=True)
+    rows, figures = [], {}
+    for n in names:
+        rtf = median(r["rtf"] for r in runs[n])
+        cpu = median(r["rtf_cpu"] for r in runs[n])
+        goal = GOALS.get(n)
+        met = "-" if goal is None or args.quick else ("yes" if rtf >= goal else "no")
+        rows.append((n, runs[n][0]["status"], median(r["sim_s"] for r in runs[n]), median(r["wall_s"] for r in runs[n]),
+                     rtf, min(r["rtf"] for r in runs[n]), max(r["rtf"] for r in runs[n]), cpu,
+                     "-" if goal is None else f">= {goal:g}", met))
+        figures[n] = {"median_rtf": rtf, "median_rtf_cpu": cpu, "goal": goal, "runs": runs[n]}
+    print(f"\nmissions on core {core}, {repeats} runs each (median, [min-max]):\n")
+    print(table(("mission", "status", "sim s", "wall s", "x real time", "min", "max", "x (CPU time)", "goal", "met"),
+                rows))
+    if args.breakdown:
+        for p in paths:
+            b = breakdown(p, registry)
+            figures[p.stem]["breakdown"] = b
+            sim, wall = b["sim_s"], b["wall_s"]
+            parts = b["parts_s"]
+            tick = parts.get("plant tick (all)", 0.0)
+            inside = sum(v for k, v in parts.items() if k.startswith(("plant:", "sensor:")))
+            shown = dict(parts)
+            shown["plant tick: the rest (truth, publishing, inputs)"] = tick - inside
+            shown.pop("plant tick (all)", None)
+            outside = sum(v for k, v in shown.items() if not k.startswith(("plant", "sensor")))
+            shown["runtime, bus, asyncio (the rest)"] = wall - tick - outside
+            print(f"\nbreakdown of {p.stem} ({sim:.1f} s simulated in {wall:.2f} s wall, x{sim / wall:.1f}):\n")
+            rows = [(k, v * 1e3 / sim, 100.0 * v / wall) for k, v in sorted(shown.items(), key=lambda kv: -kv[1])]
+            print(table(("part", "ms per simulated s", "% of wall"), rows))
+    write_json(args.json, {"machine": machine(), "core": core, "repeats": repeats, "quick": args.quick,
+                           "missions": figures})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
