@@ -36,8 +36,23 @@ perception processes' own error events (``sensor.implausible``,
   its failsafes; corroborated by the housing pressure), ``danger.low_battery``
   from ``sensor/battery``; ``danger.adhesion`` (latched, critical) when a
   hull-range sonar representation (kind ``range``) grows beyond the range
-  learned while attached by a margin. There is no obstacle danger: no
-  vehicle has a forward-looking sonar yet.
+  learned while attached by a margin; ``danger.obstacle`` from ``obstacle``
+  representations (obstacle-from-sonar on the forward sonar): a warning when
+  an echo is within ``obstacle_warning_range_m`` or ``obstacle_warning_ttc_s``
+  of collision, critical within the critical thresholds, each after
+  ``obstacle_persist`` s (one echo from a fish raises nothing; a lost ping
+  keeps the last echo's verdict for ``obstacle_hold_s``), cleared
+  (``danger.obstacle_cleared``) once beyond (1 + ``obstacle_hysteresis``)
+  times the thresholds, or without an echo, for ``obstacle_clear_s``. Its
+  data: range_m, time_to_collision_s, closing_speed_m_s, bearing_rad (body),
+  bearing_ned_rad.
+- camera image motion against the vehicle's own motion
+  (:class:`~agents.diagnostic_checks.CameraMotionCheck`): the dominant line's
+  rotation from frame to frame against the rotation the gyro predicts (with
+  the plane's foreshortening, ``camera_surface_normal_body``, and the line's
+  pivot about its vanishing point as the vehicle translates), and lines
+  frozen while the vehicle moves: ``camera.motion_inconsistent``, which
+  invalidates ``hull_edges``; partial evidence lowers its trust.
 
 **Verdicts.** Every fault condition is an :class:`Alarm` with persistence
 (raise after ``on`` s, clear after ``restore_after`` s) and flap damping
@@ -57,8 +72,19 @@ glitch raises nothing and a flapping sensor does not flap the vehicle.
   representation's confidence by it. A single rejected spike is an info
   ``sensor.spike`` event: it is rejected, nothing fails safe.
 
-No opportunity events are raised yet: nothing in the sensor set announces
-one that a behaviour could use.
+**Opportunities** are info events, one per transition, for what a behaviour
+can use again or newly, each with a sentence and data:
+
+- ``opportunity.bottom_lock``: the DVL's bottom lock is back and trusted (the
+  ``dvl.no_bottom_lock`` alarm has cleared): navigation can dead-reckon on the
+  velocity over ground again (data: unusable_for_s);
+- ``opportunity.camera_usable``: every camera alarm (dark, low contrast,
+  incoherent, motion) has cleared: camera behaviours such as seam following
+  can resume (data: unusable_for_s, brightness, contrast);
+- ``opportunity.hull_edges_in_view``: lit frames have shown hull lines for
+  ``in_view_persist`` s after none for ``out_of_view_s`` s (or since the
+  start); dark frames do not count either way (data: count, dominant_angle,
+  lateral_offset_px, confidence, source).
 """
 
 from __future__ import annotations
@@ -67,15 +93,17 @@ import math
 from collections import deque
 from typing import Any, Callable
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator
+from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
 
 from eaauvs import Agent, Params
 from eaauvs.messages import ActiveBehaviours, Control, Event, Prediction, ProcessReport, Representation
 from eaauvs.sensor_messages import BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample
 
-from .diagnostic_checks import (PRODUCES, REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck, Coupling,
-                                Resources, StreamMonitor, StreamPolicy, Target, VerticalCheck, YawRateCheck, extract,
-                                interpolate)
+from eaauvs.diagnostics import Persistence
+
+from .diagnostic_checks import (PRODUCES, REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
+                                CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor, StreamPolicy,
+                                Target, VerticalCheck, YawRateCheck, extract, interpolate, rotation_from_quaternion)
 
 __all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES"]
 
@@ -84,6 +112,8 @@ ERROR_EVENTS = ("sensor.implausible", "sensor.out_of_range", "sensor.undecodable
 REP_PREFERRED_FOR = 1.0  # s: a raw sensor stands in for a representation silent this long
 FRAME_STEP = 4  # pixels: the frame fallback reads every 4th row and column
 MAX_PENDING_PREDICTIONS = 1024
+RATE_MAX_AGE = 0.5  # s: an older angular rate or speed does not describe the vehicle at a frame
+Vec3 = tuple[float, float, float]
 
 
 class DiagnosticParams(Params):
@@ -126,6 +156,33 @@ class DiagnosticParams(Params):
     dark_persist: NonNegativeFloat = Field(0.25, description="s of dark frames before camera.dark")
     contrast_persist: NonNegativeFloat = Field(2.0, description="s")
     coherence_persist: NonNegativeFloat = Field(1.0, description="s")
+    # camera image motion against the vehicle's own motion
+    camera_axis_body: Vec3 | None = Field(None, description="optical axis, body frame; none: from the frames' "
+                                          "mount (sensor/camera), else body x")
+    camera_surface_normal_body: Vec3 | None = Field(None, description="normal of the surface filmed, pointing "
+                                                    "away from the camera, body frame (a hull crawler: [0, 0, 1]);"
+                                                    " none: a surface facing the camera")
+    motion_allowance: PositiveFloat = Field(0.03, description="rad/s of image rotation the CUSUM ignores")
+    motion_relative: NonNegativeFloat = Field(0.3, description="... plus this fraction of the predicted rate "
+                                              "(perspective, translation)")
+    motion_threshold: PositiveFloat = Field(0.3, description="rad of image rotation the vehicle does not explain")
+    motion_match_gate: PositiveFloat = Field(0.15, description="rad; a larger frame-to-frame change is another "
+                                             "line")
+    motion_match_offset_px: PositiveFloat = Field(30.0, description="px; likewise for the offset")
+    motion_max_gap: PositiveFloat = Field(0.5, description="s; frames further apart are not compared")
+    moving_rate: PositiveFloat = Field(0.05, description="rad/s; turning faster, the image must move")
+    moving_speed: PositiveFloat = Field(0.05, description="m/s over ground; moving faster, the image must move")
+    frozen_angle_rad: NonNegativeFloat = Field(1e-4, description="rad; a smaller change of the dominant line "
+                                               "is no change (the detector's jitter is about 0.003 rad)")
+    frozen_offset_px: NonNegativeFloat = Field(0.005, description="px; likewise for its offset (hull_edges "
+                                               "rounds it to 0.01 px; the jitter is about 0.3 px)")
+    motion_persist: NonNegativeFloat = Field(0.5, description="s of frozen or inconsistent image motion before "
+                                             "camera.motion_inconsistent")
+    # opportunities
+    in_view_persist: NonNegativeFloat = Field(1.0, description="s of lit frames with lines before "
+                                              "opportunity.hull_edges_in_view")
+    out_of_view_s: PositiveFloat = Field(3.0, description="s of lit frames without lines before the edges count "
+                                         "as out of view (and may be announced again)")
     # dangers
     leak_persist: NonNegativeFloat = Field(1.5, description="s of 'detected' before danger.leak (latched)")
     leak_corroboration_pa: PositiveFloat = Field(300.0, description="housing pressure rise that confirms a leak "
@@ -134,6 +191,17 @@ class DiagnosticParams(Params):
                                              "(learned in the first seconds) that means the wheels left the hull")
     adhesion_learn_s: PositiveFloat = Field(1.0, description="s of hull range samples to learn the attached range")
     adhesion_persist: NonNegativeFloat = Field(0.2, description="s beyond the margin before danger.adhesion (latched)")
+    obstacle_warning_range_m: PositiveFloat = Field(5.0, description="m; an echo closer is danger.obstacle "
+                                                    "(warning)")
+    obstacle_warning_ttc_s: PositiveFloat = Field(10.0, description="s; ... or a shorter time to collision")
+    obstacle_critical_range_m: PositiveFloat = Field(1.5, description="m; closer, danger.obstacle is critical")
+    obstacle_critical_ttc_s: PositiveFloat = Field(4.0, description="s; ... or a shorter time to collision")
+    obstacle_persist: NonNegativeFloat = Field(0.5, description="s of echoes within a threshold before "
+                                               "danger.obstacle (one echo from a fish is shorter)")
+    obstacle_hold_s: NonNegativeFloat = Field(0.35, description="s a lost ping keeps the last echo's verdict")
+    obstacle_hysteresis: float = Field(0.25, ge=0.0, le=2.0, description="a raised obstacle clears only beyond "
+                                       "(1 + this) x the thresholds...")
+    obstacle_clear_s: PositiveFloat = Field(2.0, description="... for this long (s)")
     low_battery_soc: float = Field(0.25, ge=0.0, le=1.0)
     critical_battery_soc: float = Field(0.1, ge=0.0, le=1.0)
     battery_persist: NonNegativeFloat = Field(5.0, description="s")
@@ -147,6 +215,17 @@ class DiagnosticParams(Params):
     keep_kinds: list[str] = Field(default_factory=lambda: ["depth"], description="kinds never inhibited "
                                   "(the safety envelope needs depth)")
     inhibit_after: NonNegativeFloat = Field(2.0, description="s a process is unneeded before it is inhibited")
+
+    @model_validator(mode="after")
+    def _levels(self) -> "DiagnosticParams":
+        if self.obstacle_critical_range_m > self.obstacle_warning_range_m or \
+                self.obstacle_critical_ttc_s > self.obstacle_warning_ttc_s:
+            raise ValueError("the obstacle's critical thresholds must not exceed its warning thresholds")
+        for name in ("camera_axis_body", "camera_surface_normal_body"):
+            v = getattr(self, name)
+            if v is not None and not any(v):
+                raise ValueError(f"{name} must not be zero")
+        return self
 
     @field_validator("watch_sensors")
     @classmethod
@@ -200,6 +279,29 @@ class Diagnostic(Agent):
         self.low_contrast = self._alarm("camera.low_contrast", "camera", p.contrast_persist, 5.0)
         self.incoherent = self._alarm("sensor.inconsistent", "camera coherence", p.coherence_persist, 5.0,
                                       targets=self._sensor_targets("camera"))
+        self.motion = CameraMotionCheck(p.motion_allowance, p.motion_relative, p.motion_threshold,
+                                        p.motion_match_gate, p.motion_match_offset_px, p.motion_max_gap,
+                                        p.moving_rate, p.moving_speed, p.frozen_angle_rad, p.frozen_offset_px)
+        self.motion_alarm = self._alarm("camera.motion_inconsistent", "camera image motion", p.motion_persist, 5.0,
+                                        targets=self._sensor_targets("camera"), explain=_explain_motion)
+        self.omega: tuple[float, Vec3] | None = None  # t, (p, q, r) rad/s
+        self.speed: tuple[float, float] | None = None  # t, speed over ground m/s
+        self.mount: tuple[Vec3, ...] | None = None  # R_bc from the camera frames
+        self.focal_px: float | None = None
+        self.obstacle_warning = ObstacleCheck(p.obstacle_warning_range_m, p.obstacle_warning_ttc_s,
+                                              p.obstacle_hysteresis, p.obstacle_hold_s)
+        self.obstacle_critical = ObstacleCheck(p.obstacle_critical_range_m, p.obstacle_critical_ttc_s,
+                                               p.obstacle_hysteresis, p.obstacle_hold_s)
+        self.obstacle = self._alarm("danger.obstacle", "obstacle ahead", p.obstacle_persist, p.obstacle_clear_s,
+                                    clear_event="danger.obstacle_cleared", explain=_explain_obstacle)
+        self.obstacle_close = self._alarm("danger.obstacle", "obstacle ahead (critical)", p.obstacle_persist,
+                                          p.obstacle_clear_s, severity="critical",
+                                          clear_event="danger.obstacle_cleared", explain=_explain_obstacle)
+        # opportunities: the previous state of what they announce
+        self.camera_alarms = (self.dark, self.low_contrast, self.incoherent, self.motion_alarm)
+        self.unusable: dict[str, float] = {}  # what -> since when it was unusable
+        self.in_view = Persistence(on=p.in_view_persist, off=p.out_of_view_s)
+        self.edges_seen: dict[str, Any] = {}
         self.leak = self._alarm("danger.leak", "leak detector", p.leak_persist, math.inf, severity="critical",
                                 clear_event="")
         self.adhesion = self._alarm("danger.adhesion", "hull adhesion", p.adhesion_persist, math.inf,
@@ -294,6 +396,7 @@ class Diagnostic(Agent):
         self._coupling(now)
         self._resources(now)
         self._reconcile(now)
+        self._opportunities(now)
         self._trust(now)
 
     # -- samples ------------------------------------------------------------
@@ -321,12 +424,19 @@ class Diagnostic(Agent):
                 self.attitude = (t, phi, theta)
             if r is not None:
                 self.gyro_r.append((t, r))
+                p_, q_ = extract(value, "p"), extract(value, "q")
+                if p_ is not None and q_ is not None:
+                    self.omega = (t, (p_, q_, r))
         elif kind == "velocity":
             self.lock.update(t, not rep.valid and "lock" in rep.reason)  # velocity-from-dvl: "no bottom lock"
             u, v, w = (extract(value, k) for k in "uvw")
             if rep.valid and u is not None and v is not None and w is not None:
                 self._heave(t, u, v, w)
+                self.speed = (t, math.sqrt(u * u + v * v + w * w))
         elif kind == "odometry":
+            speed = extract(value, "speed")
+            if rep.valid and speed is not None:
+                self.speed = (t, abs(speed))
             yaw_rate = extract(value, "yaw_rate")
             if yaw_rate is not None:
                 self.yaw.setdefault(rep.source, deque(maxlen=500)).append((t, yaw_rate))
@@ -335,8 +445,11 @@ class Diagnostic(Agent):
         elif kind == "hull_edges":
             p: DiagnosticParams = self.params  # type: ignore[assignment]
             b = extract(value, "brightness")
-            self._camera(t, None if b is None else b / p.full_scale_dn, extract(value, "contrast"),
-                         p.min_edge_contrast, extract(value, "coherence"))
+            brightness = None if b is None else b / p.full_scale_dn
+            self._camera(t, brightness, extract(value, "contrast"), p.min_edge_contrast, extract(value, "coherence"))
+            self._camera_motion(t, rep, brightness)
+        elif kind == "obstacle":
+            self._obstacle(t, rep)
 
     def _adhesion(self, t: float, hull_range: float | None) -> None:
         """Loss of adhesion: the hull range grows beyond the attached range plus a margin (latched, critical)."""
@@ -365,12 +478,15 @@ class Diagnostic(Agent):
             if not self._prefer_rep("attitude", arrival):
                 self.attitude = (t, msg.attitude[0], msg.attitude[1])
                 self.gyro_r.append((t, msg.angular_rate[2]))
+                self.omega = (t, msg.angular_rate)
         elif isinstance(msg, DvlSample):
             if not self._prefer_rep("velocity", arrival):
                 self.lock.update(t, not msg.bottom_lock)
                 if msg.velocity is not None:
                     self._heave(t, *msg.velocity)
         elif isinstance(msg, CameraFrame):
+            self.mount = rotation_from_quaternion(msg.mount_quaternion)
+            self.focal_px = msg.fx
             if not self._prefer_rep("hull_edges", arrival):
                 self.frames.append(msg)
         elif isinstance(msg, LeakSample):
@@ -475,6 +591,78 @@ class Diagnostic(Agent):
             self._camera(frame.t, float(img.mean()) / scale, float(img.std()) / scale,
                          self.params.min_contrast, None)  # type: ignore[attr-defined]
 
+    def _camera_motion(self, t: float, rep: Representation, brightness: float | None) -> None:
+        """The lines' motion in the image against the vehicle's own (CameraMotionCheck); edges coming into view."""
+        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        value = rep.value
+        dominant = extract(value, "dominant_angle") if rep.valid else None
+        lit = brightness is not None and brightness >= p.dark_level
+        if not lit or dominant is None:
+            self.motion.reset()
+        else:
+            omega = self.omega[1] if self.omega is not None and abs(t - self.omega[0]) <= RATE_MAX_AGE else None
+            speed = self.speed[1] if self.speed is not None and abs(t - self.speed[0]) <= RATE_MAX_AGE else None
+            if p.camera_axis_body is not None:
+                mount = rotation_from_quaternion(_quaternion_of_axis(p.camera_axis_body))
+            else:
+                mount = self.mount or rotation_from_quaternion(_quaternion_of_axis((1.0, 0.0, 0.0)))
+            axis = (mount[0][2], mount[1][2], mount[2][2])
+            normal = _unit(p.camera_surface_normal_body) if p.camera_surface_normal_body is not None else axis
+            self.motion.feed(t, int(extract(value, "count") or 0), dominant, extract(value, "lateral_offset_px"),
+                             omega, speed, normal, mount, self.focal_px)
+        m = self.motion
+        self.motion_alarm.detail = {"frozen": m.frozen, "speed_m_s": speed if lit and dominant is not None else None,
+                                    "observed_rate_rad_s": m.observed_rate, "predicted_rate_rad_s": m.predicted_rate,
+                                    "unexplained_rad": max(m.cusum.high, m.cusum.low)}
+        self.motion_alarm.update(t, m.frozen or m.inconsistent)
+        if lit:  # hull edges in view: judged on lit frames only (a dark spell is the camera's, not the view's)
+            count = extract(value, "count") or 0.0
+            was = self.in_view.active
+            if self.in_view.update(t, rep.valid and count >= 1) and not was:
+                self.edges_seen = {"count": int(count), "dominant_angle": dominant, "confidence": rep.confidence,
+                                   "lateral_offset_px": extract(value, "lateral_offset_px"), "source": rep.source}
+
+    def _obstacle(self, t: float, rep: Representation) -> None:
+        """danger.obstacle from an obstacle representation: warning, then critical, with hysteresis."""
+        value = rep.value
+        rng = extract(value, "range") if rep.valid else None
+        ttc = extract(value, "time_to_collision") if rng is not None else None
+        detail = {"range_m": rng, "time_to_collision_s": ttc, "closing_speed_m_s": extract(value, "closing_speed"),
+                  "bearing_rad": extract(value, "bearing"), "bearing_ned_rad": extract(value, "bearing_ned"),
+                  "echo_t": t, "source": rep.source}
+        for check, alarm in ((self.obstacle_warning, self.obstacle), (self.obstacle_critical, self.obstacle_close)):
+            if rng is not None:
+                alarm.detail = dict(detail)  # without an echo, the last echo's numbers stand
+            alarm.update(t, check.feed(t, rng, ttc, alarm.active))
+
+    # -- opportunities ------------------------------------------------------
+
+    def _opportunities(self, now: float) -> None:
+        """Info events, once per transition, for what a behaviour can use again (or newly)."""
+        ctx = self.ctx
+        states = {"bottom_lock": self.lock.reported, "camera": any(a.reported for a in self.camera_alarms)}
+        for what, bad in states.items():
+            since = self.unusable.get(what)
+            if bad and since is None:
+                self.unusable[what] = now
+            elif not bad and since is not None:
+                del self.unusable[what]
+                if what == "bottom_lock":
+                    ctx.event("opportunity.bottom_lock", f"DVL bottom lock regained and trusted after "
+                              f"{now - since:.1f} s: navigation can dead-reckon on the velocity over ground again",
+                              "info", unusable_for_s=now - since, velocity_kind="velocity")
+                else:
+                    c = self.camera
+                    ctx.event("opportunity.camera_usable", f"the camera is usable again after {now - since:.1f} s "
+                              "(lit, contrasted, coherent, moving with the vehicle): camera behaviours such as "
+                              "seam following can resume", "info", unusable_for_s=now - since,
+                              brightness=_json(c.brightness), contrast=_json(c.contrast))
+        if self.edges_seen:
+            seen, self.edges_seen = self.edges_seen, {}
+            ctx.event("opportunity.hull_edges_in_view", f"hull edges in view: {seen['count']} line(s) seen for "
+                      f"{self.params.in_view_persist:g} s; a behaviour can start following the seams",  # type: ignore
+                      "info", **{k: _json(v) for k, v in seen.items()})
+
     # -- internal coupling --------------------------------------------------
 
     def _coupling(self, now: float) -> None:
@@ -529,8 +717,9 @@ class Diagnostic(Agent):
                 alarm.reported = True
                 alarm.bound = alarm.targets()
                 first = alarm.raised_at if alarm.raised_at is not None else now
-                ctx.event(alarm.event, f"{alarm.subject}: {alarm.event.split('.', 1)[1].replace('_', ' ')}",
-                          alarm.severity, subject=alarm.subject, first_seen=first, latency=now - first,
+                text = alarm.explain(alarm) if alarm.explain is not None else \
+                    f"{alarm.subject}: {alarm.event.split('.', 1)[1].replace('_', ' ')}"
+                ctx.event(alarm.event, text, alarm.severity, subject=alarm.subject, first_seen=first, latency=now - first,
                           targets=[f"{k}/{s or '*'}" for k, s in alarm.bound], **data)  # type: ignore[arg-type]
                 for target in alarm.bound:
                     self.reasons.setdefault(target, set()).add(reason)
@@ -570,8 +759,10 @@ class Diagnostic(Agent):
             errors = self.errors.get(source)
             if errors:
                 trust = min(trust, 1.0 - min(1.0, sum(1 for t in errors if now - t <= 10.0) / 10.0))
-            if kind == "hull_edges" and self.low_contrast.active:
-                trust = min(trust, 0.5)
+            if kind == "hull_edges":
+                if self.low_contrast.active:
+                    trust = min(trust, 0.5)
+                trust = min(trust, 1.0 - 0.5 * self.motion.fraction())
             last = self.trust_published.get(ident, 1.0)
             if abs(trust - last) >= p.trust_step or (trust == 1.0 and last < 1.0):
                 self.trust_published[ident] = trust
@@ -580,6 +771,46 @@ class Diagnostic(Agent):
 
 
 _SENSOR_OF: dict[type, str] = {model: name for name, model in SENSOR_MODELS.items()}
+
+
+def _unit(v: Vec3) -> Vec3:
+    n = math.sqrt(sum(c * c for c in v))
+    return (v[0] / n, v[1] / n, v[2] / n)
+
+
+def _quaternion_of_axis(axis: Vec3) -> tuple[float, float, float, float]:
+    """A camera-to-body quaternion with its optical axis (camera z) along ``axis``: the rotation taking z to it."""
+    a = _unit(axis)
+    dot = a[2]
+    if dot < -1.0 + 1e-9:
+        return (0.0, 1.0, 0.0, 0.0)
+    w, x, y = 1.0 + dot, -a[1], a[0]  # q = (1 + z.a, z x a), normalised by rotation_from_quaternion
+    return (w, x, y, 0.0)
+
+
+def _explain_motion(alarm: Alarm) -> str:
+    d = alarm.detail
+    if d.get("frozen"):
+        speed = d.get("speed_m_s")
+        moving = f"at {speed:.2f} m/s" if isinstance(speed, float) else "(turning)"
+        return f"camera: the lines in the image are frozen while the vehicle moves {moving}"
+    obs, pred = d.get("observed_rate_rad_s"), d.get("predicted_rate_rad_s")
+    if isinstance(obs, float) and isinstance(pred, float):
+        return (f"camera: the image lines turn at {obs:+.3f} rad/s where the vehicle's own motion predicts "
+                f"{pred:+.3f} rad/s ({d.get('unexplained_rad', 0.0):.2f} rad unexplained)")
+    return "camera: the image does not move with the vehicle"
+
+
+def _explain_obstacle(alarm: Alarm) -> str:
+    d = alarm.detail
+    rng, ttc, closing, bearing = (d.get(k) for k in ("range_m", "time_to_collision_s", "closing_speed_m_s",
+                                                      "bearing_rad"))
+    text = f"{alarm.subject}: an echo at {rng:.1f} m" if isinstance(rng, float) else f"{alarm.subject}"
+    if isinstance(bearing, float):
+        text += f", bearing {math.degrees(bearing):+.0f} deg"
+    if isinstance(ttc, float) and isinstance(closing, float):
+        text += f", {ttc:.1f} s to collision at {closing:.2f} m/s"
+    return text
 
 
 def _json(v: Any) -> Any:

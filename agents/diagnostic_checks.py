@@ -13,6 +13,11 @@
 - :class:`YawRateCheck`: odometry yaw rate against the gyro's r.
 - :class:`CameraCheck`: lighting, contrast and temporal coherence, from
   ``hull_edges`` or, without it, from the raw frames.
+- :class:`CameraMotionCheck`: the motion of the lines in the image against
+  the vehicle's own motion (image rotation against the gyro; lines frozen
+  while the vehicle moves).
+- :class:`ObstacleCheck`: an obstacle ahead (``obstacle`` representations)
+  against range and time-to-collision thresholds, with hysteresis.
 - :class:`Coupling`: a behaviour's predictions against what is perceived.
 - :class:`Resources`: the processes' reports and which of them to inhibit or activate.
 
@@ -37,10 +42,11 @@ from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, Encod
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample)
 
 __all__ = ["Alarm", "StreamPolicy", "StreamMonitor", "VerticalCheck", "YawRateCheck", "CameraCheck", "Coupling",
-           "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
+           "CameraMotionCheck", "ObstacleCheck", "rotation_from_quaternion", "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
            "interpolate", "Target"]
 
 Target = tuple[str, "str | None"]  # (kind, source); source None names every source of the kind
+Vec3 = tuple[float, float, float]
 INTERVALS_KEPT = 16  # inter-arrival intervals behind the learned period (median)
 MIN_INTERVALS = 3  # before this many, a stream without a configured rate has no timeout
 ACCEPTED_KEPT = 400  # accepted samples kept per stream for the cross-checks
@@ -78,7 +84,7 @@ class StreamPolicy(Params):
 SENSOR_MODELS: dict[str, type[Message]] = {
     "pressure": PressureSample, "imu": ImuSample, "dvl": DvlSample, "sonar": SonarSample,
     "encoders": EncoderSample, "battery": BatterySample, "leak": LeakSample,
-    "internal_pressure": InternalPressureSample, "camera": CameraFrame,
+    "internal_pressure": InternalPressureSample, "camera": CameraFrame, "sonar_forward": SonarSample,
 }
 # Built-in policies, per representation kind and per raw sensor. A mission gives only what it changes.
 REP_POLICIES: dict[str, StreamPolicy] = {
@@ -90,12 +96,14 @@ REP_POLICIES: dict[str, StreamPolicy] = {
     "velocity": StreamPolicy(field="u", spike_sigma_floor=0.02),
     "odometry": StreamPolicy(field="speed", stuck_samples=0),  # at rest an odometer legitimately repeats
     "hull_edges": StreamPolicy(field="contrast"),  # a frozen camera repeats it; brightness is rounded to 0.01 DN
+    "obstacle": StreamPolicy(field="range"),  # None while clear ahead; ranges jump at edges: no spike gate
 }
 SENSOR_POLICIES: dict[str, StreamPolicy] = {
     "pressure": StreamPolicy(field="pressure", spike_sigma_floor=100.0),  # Pa: 1 cm of water
     "imu": StreamPolicy(field="attitude.1", spike_sigma_floor=0.01),  # theta: psi and phi are not unique at 90 deg
     "dvl": StreamPolicy(field="velocity.0", spike_sigma_floor=0.02),
     "sonar": StreamPolicy(field="range"),  # ranges jump at edges: no spike gate
+    "sonar_forward": StreamPolicy(field="range"),
     "encoders": StreamPolicy(field="left_speed"),
     "battery": StreamPolicy(field="voltage"),  # not soc: it clips at 1.0 and repeats
     "leak": StreamPolicy(field="probe_voltage"),
@@ -104,7 +112,7 @@ SENSOR_POLICIES: dict[str, StreamPolicy] = {
 }
 PRODUCES: dict[str, list[str]] = {
     "pressure": ["depth"], "imu": ["attitude", "heading"], "dvl": ["velocity"], "sonar": ["altitude"],
-    "encoders": ["odometry"], "camera": ["hull_edges"],
+    "encoders": ["odometry"], "camera": ["hull_edges"], "sonar_forward": ["obstacle"],
 }
 
 
@@ -176,6 +184,7 @@ class Alarm:
     flap_window: float = 60.0
     max_off: float = 60.0
     detail: dict[str, Any] = field(default_factory=dict)
+    explain: Callable[["Alarm"], str] | None = None  # the event's sentence; default "<subject>: <what>"
     reported: bool = False
     raised_at: float | None = None  # when the condition was first seen, for the event's latency field
     bound: tuple[Target, ...] = ()  # the targets resolved at raise time, released at clear time
@@ -541,3 +550,169 @@ class Resources:
                    else f"no active behaviour needs {', '.join(report.kinds)}")
             out.append((agent, want, why))
         return out
+
+
+def rotation_from_quaternion(q: Iterable[float]) -> tuple[tuple[float, float, float], ...]:
+    """The rotation matrix (rows) of a unit quaternion (w, x, y, z), scalar first."""
+    w, x, y, z = q
+    n = math.sqrt(w * w + x * x + y * y + z * z) or 1.0
+    w, x, y, z = w / n, x / n, y / n, z / n
+    return ((1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)),
+            (2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)),
+            (2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)))
+
+
+def _axial(a: float) -> float:
+    """An angle difference modulo pi, in [-pi/2, pi/2) (image lines are axial)."""
+    return (a + 0.5 * math.pi) % math.pi - 0.5 * math.pi
+
+
+class CameraMotionCheck:
+    """The lines in the image against the vehicle's own motion (seed 001: "the consistency between the
+    movement of the robot underwater and the temporal coherence of the performances").
+
+    Geometry (pinhole, focal f px, principal point c; camera x right, y down, z the optical axis a; R_bc
+    from the frames' mount). The camera films a plane of unit normal k pointing away from it (body frame;
+    by default k = a, a plane facing the camera), seen at obliquity c_k = k . a. A line of the image at
+    angle alpha and offset d (px, from c along n = (-sin alpha, cos alpha)) is the image of a line of the
+    plane with direction l = m x k_c, m = (-sin alpha, cos alpha, -d / f) the normal of its plane of
+    sight (k_c = R_bc^T k). Its family of parallel lines meets at the vanishing point V = f (l_x, l_y) / l_z
+    (from c), which moves only when the camera turns. Hence, between two frames:
+
+    - **rotation**: the vehicle turning at omega (body, rad/s) turns the plane's pattern at s = omega . k;
+      foreshortened by c_k along the image direction tau of k_c, a line turns at
+      d alpha / dt = -s (c_k^2 cos^2 alpha' + sin^2 alpha') / c_k, alpha' = alpha - tau - pi/2
+      (c_k = 1: every line turns at -omega . a);
+    - **translation** moves a line about its vanishing point: d = n . V gives
+      d alpha = -d d / (u . V), u = (cos alpha, sin alpha) (0 when V is at infinity: a plane facing the
+      camera, or a line parallel to it).
+
+    The dominant line of each frame is compared with the previous frame's (dt <= ``max_gap``); a change
+    beyond ``match_gate`` rad or ``match_offset_px`` is another line becoming dominant and is left out,
+    as is a vanishing point closer than ``min_vanishing`` f to the line (ill-conditioned). Two tests:
+
+    - **rotation consistency**: the residual e = d alpha - d alpha_predicted enters a two-sided CUSUM with
+      allowance (``allowance`` + ``relative`` |predicted rate|) dt; above ``threshold`` (rad of image
+      rotation the vehicle's motion does not explain) the image does not move with the vehicle;
+    - **frozen**: the vehicle moves (|omega| >= ``moving_rate`` or speed over ground >= ``moving_speed``)
+      and the lines have not moved at all: the same count, the dominant angle within ``frozen_angle_rad``
+      and its offset within ``frozen_offset_px``, below the detector's jitter (about 0.003 rad and 0.3 px
+      frame to frame on a real image): a frozen frame, a stuck video link.
+
+    Without the focal length (no camera frame seen) the translation term is left out.
+    """
+
+    def __init__(self, allowance: float, relative: float, threshold: float, match_gate: float,
+                 match_offset_px: float, max_gap: float, moving_rate: float, moving_speed: float,
+                 frozen_angle_rad: float, frozen_offset_px: float, min_obliquity: float = 0.2,
+                 min_vanishing: float = 0.5) -> None:
+        self.allowance, self.relative, self.match_gate, self.max_gap = allowance, relative, match_gate, max_gap
+        self.match_offset_px = match_offset_px
+        self.moving_rate, self.moving_speed = moving_rate, moving_speed
+        self.frozen_angle_rad, self.frozen_offset_px = frozen_angle_rad, frozen_offset_px
+        self.min_obliquity, self.min_vanishing = min_obliquity, min_vanishing
+        self.cusum = Cusum(k=0.0, h=threshold)
+        self.previous: tuple[float, float, float | None, int] | None = None  # t, angle, offset, count
+        self.residual: float | None = None
+        self.predicted_rate: float | None = None
+        self.observed_rate: float | None = None
+        self.frozen = False
+        self.inconsistent = False
+        self.checked = 0
+
+    def reset(self) -> None:
+        """After a frame without lines or light: nothing to compare with."""
+        self.previous = None
+        self.frozen = False
+
+    @staticmethod
+    def _in_camera(v: Vec3, r_bc: tuple[Vec3, ...]) -> Vec3:
+        return (sum(r_bc[i][0] * v[i] for i in range(3)), sum(r_bc[i][1] * v[i] for i in range(3)),
+                sum(r_bc[i][2] * v[i] for i in range(3)))
+
+    def _rotation_rate(self, alpha: float, omega: Vec3, k_b: Vec3, k_c: Vec3) -> float | None:
+        s = sum(w * k for w, k in zip(omega, k_b))
+        c = k_c[2]
+        if c < self.min_obliquity:
+            return None  # grazing: the image of the plane is not a rotation of it
+        if math.hypot(k_c[0], k_c[1]) < 1e-6:
+            return -s / c
+        a1 = alpha - math.atan2(k_c[1], k_c[0]) - 0.5 * math.pi
+        return -s * (c * c * math.cos(a1) ** 2 + math.sin(a1) ** 2) / c
+
+    def _pivot(self, alpha: float, d: float, focal: float, k_c: Vec3) -> float | None:
+        """u . V (px): how far along the line its vanishing point lies; inf when at infinity, None if too near."""
+        m = (-math.sin(alpha), math.cos(alpha), -d / focal)
+        lx, ly, lz = m[1] * k_c[2] - m[2] * k_c[1], m[2] * k_c[0] - m[0] * k_c[2], m[0] * k_c[1] - m[1] * k_c[0]
+        along = math.cos(alpha) * lx + math.sin(alpha) * ly
+        if abs(lz) * 1e6 <= abs(along):
+            return math.inf
+        uv = focal * along / lz
+        return None if abs(uv) < self.min_vanishing * focal else uv
+
+    def feed(self, t: float, count: int, dominant: float | None, offset: float | None, omega: Vec3 | None,
+             speed: float | None, normal_body: Vec3, r_bc: tuple[Vec3, ...], focal_px: float | None) -> None:
+        """One hull_edges sample: its line count, dominant angle (rad) and offset (px); the vehicle's angular
+        rate (body, rad/s) and speed over ground (m/s) at t, when known; the plane normal (body) and the
+        camera's mount and focal length."""
+        prev = self.previous
+        self.previous = None if dominant is None else (t, dominant, offset, count)
+        self.frozen = False
+        if prev is None or dominant is None or offset is None or prev[2] is None:
+            return
+        t0, a0, d0, n0 = prev
+        dt = t - t0
+        if not 0.0 < dt <= self.max_gap:
+            return
+        diff = dominant - a0
+        k = round(diff / math.pi)
+        da, dd = diff - k * math.pi, (-offset if k % 2 else offset) - d0  # folding by pi flips the offset
+        moving = (omega is not None and math.sqrt(sum(w * w for w in omega)) >= self.moving_rate) or \
+            (speed is not None and speed >= self.moving_speed)
+        self.frozen = moving and count == n0 and abs(da) <= self.frozen_angle_rad and abs(dd) <= self.frozen_offset_px
+        if omega is None:
+            return
+        k_c = self._in_camera(normal_body, r_bc)
+        rate = self._rotation_rate(a0, omega, normal_body, k_c)
+        if rate is None or abs(dd) > self.match_offset_px or abs(da - rate * dt) > self.match_gate + abs(rate) * dt:
+            return  # grazing, or another line became the dominant one
+        pivot = self._pivot(a0, d0, focal_px, k_c) if focal_px else math.inf
+        if pivot is None:
+            return
+        predicted = rate * dt - (dd / pivot if math.isfinite(pivot) else 0.0)
+        residual = da - predicted
+        self.checked += 1
+        self.residual, self.predicted_rate, self.observed_rate = residual / dt, predicted / dt, da / dt
+        c = self.cusum
+        c.k = (self.allowance + self.relative * abs(predicted / dt)) * dt
+        self.inconsistent = _clipped(c, residual)
+
+    def fraction(self) -> float:
+        return min(1.0, max(self.cusum.high, self.cusum.low) / self.cusum.h)
+
+
+class ObstacleCheck:
+    """An obstacle ahead: the range (m) and time to collision (s) of ``obstacle`` representations.
+
+    The condition of a level (warning, critical) holds when an echo is closer than ``range_m`` or its
+    time to collision shorter than ``ttc_s``; once raised, it holds until both are beyond
+    (1 + ``hysteresis``) times those (threshold hysteresis: a range hovering at the threshold does
+    not toggle). A ping without an echo keeps the last echo's verdict for ``hold_s`` (one or two lost
+    pings are not a clear sea); after that, with nothing ahead, the condition is false. The alarms'
+    persistence does the rest: one echo from a fish is shorter than it.
+    """
+
+    def __init__(self, range_m: float, ttc_s: float, hysteresis: float, hold_s: float) -> None:
+        self.range_m, self.ttc_s, self.hysteresis, self.hold_s = range_m, ttc_s, hysteresis, hold_s
+        self.condition = False
+        self.t_echo: float | None = None
+
+    def feed(self, t: float, rng: float | None, ttc: float | None, raised: bool) -> bool:
+        if rng is None:
+            if self.t_echo is None or t - self.t_echo > self.hold_s:
+                self.condition = False
+            return self.condition
+        self.t_echo = t
+        scale = 1.0 + self.hysteresis if raised else 1.0
+        self.condition = rng <= self.range_m * scale or (ttc is not None and ttc <= self.ttc_s * scale)
+        return self.condition

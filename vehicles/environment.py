@@ -1,9 +1,29 @@
-"""The environment a plant lives in: water, gravity, current, disturbance, hull, bottom.
+"""The environment a plant lives in: water, gravity, current, disturbance, hull, bottom, obstacles.
 
 Sea-water density is the UNESCO 1983 international equation of state
 (EOS-80; Fofonoff and Millard, UNESCO Technical Papers in Marine Science 44),
 with the secant bulk modulus for pressure. Temperatures are IPTS-68 degC,
 salinity in PSU, pressure in bar (gauge, sea surface = 0).
+
+Obstacles are fixed solids that the acoustic sensors see (the camera draws
+only the hull and the floor): a :class:`Sphere`, a :class:`VerticalCylinder`
+and a :class:`VerticalWall` (a finite vertical plane), each with the exact
+intersection of a ray ``o + s d`` (``|d| = 1``, s >= 0) with its surface:
+
+- sphere (centre c, radius a): s^2 + 2 b s + k = 0 with b = d.(o - c),
+  k = |o - c|^2 - a^2; s = -b - sqrt(b^2 - k) from outside (k > 0);
+- vertical cylinder (axis through (c_n, c_e), radius a, depths top to
+  bottom): the same in the horizontal plane, with the horizontal parts of
+  o - c and d (a vertical ray never meets the side), kept if the hit's depth
+  is within [top, bottom] (the end caps are not modelled: a ray reaching
+  the cylinder from above or below its ends misses it);
+- vertical wall (the segment from ``start`` to ``end``, depths top to
+  bottom): with horizontal unit normal n and signed distance h = n.(o - p0),
+  s = -h / (n.d) when that is positive, kept if the hit lies on the segment
+  and between the depths. A wall is two-sided.
+
+A ray that starts inside a solid sees nothing of it (the sensor is flooded
+or buried; an echo sounder reports nothing it can use).
 """
 
 from __future__ import annotations
@@ -14,9 +34,11 @@ from typing import Protocol
 
 import numpy as np
 
-__all__ = ["seawater_density", "Environment", "HullSurface", "PlateHull", "G"]
+__all__ = ["seawater_density", "Environment", "HullSurface", "PlateHull", "G", "Obstacle", "Sphere",
+           "VerticalCylinder", "VerticalWall", "obstacle_from_spec"]
 
 G = 9.81  # m/s^2
+PARALLEL_EPS = 1e-9  # |cos| below which a ray is taken as parallel to a surface
 
 
 def seawater_density(salinity_psu: float, temperature_c: float, pressure_bar: float = 0.0) -> float:
@@ -66,6 +88,94 @@ class PlateHull:
         return float(self.normal() @ (np.asarray(point_ned) - np.asarray(self.origin)))
 
 
+class Obstacle(Protocol):
+    """A fixed solid: ``ray`` gives the distance (m) along a unit ray to its surface, or None."""
+
+    def ray(self, origin: np.ndarray, d: np.ndarray) -> float | None: ...
+
+
+@dataclass(frozen=True)
+class Sphere:
+    center: tuple[float, float, float]
+    radius: float
+
+    def ray(self, origin: np.ndarray, d: np.ndarray) -> float | None:
+        oc = np.asarray(origin, dtype=float) - np.asarray(self.center)
+        b = float(oc @ d)
+        k = float(oc @ oc) - self.radius * self.radius
+        disc = b * b - k
+        if k <= 0.0 or disc < 0.0:
+            return None  # inside, or missed
+        s = -b - math.sqrt(disc)
+        return s if s >= 0.0 else None
+
+
+def _in_depths(z: float, top: float, bottom: float | None) -> bool:
+    return top <= z and (bottom is None or z <= bottom)
+
+
+@dataclass(frozen=True)
+class VerticalCylinder:
+    center: tuple[float, float]  # north, east of the axis
+    radius: float
+    top: float = 0.0
+    bottom: float | None = None
+
+    def ray(self, origin: np.ndarray, d: np.ndarray) -> float | None:
+        ox, oy = float(origin[0]) - self.center[0], float(origin[1]) - self.center[1]
+        dx, dy = float(d[0]), float(d[1])
+        a = dx * dx + dy * dy
+        k = ox * ox + oy * oy - self.radius * self.radius
+        if a < PARALLEL_EPS or k <= 0.0:
+            return None  # a vertical ray never meets the side; inside, it sees nothing
+        b = (ox * dx + oy * dy) / a
+        disc = b * b - k / a
+        if disc < 0.0:
+            return None
+        s = -b - math.sqrt(disc)
+        if s < 0.0 or not _in_depths(float(origin[2]) + s * float(d[2]), self.top, self.bottom):
+            return None
+        return s
+
+
+@dataclass(frozen=True)
+class VerticalWall:
+    start: tuple[float, float]  # north, east
+    end: tuple[float, float]
+    top: float = 0.0
+    bottom: float | None = None
+
+    def ray(self, origin: np.ndarray, d: np.ndarray) -> float | None:
+        (n0, e0), (n1, e1) = self.start, self.end
+        tx, ty = n1 - n0, e1 - e0
+        length = math.hypot(tx, ty)
+        tx, ty = tx / length, ty / length
+        nx, ny = -ty, tx  # horizontal unit normal
+        h = nx * (float(origin[0]) - n0) + ny * (float(origin[1]) - e0)
+        den = nx * float(d[0]) + ny * float(d[1])
+        if abs(den) < PARALLEL_EPS:
+            return None
+        s = -h / den
+        if s < 0.0:
+            return None
+        px, py = float(origin[0]) + s * float(d[0]) - n0, float(origin[1]) + s * float(d[1]) - e0
+        along = tx * px + ty * py
+        if not 0.0 <= along <= length or not _in_depths(float(origin[2]) + s * float(d[2]), self.top, self.bottom):
+            return None
+        return s
+
+
+def obstacle_from_spec(spec) -> Obstacle:
+    """An obstacle from its mission entry (eaauvs.mission.SphereObstacle, CylinderObstacle, WallObstacle)."""
+    if spec.type == "sphere":
+        return Sphere(tuple(spec.center), spec.radius)
+    if spec.type == "cylinder":
+        return VerticalCylinder(tuple(spec.center), spec.radius, spec.top, spec.bottom)
+    if spec.type == "wall":
+        return VerticalWall(tuple(spec.start), tuple(spec.end), spec.top, spec.bottom)
+    raise ValueError(f"unknown obstacle type {spec.type!r}; expected sphere, cylinder or wall")
+
+
 class Environment:
     """Water, gravity, current (NED), disturbance and surfaces at simulated time t.
 
@@ -92,6 +202,7 @@ class Environment:
         disturbance_noise_hz: float = 10.0,
         hull: HullSurface | None = None,
         bottom_depth: float | None = None,
+        obstacles: tuple[Obstacle, ...] = (),
         rng: np.random.Generator | None = None,
     ) -> None:
         self.salinity_psu = salinity_psu
@@ -109,6 +220,7 @@ class Environment:
         self.disturbance_noise_hz = disturbance_noise_hz
         self.hull = hull
         self.bottom_depth = bottom_depth
+        self.obstacles = tuple(obstacles)
         self._rng = rng if rng is not None else np.random.default_rng(0)
         self._noise_k = -1
         self._noise = 0.0
@@ -155,6 +267,15 @@ class Environment:
     def altitude(self, depth: float) -> float | None:
         return None if self.bottom_depth is None else self.bottom_depth - depth
 
+    def ray_obstacles(self, origin: np.ndarray, d: np.ndarray) -> float | None:
+        """Distance (m) along the unit ray ``origin + s d`` to the nearest obstacle, or None."""
+        best = None
+        for obstacle in self.obstacles:
+            s = obstacle.ray(origin, d)
+            if s is not None and (best is None or s < best):
+                best = s
+        return best
+
     @classmethod
     def from_spec(cls, spec, rng: np.random.Generator | None = None) -> "Environment":
         """Build from the mission's ``environment`` section (eaauvs.mission.EnvironmentSpec)."""
@@ -168,5 +289,6 @@ class Environment:
             current_variation_amplitude=c.variation_amplitude, current_variation_period=c.variation_period,
             disturbance_amplitude=d.amplitude, disturbance_frequency_hz=d.frequency_hz,
             disturbance_noise_std=d.noise_std, disturbance_noise_hz=d.noise_hz,
-            hull=hull, bottom_depth=spec.bottom_depth, rng=rng,
+            hull=hull, bottom_depth=spec.bottom_depth,
+            obstacles=tuple(obstacle_from_spec(o) for o in spec.obstacles), rng=rng,
         )

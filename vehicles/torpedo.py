@@ -312,5 +312,8 @@ class Torpedo(Plant):
                 ActuatorSpec("stern_plane_rad", "rad", -d, d, 0.0)]
 
     def sensor_models(self) -> list[Sensor]:
-        """IMU, depth, DVL, altimeter (sonar looking down), battery, leak, housing pressure."""
-        return [Imu(), PressureSensor(), Dvl(), Sonar(), *power_sensors()]
+        """IMU, depth, DVL, altimeter (sonar looking down), battery, leak, housing pressure, and the
+        forward-looking obstacle sonar ``sonar_forward`` in the nose (last, so the others keep their seeds)."""
+        from .sensors import forward_sonar  # here, so that only this list changes
+
+        return [Imu(), PressureSensor(), Dvl(), Sonar(), *power_sensors(), forward_sonar((0.6, 0.0, 0.0))]

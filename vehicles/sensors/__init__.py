@@ -7,10 +7,11 @@ from .encoders import EncoderParams, WheelEncoders
 from .imu import Imu, ImuParams
 from .power import Battery, BatteryParams, InternalPressure, LeakDetector, power_sensors
 from .pressure import PressureParams, PressureSensor
-from .sonar import Sonar, SonarParams
+from .sonar import FORWARD_SONAR, Sonar, SonarParams, forward_sonar
 
 __all__ = [
-    "FAULT_TYPES", "Battery", "BatteryParams", "Camera", "CameraParams", "Dvl", "DvlParams", "EncoderParams",
+    "FAULT_TYPES", "FORWARD_SONAR", "Battery", "BatteryParams", "Camera", "CameraParams", "Dvl", "DvlParams", "EncoderParams",
     "Imu", "ImuParams", "InternalPressure", "LeakDetector", "PressureParams", "PressureSensor", "Sensor",
-    "SensorParams", "Sonar", "SonarParams", "WheelEncoders", "build_sensors", "power_sensors",
+    "SensorParams", "Sonar", "SonarParams", "WheelEncoders", "build_sensors", "forward_sonar",
+    "power_sensors",
 ]

@@ -15,7 +15,10 @@ times, the same way for every sensor:
 - ``dark``: for cameras, the lights fail (the sensor implements it).
 
 The fields a fault acts on are the sensor's ``fields`` (all their numbers,
-scalars and tuples alike).
+scalars and tuples alike). A faulted sample is validated again; one that the
+fault has made impossible (a negative range, a state of charge above 1) is
+not published, as a real driver would drop it, and is counted in
+``fault_refused``.
 """
 
 from __future__ import annotations
@@ -69,6 +72,7 @@ class Sensor:
         self._last_good: Message | None = None
         self._delayed: deque[Message] = deque()
         self.published = 0
+        self.fault_refused = 0  # faulted samples refused by their message's validation
 
     @property
     def period(self) -> float:
@@ -103,23 +107,28 @@ class Sensor:
         delay = 0.0
         for f in active:
             kind = f.type
+            faulted: Message | None = msg
             if kind == "dropout":
                 return None
             if kind == "stuck":
                 if self._last_good is not None:
-                    msg = self._last_good.model_copy(update={"t": msg.t})  # type: ignore[attr-defined]
+                    faulted = self._last_good.model_copy(update={"t": msg.t})  # type: ignore[attr-defined]
             elif kind == "bias":
-                msg = self._offset(msg, f.magnitude)
+                faulted = self._offset(msg, f.magnitude)
             elif kind == "drift":
-                msg = self._offset(msg, f.magnitude * (t - f.start))
+                faulted = self._offset(msg, f.magnitude * (t - f.start))
             elif kind == "spike":
                 if not f.fired:
                     f.fired = True
-                    msg = self._offset(msg, f.magnitude)
+                    faulted = self._offset(msg, f.magnitude)
             elif kind == "noise_burst":
-                msg = self._offset(msg, None, noise=f.magnitude)
+                faulted = self._offset(msg, None, noise=f.magnitude)
             elif kind == "delay":
                 delay = max(delay, f.magnitude)
+            if faulted is None:
+                self.fault_refused += 1
+                return None
+            msg = faulted
         return self._release(msg, t, delay)
 
     def _release(self, msg: Message, t: float, delay: float) -> Message | None:
@@ -131,7 +140,7 @@ class Sensor:
             out = self._delayed.popleft()  # the newest that is old enough
         return out
 
-    def _offset(self, msg: Message, amount: float | None, noise: float = 0.0) -> Message:
+    def _offset(self, msg: Message, amount: float | None, noise: float = 0.0) -> Message | None:
         update: dict[str, Any] = {}
         for name in self.fields:
             v = getattr(msg, name)
@@ -144,7 +153,10 @@ class Sensor:
             elif isinstance(v, float):
                 update[name] = v + (amount or 0.0) + (float(self.rng.normal(0.0, noise)) if noise else 0.0)
         # validate again: a fault must not smuggle a NaN or an out-of-range value into a message
-        return type(msg).model_validate({**msg.model_dump(), **update})
+        try:
+            return type(msg).model_validate({**msg.model_dump(), **update})
+        except ValidationError:
+            return None
 
 
 def build_sensors(models: Sequence[Sensor], overrides: Mapping[str, Mapping[str, Any]], faults: Sequence[Any],
