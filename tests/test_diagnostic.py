@@ -374,7 +374,7 @@ def run_synthetic(tmp_path: Path, agents: list[dict[str, Any]], until: float,
                   diagnostic: dict[str, Any] | None = None) -> Run:
     registry = Registry.from_entry_points()
     for name, cls in (("stream", Stream), ("yaw", Yaw), ("predictor", Predictor), ("process", Process),
-                      ("decision", Decision)):
+                      ("scripted-decision", Decision)):
         registry.register("agents", name, cls)
     record = tmp_path / "synthetic.mcap"
     mission = Mission.model_validate({
@@ -402,7 +402,7 @@ def test_processes_no_behaviour_needs_are_inhibited_and_reactivated(tmp_path):
         {"type": "process", "name": "dvl-proc", "params": {"kind": "velocity"}},
         {"type": "process", "name": "edges-proc", "params": {"kind": "hull_edges"}},
         {"type": "process", "name": "depth-proc", "params": {"kind": "depth"}},
-        {"type": "decision"}], until=30.0, diagnostic={"watch_sensors": [], "load_budget": 0.25})
+        {"type": "scripted-decision"}], until=30.0, diagnostic={"watch_sensors": [], "load_budget": 0.25})
     # the process's own acknowledgements (eaauvs/perception.py spells the first 'perception.inhibitd')
     inhibited = [e for e in run.events if e["kind"].startswith("perception.inhibit")]
     activated = [e for e in run.events if e["kind"] == "perception.activated"]

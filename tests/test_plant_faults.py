@@ -48,10 +48,10 @@ def test_a_fault_on_a_sensor_the_vehicle_lacks_is_refused_before_anything_starts
           type: openrov
           params: {sensors: {sonar: {rate_hz: 5}}}
           faults:
-            - {sensor: dvl, type: stuck, start: 5}
+            - {sensor: encoders, type: stuck, start: 5}
         """)
     proc = run_cli("validate", str(path))
     assert proc.returncode == 2
     lines = proc.stderr.splitlines()
     assert any(":4:" in l and "vehicle.params.sensors.sonar: no sensor 'sonar'; this vehicle has:" in l for l in lines)
-    assert any(":6:" in l and "vehicle.faults[0].sensor: no sensor 'dvl'" in l for l in lines)
+    assert any(":6:" in l and "vehicle.faults[0].sensor: no sensor 'encoders'" in l for l in lines)
