@@ -55,11 +55,13 @@ from functools import lru_cache
 from typing import Any, ClassVar, Literal
 
 import numpy as np
+from numba import njit
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
 from eaauvs import Params
 from eaauvs.sensor_messages import CameraFrame
 
+from ..environment import PlateHull
 from .base import ActiveFault, Sensor, SensorParams
 
 __all__ = ["Camera", "CameraParams", "HullTexture", "Texture", "make_texture", "camera_rotation", "encode_image",
@@ -272,6 +274,72 @@ def encode_image(img: np.ndarray, encoding: Literal["png", "jpeg"], jpeg_quality
     return base64.b64encode(buf.tobytes()).decode("ascii")
 
 
+# -- the per-pixel passes (float32, the same operations as numpy's in-place sequence, fused) -------------
+# Every scalar comes in as float32, as numpy takes a Python float against a float32 array; exp stays numpy's.
+
+
+@njit(cache=True)
+def _ranges(x: np.ndarray, y: np.ndarray, norm: np.ndarray, a: np.float32, b: np.float32, d0: np.float32,
+            eps: np.float32, height: np.float32, max_range: np.float32, far: np.float32, m2c: np.float32,
+            r: np.ndarray, two_way: np.ndarray) -> None:
+    """r = norm h / max(x a + y b + d0, eps) (FAR beyond max_range) and two_way = -2 c r, per pixel."""
+    rows, cols = r.shape
+    for i in range(rows):
+        yb = y[i, 0] * b
+        for j in range(cols):
+            den = x[0, j] * a
+            den = den + yb
+            den = den + d0
+            den = max(den, eps)
+            ri = norm[i, j] * height
+            ri = ri / den
+            if ri > max_range:
+                ri = far
+            r[i, j] = ri
+            two_way[i, j] = ri * m2c
+
+
+@njit(cache=True)
+def _lit(albedo: np.ndarray, r: np.ndarray, two_way: np.ndarray, h255: np.float32, neg_b: np.float32,
+         back: np.float32, spot: np.ndarray, lamp: np.float32, light: np.ndarray) -> None:
+    """light = L s [albedo (h / 255) / r^3 e + B (1 - e)] with e = exp(-2 c r), per pixel."""
+    rows, cols = r.shape
+    for i in range(rows):
+        for j in range(cols):
+            ri = r[i, j]
+            e = two_way[i, j]
+            k = ri * ri
+            k = k * ri
+            k = h255 / k
+            k = k * e
+            v = np.float32(albedo[i, j]) * k
+            w = e * neg_b
+            w = w + back
+            v = v + w
+            v = v * spot[i, j]
+            light[i, j] = v * lamp
+
+
+@njit(cache=True)
+def _expose(signal: np.ndarray, gain: np.float32, shot: np.float32, floor2: np.float32, noise: np.ndarray,
+            add: np.float32, out: np.ndarray) -> None:
+    """DN = signal g + sqrt(k_shot signal g + read^2) n + black + 1/2, clipped to [0, 255], truncated."""
+    rows, cols = signal.shape
+    zero = np.float32(0.0)
+    full = np.float32(255.0)
+    for i in range(rows):
+        for j in range(cols):
+            sg = signal[i, j] * gain
+            v = sg * shot
+            v = v + floor2
+            v = np.sqrt(v)
+            v = v * noise[i, j]
+            v = v + sg
+            v = v + add
+            v = min(max(v, zero), full)
+            out[i, j] = np.uint8(v)
+
+
 # -- the sensor ----------------------------------------------------------------------------------
 
 class CameraParams(SensorParams):
@@ -338,6 +406,10 @@ class _Grid:
         theta = np.arccos(1.0 / self.norm)
         self.spot = np.exp(-math.log(2.0) * (theta / math.radians(p.spot_half_angle_deg)) ** 2).astype(np.float32)
         self.noise = np.empty((h, w), np.float32)
+        # per-frame work arrays, reused: a 300 kB temporary costs a fresh mapping and its page faults each time
+        self.r, self.two_way, self.light = (np.empty((h, w), np.float32) for _ in range(3))
+        self.r_bc = camera_rotation(p.direction_body)
+        self.mount = np.asarray(p.position_body_m, dtype=float)
 
 
 class Camera(Sensor):
@@ -351,6 +423,7 @@ class Camera(Sensor):
         self._grid_for: CameraParams | None = None
         self._grid: _Grid | None = None
         self._seq = 0
+        self._plane_for: tuple[Any, Plane | None] | None = None  # (plate hull, its plane): one plane everywhere
 
     def on_fault(self, fault: ActiveFault, active: bool) -> None:
         if active:
@@ -366,9 +439,19 @@ class Camera(Sensor):
 
     def pose(self, state: Any) -> tuple[np.ndarray, np.ndarray]:
         """Camera centre (NED, m) and R_nc (camera to NED) at ``state``."""
+        g = self.grid()
+        return state.position + state.R @ g.mount, state.R @ g.r_bc
+
+    def plane(self, env: Any, centre: np.ndarray) -> Plane | None:
+        """:func:`scene_plane`, kept while the hull is the same flat plate."""
         p: CameraParams = self.params  # type: ignore[assignment]
-        centre = state.position + state.R @ np.asarray(p.position_body_m, dtype=float)
-        return centre, state.R @ camera_rotation(p.direction_body)
+        hull = getattr(env, "hull", None)
+        cached = self._plane_for
+        if cached is not None and cached[0] is hull and hull is not None:
+            return cached[1]
+        plane = scene_plane(env, centre, p.texture, p.floor_texture)
+        self._plane_for = (hull, plane) if type(hull) is PlateHull else None
+        return plane
 
     def _fault_effects(self, t: float) -> tuple[float, float, float | None]:
         """(offset DN, extra noise variance DN^2, lamp level or None) from the active faults."""
@@ -394,22 +477,21 @@ class Camera(Sensor):
         offset, extra_noise2, lamps = self._fault_effects(state.t)
         lamp = p.lights if lamps is None else lamps
         centre, r_nc = self.pose(state)
-        plane = scene_plane(env, centre, p.texture, p.floor_texture)
+        plane = self.plane(env, centre)
         c = p.attenuation_per_m
 
         height = float(plane.n @ (centre - plane.o)) if plane is not None else -1.0
-        if height > 0.0:
+        if float(lamp) == 0.0:  # lamps off: every lit term is zero
+            light = g.light
+            light.fill(0.0)
+        elif height > 0.0:
             tex = make_texture(plane.texture)
             # (Python floats keep the float32 arrays float32)
             a, b, d0 = (float(k) for k in -(r_nc.T @ plane.n))  # -n . R_nc (x, y, 1) = a x + b y + d0
-            den = g.x * a + g.y * b
-            den += d0
-            np.maximum(den, PARALLEL_EPS, out=den)
-            # range along each pixel's ray; rays missing the plane or too far get an "infinite" range
-            r = g.norm * height
-            r /= den
-            r[r > p.max_range_m] = FAR_M
-            two_way = r * (-2.0 * c)
+            f32 = np.float32
+            r, two_way = g.r, g.two_way
+            _ranges(g.x, g.y, g.norm, f32(a), f32(b), f32(d0), f32(PARALLEL_EPS), f32(height), f32(p.max_range_m),
+                    f32(FAR_M), f32(-2.0 * c), r, two_way)
             np.exp(two_way, out=two_way)
             # mipmap level: the nearest pixel's footprint on the surface, r / (f cos i) = r^2 / (f h), is
             # resolved (farther pixels alias a little, but they are the dim ones)
@@ -436,32 +518,20 @@ class Camera(Sensor):
                                          flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_WRAP)
             # rho cos i / r^2 with cos i = h / r; albedo is 255 * rho
             # light = L s(theta) [rho h / r^3 exp(-2cr) + B (1 - exp(-2cr))], in place
-            k = r * r
-            k *= r
-            np.divide(height / 255.0, k, out=k)
-            k *= two_way
-            light = albedo.astype(np.float32)
-            light *= k
-            two_way *= -p.backscatter
-            two_way += p.backscatter
-            light += two_way
-            light *= g.spot
-            light *= float(lamp)
+            light = g.light
+            _lit(albedo, r, two_way, f32(height / 255.0), f32(-p.backscatter), f32(p.backscatter), g.spot,
+                 f32(float(lamp)), light)
         else:  # open water: only the lamps' veiling light
             light = g.spot * float(lamp * p.backscatter)
-        signal = light
-        signal *= 255.0 * self._gain(light)
+        gain = 255.0 * self._gain(light)
         # sensor noise: one seeded draw per frame (cv2.randn is ~5x faster than numpy for this)
         cv2.setRNGSeed(int(self.rng.integers(2**31 - 1)))
         cv2.randn(g.noise, 0.0, 1.0)
-        img = signal * p.shot_noise_dn2_per_dn
-        img += p.read_noise_dn**2 + extra_noise2
-        np.sqrt(img, out=img)
-        img *= g.noise
-        img += signal
-        img += p.black_level_dn + offset + 0.5  # astype truncates: round
-        np.clip(img, 0.0, 255.0, out=img)
-        return img.astype(np.uint8)
+        img = np.empty((p.height, p.width), np.uint8)
+        _expose(light, np.float32(gain), np.float32(p.shot_noise_dn2_per_dn),
+                np.float32(p.read_noise_dn**2 + extra_noise2), g.noise, np.float32(p.black_level_dn + offset + 0.5),
+                img)
+        return img
 
     def _gain(self, light: np.ndarray) -> float:
         """Exposure gain g: fixed, or chosen so the central half of a lit image averages the target."""
