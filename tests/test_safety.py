@@ -394,6 +394,7 @@ def test_region_holds_at_the_boundary_then_surfaces_beyond_the_margin(torpedo_ru
     assert surface["override"]["depth"] == 0.0 and surface["override"]["speed"] == 1.0
     hold = next(s for s in run.states if s["level"] == "hold")
     assert hold["override"]["speed"] == 0.5 and "north" not in hold["override"]  # steerage speed, no station
+    assert hold["override"]["depth"] == 6.0 - 2 * 0.5  # inside the depth envelope
     assert sorted(run.states[-1]["latched"]) == ["max_depth", "region"]
 
 
