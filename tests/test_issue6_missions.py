@@ -46,3 +46,27 @@ def test_hull_inspection_switches_to_sonar_when_the_lamps_fail_and_back_when_the
     assert proc.returncode == 0, proc.stderr
     assert "DECISION  task inspect-weld: running attitude, follow-hull-range" in proc.stdout
     assert "follow-seam 0.40 (not eligible)" in proc.stdout
+
+
+def test_torpedo_survey_catches_the_stuck_depth_and_surfaces_on_the_navigation_estimate(shipped_run):
+    result, record = shipped_run("torpedo-survey")
+    assert result["status"] == "succeeded", result
+    events = _events(record, "auv1")
+    first = lambda kind: next(e for e in events if e["kind"] == kind)  # noqa: E731
+    stuck = first("sensor.stuck")
+    assert 240.0 < stuck["t"] <= 242.0  # the pressure sensor sticks at 240 s; the bound is 2 s
+    replan = first("plan.contingency")
+    assert replan["data"]["contingency"] == "depth-sensor-lost" and replan["t"] - stuck["t"] <= 0.5
+    assert first("autopilot.depth_source")["data"]["source"] == "navigation"
+    surfaced = next(e for e in events if e["kind"] == "behaviour.completed" and e["data"]["behaviour"] == "surface")
+    assert "navigation estimate" in surfaced["text"]
+    kinds = [e["kind"] for e in events]
+    assert kinds.count("plan.aborted") == 1 and "plan.completed" not in kinds and "plan.failed" not in kinds
+    truth = [d for _, _, d in read_json(record, ["eaauvs/auv1/truth"])]
+    lanes = [d for d in truth if 120.0 <= d["t"] <= 240.0]
+    assert max(abs(d["eta"][2] - 10.0) for d in lanes) < 0.2  # the survey's depth, before the fault
+    up = [d for d in truth if d["t"] >= stuck["t"]]
+    assert max(d["eta"][2] for d in up) < 10.5 and up[-1]["eta"][2] < 0.5  # straight up, not down
+    # the lawnmower crabs into the 0.2 m/s cross current: the first lane (east 0) is held within 1.5 m
+    lane1 = [d["eta"][1] for d in truth if 100.0 <= d["eta"][0] <= 200.0 and d["t"] < 200.0]
+    assert lane1 and max(abs(y) for y in lane1) < 1.5

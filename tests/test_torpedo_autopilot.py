@@ -233,7 +233,8 @@ def test_without_a_surge_measurement_speed_by_feed_forward_said_once(faults):
 
 
 def test_measurement_stale_goes_to_safe_output_and_back(tmp_path):
-    """The pressure sensor drops out for 5 s: the depth loop zeroes its planes, says so, and resumes."""
+    """The pressure sensor drops out for 5 s (and no navigation estimate runs): the depth loop says so, flies
+    level on the pitch loop alone, and resumes."""
     vehicle = {**NEUTRAL_TORPEDO, "faults": [{"sensor": "pressure", "type": "dropout", "start": 10.0, "end": 15.0}]}
     run = simulate(tmp_path, vehicle, [*PERCEPTION, {"type": "torpedo-autopilot", "name": "autopilot"},
                                        {"type": "scripted-setpoints",
@@ -244,8 +245,9 @@ def test_measurement_stale_goes_to_safe_output_and_back(tmp_path):
     assert [e["data"]["loop"] for e in stale] == ["depth"] and [e["data"]["loop"] for e in resumed] == ["depth"]
     assert 10.0 < stale[0]["t"] <= 10.0 + 0.5 + 0.1 + 0.05  # max_age_depth after the last sample
     assert 15.0 <= resumed[0]["t"] < 15.3
-    planes = [c for c in run.commands["stern_plane_rad"] if c["source"] == "autopilot"]
-    assert all(c["value"] == 0.0 for c in planes if stale[0]["t"] <= c["t"] < resumed[0]["t"])
+    blind = (run.t >= stale[0]["t"]) & (run.t < resumed[0]["t"])
+    assert np.max(np.abs(np.degrees(run.eta[blind, 4]))) < 3.0  # level, not wherever the trim takes it
+    assert np.max(np.abs(run.eta[blind, 2] - 5.0)) < 0.5
     assert np.max(np.abs(run.eta[run.t >= 20.0, 2] - 5.0)) < 0.3
 
 

@@ -28,7 +28,12 @@ of MOOS-IvP's ``pMarinePID`` and of Fossen's successive loop closure
   Kq q + Ki_th int (theta - theta_d) (a positive stern plane lifts the tail
   and pitches the nose down on this plant). The outer integral takes up the
   positive buoyancy (9 N) and the inner one the trim. With a ``pitch``
-  setpoint and no ``depth`` one, theta_d is the pitch setpoint.
+  setpoint and no ``depth`` one, theta_d is the pitch setpoint. The depth is
+  the ``depth`` representation's, else the ``navigation`` estimate's z (its
+  rate from the body velocity and the pitch), said in an
+  ``autopilot.depth_source`` event: when the diagnostic agent invalidates a
+  stuck pressure sensor, the vehicle still surfaces on the remaining
+  estimate. With no depth estimate at all it flies level (theta_d = 0).
 - **heading -> rudder_rad**: delta_r = -(Kp_psi e_psi + Ki_psi int e_psi -
   Kr r), e_psi = ssa(psi_d - psi), the short way round. The minus sign is
   Prestero's: on this plant a positive rudder turns the bow to port.
@@ -179,6 +184,7 @@ class TorpedoAutopilot(ActionAgent):
         self.seen: set[str] = set()  # loops that have had their measurement once  # loops at their safe output for want of a measurement
         self.feedforward_only = False
         self.theta_d: float | None = None  # the pitch command in force (rad), for inspection
+        self.depth_source: str | None = None
 
     # -- measurements ------------------------------------------------------------------------------------------
 
@@ -254,7 +260,13 @@ class TorpedoAutopilot(ActionAgent):
             self.theta_d = None
             return 0.0
         attitude = self._read("attitude", ("theta", "q"), p.max_age_attitude)
-        depth = self._read("depth", ("depth", "rate"), p.max_age_depth) if z_d is not None else ()
+        depth = self._depth(attitude) if z_d is not None else ()
+        if attitude is not None and depth is None:
+            # No depth estimate at all: fly level rather than let the trim take the vehicle anywhere.
+            self._measured("depth", None, "depth (pressure or navigation)")
+            self.depth_loop.reset()
+            self.theta_d = 0.0
+            return -self.pitch_loop.update(0.0, attitude[0], attitude[1], dt)
         if not self._measured("depth", depth if attitude is not None else None,
                               "depth and attitude" if z_d is not None else "attitude"):
             self.depth_loop.reset()
@@ -271,6 +283,30 @@ class TorpedoAutopilot(ActionAgent):
             theta_d = float(pitch_sp)  # type: ignore[arg-type]
         self.theta_d = theta_d
         return -self.pitch_loop.update(theta_d, theta, q, dt)  # a positive stern plane pitches the nose down
+
+    def _depth(self, attitude: tuple[float, ...] | None) -> tuple[float, float] | None:
+        """(depth m, depth rate m/s): the pressure depth, else the navigation estimate's z (its rate from the
+        body velocity and the pitch), so that a vehicle whose pressure sensor is invalidated still surfaces."""
+        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        depth = self._read("depth", ("depth", "rate"), p.max_age_depth)
+        if depth is not None:
+            if self.depth_source != "depth":
+                self._switch_depth_source("depth")
+            return depth  # type: ignore[return-value]
+        nav = self._read("navigation", ("z", "u", "w"), p.max_age_depth)
+        if nav is None or attitude is None:
+            return None
+        if self.depth_source != "navigation":
+            self._switch_depth_source("navigation")
+        z, u, w = nav
+        theta = attitude[0]
+        return z, -u * math.sin(theta) + w * math.cos(theta)
+
+    def _switch_depth_source(self, source: str) -> None:
+        if self.depth_source is not None:
+            self.ctx.event("autopilot.depth_source", f"{self.ctx.name}: depth now from the {source} representation",
+                           "warning" if source == "navigation" else "info", source=source)
+        self.depth_source = source
 
     def _heading(self, dt: float) -> float:
         p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
