@@ -70,7 +70,7 @@ success:
   - {name: holds 10 m in the survey before the fault, truth: z, min: 9.0, max: 11.0, from: 120, to: 240}
   - {name: ends at the surface, truth: z, max: 1.0, final: true}
   - {name: never deeper than 15 m, truth: z, max: 15.0}
-  - {name: no safety response was needed, event: safety.hold, max: 0}
+  - {name: no safety limit was approached, event: safety., max: 0}
 network:
   mode: peer
   listen: [tcp/127.0.0.1:7447]
