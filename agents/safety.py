@@ -439,7 +439,16 @@ class SafetyEnvelope(Agent):
         self.override: dict[str, float] = {}
         self.held_heading: float | None = None
         self.published: tuple[Any, ...] | None = None
-        self._build(p)
+        saved = ctx.stash.get("safety")
+        if saved is not None:
+            # restarted after a crash: the limits (and their latched stages) are the ones in force before it
+            self.limits, self.by_kind = saved["limits"], saved["by_kind"]
+            latched = [n for n, lim in self.limits.items() if lim.latched_stages()]
+            ctx.event("safety.restarted", "safety envelope restarted; latched responses kept: "
+                      f"{', '.join(latched) or 'none'}", "warning", latched=latched)
+        else:
+            self._build(p)
+            ctx.stash["safety"] = {"limits": self.limits, "by_kind": self.by_kind}
         kinds = sorted(self.by_kind)
         for kind in kinds:
             ctx.subscribe(f"rep/{kind}/**", Representation, callback=self._on_rep)

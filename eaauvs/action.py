@@ -21,7 +21,11 @@ action agent, the same way:
   ``override`` setpoints take precedence over everyone else's; at
   ``all_stop`` the agent commands its safe state and nothing else until the
   envelope clears (the envelope is independent of the decision agent, so a
-  crashed decision agent cannot keep a vehicle from surfacing);
+  crashed decision agent cannot keep a vehicle from surfacing), with the
+  hooks :meth:`ActionAgent.on_all_stop` and :meth:`ActionAgent.on_all_stop_cleared`
+  to reset controllers; an envelope once heard that falls silent for
+  ``safety_timeout`` s raises a ``safety.envelope_silent`` error event, and its
+  last state stays in force (a dead envelope never releases an all-stop);
 - **publishing**: :meth:`ActionAgent.control` returns ``{actuator: value}``;
   the base publishes each as an :class:`~eaauvs.messages.ActuatorCommand`.
 
@@ -53,7 +57,11 @@ class SetpointRange:
 
 class ActionParams(Params):
     setpoint_timeout: PositiveFloat | None = Field(
-        5.0, description="s; a setpoint not renewed for this long is dropped (none: setpoints never expire)")
+        5.0, description="s; a setpoint not renewed for this long is dropped (none: setpoints never expire); "
+                         "a refused value does not renew it: the last valid one is held until then")
+    safety_timeout: PositiveFloat = Field(
+        3.0, description="s without a safety/state, once one was heard, before an error event says the "
+                         "envelope is silent (its last state stays in force)")
 
 
 class SetpointInput:
@@ -70,6 +78,8 @@ class SetpointInput:
         self.refused: dict[str, int] = {}
         self._last_warning: dict[str, float] = {}
         self.safety: SafetyState | None = None
+        self.safety_seen_t = 0.0
+        self.safety_silent = False
         for var in ranges:
             self.ctx.subscribe(f"setpoint/{var}", Setpoint, callback=self._on_setpoint)
         self.ctx.subscribe("safety/state", SafetyState, callback=self._on_safety)
@@ -108,6 +118,20 @@ class SetpointInput:
 
     def _on_safety(self, key: str, state: SafetyState) -> None:
         self.safety = state
+        self.safety_seen_t = self.ctx.now()
+        if self.safety_silent:
+            self.safety_silent = False
+            self.ctx.event("safety.envelope_back", f"{self.ctx.name}: the safety envelope is heard again "
+                           f"({state.level})", "info")
+
+    def check_envelope(self, timeout: float) -> None:
+        """Once the envelope has been heard, say so when it falls silent; its last state stays in force
+        (an all-stop stays an all-stop: a dead envelope must not release the vehicle)."""
+        if self.safety is None or self.safety_silent or self.ctx.now() - self.safety_seen_t <= timeout:
+            return
+        self.safety_silent = True
+        self.ctx.event("safety.envelope_silent", f"{self.ctx.name}: no safety/state for {timeout:g} s; its last "
+                       f"state ({self.safety.level}) stays in force", "error", level=self.safety.level)
 
     def _on_active(self, key: str, active: ActiveBehaviours) -> None:
         running = set(active.behaviours)
@@ -153,10 +177,17 @@ class ActionAgent(Agent):
         timeout = getattr(self.params, "setpoint_timeout", None)
         self.setpoints = SetpointInput(self, self.setpoint_ranges(), timeout)
         self.last_t: float | None = None
+        self.stopped = False
         await self.prepare()
 
     async def prepare(self) -> None:
         """Subclass hook for extra setup (controllers, subscriptions)."""
+
+    def on_all_stop(self) -> None:
+        """Called once when the envelope's all-stop begins: reset integrators here, so nothing winds up."""
+
+    def on_all_stop_cleared(self) -> None:
+        """Called once when the all-stop clears, before the first control step after it."""
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:  # pragma: no cover - abstract
         raise NotImplementedError(f"{type(self).__name__} must say which setpoints it tracks (setpoint_ranges)")
@@ -169,9 +200,16 @@ class ActionAgent(Agent):
         now = ctx.now()
         dt = now - self.last_t if self.last_t is not None else (ctx.period or 0.02)
         self.last_t = now
+        self.setpoints.check_envelope(getattr(self.params, "safety_timeout", 3.0))
         if self.setpoints.all_stop:
+            if not self.stopped:
+                self.stopped = True
+                self.on_all_stop()
             self.safe()
             return
+        if self.stopped:
+            self.stopped = False
+            self.on_all_stop_cleared()
         commands = self.control(now, dt) if dt > 0.0 else {}
         for name, value in commands.items():
             ctx.publish(f"actuator/{name}", ActuatorCommand(t=now, value=value, source=ctx.name))

@@ -84,6 +84,9 @@ class AgentContext:
         self._subs: list["Subscription[Any]"] = []
         self._seq = 0
         self.registry: Any = None  # the runtime's plug-in registry (the decision agent builds behaviours from it)
+        #: survives the agent's restarts (the context is the slot's, not the instance's): what a restarted
+        #: agent must not forget, e.g. the safety envelope's latched responses
+        self.stash: dict[str, Any] = {}
 
     def key(self, suffix: str) -> str:
         return f"{self.root}/{suffix}"

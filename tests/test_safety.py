@@ -24,7 +24,7 @@ from eaauvs.messages import Acknowledge, Setpoint
 from eaauvs.mission import Mission
 from eaauvs.recording import read_json
 
-from agents.safety import MaxDepth, Region, SafetyParams
+from agents.safety import MaxDepth, Region, SafetyEnvelope, SafetyParams
 
 from conftest import endpoint, run_cli
 
@@ -452,3 +452,67 @@ def test_a_mission_file_with_bad_safety_limits_is_refused_with_the_field(write_m
     assert proc.returncode == 2 and "safety" in proc.stderr and "persist" in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr
     assert math.isfinite(MaxDepth(limit_m=1.0).limit_m)
+
+
+# -- a crashed envelope keeps its latched responses ---------------------------------------------------
+
+class CrashOnceParams(SafetyParams):
+    crash_at: float = Field(18.0, description="s")
+
+
+class CrashingEnvelope(SafetyEnvelope):
+    """The real envelope, made to crash once at ``crash_at`` (the runtime restarts it)."""
+
+    Params = CrashOnceParams
+
+    def step(self) -> None:
+        if self.ctx.now() >= self.params.crash_at and not self.ctx.stash.get("crashed"):  # type: ignore[attr-defined]
+            self.ctx.stash["crashed"] = True
+            raise RuntimeError("injected crash")
+        super().step()
+
+
+def test_a_restarted_envelope_keeps_its_latched_responses(tmp_path):
+    registry = Registry.from_entry_points()
+    registry.register("agents", "crashing-envelope", CrashingEnvelope)
+    record = tmp_path / "crash.mcap"
+    mission = Mission.model_validate({
+        "name": "crash", "network": {"listen": [endpoint()]}, "record": str(record), "vehicle": rov(),
+        "clock": {"until": 26},
+        "agents": [
+            {"type": "constant-commands", "params": {"commands": {"heave": 6.0},
+                                                     "steps": [{"at": 15.0, "commands": {"heave": -6.0}}]}},
+            {"type": "depth-from-pressure"}, {"type": "heading-from-imu"},
+            {"type": "crashing-envelope", "name": "envelope", "params": {"max_depth": DEPTH_LIMIT}}]})
+    result = asyncio.run(Runtime(mission, registry).run())
+    envelope = next(a for a in result.agents if a.name == "envelope")
+    assert envelope.restarts == 1 and "injected crash" in envelope.error
+    run = Run(record, result)
+    restarted = run.safety("safety.restarted")
+    assert len(restarted) == 1 and restarted[0]["data"]["latched"] == ["max_depth"]
+    # latched at 'surface' (beyond 4 m) before the crash; the condition clears at about 23 s, and with no
+    # acknowledgement the restarted envelope still says surface at the end
+    assert run.level_at(17.9) == "surface" and run.level_at(25.9) == "surface"
+    assert run.z(25.9) < 2.0
+
+
+def test_an_envelope_gone_silent_is_reported_by_the_action_agents(tmp_path, safety_registry):
+    registry = Registry.from_entry_points()
+    for name, cls in (("test-setpoints", Setpoints), ("test-depth-pilot", DepthPilot),
+                      ("crashing-envelope", CrashingEnvelope)):
+        registry.register("agents", name, cls)
+    record = tmp_path / "silent.mcap"
+    mission = Mission.model_validate({
+        "name": "silent", "network": {"listen": [endpoint()]}, "record": str(record), "vehicle": rov(),
+        "clock": {"until": 16},
+        "agents": [{"type": "depth-from-pressure"}, {"type": "test-setpoints", "params": {"values": [2.0]}},
+                   {"type": "test-depth-pilot", "name": "pilot"},
+                   {"type": "crashing-envelope", "name": "envelope", "on_crash": "ignore",
+                    "params": {"max_depth": 30, "crash_at": 8.0}}]})
+    result = asyncio.run(Runtime(mission, registry).run())
+    run = Run(record, result)
+    silent = run.safety("safety.envelope_silent")
+    # the last state was published on the slow tick of 7.5 s; silent once 3 s have passed without one
+    assert [e["source"] for e in silent] == ["pilot"] and 10.5 < silent[0]["t"] <= 10.6
+    assert silent[0]["severity"] == "error" and silent[0]["data"]["level"] == "nominal"
+    assert abs(run.z(15.9) - 2.0) < 0.3  # nominal stays nominal: the pilot goes on holding its depth

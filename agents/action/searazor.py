@@ -72,6 +72,10 @@ class SearazorAttitude(ActionAgent):
         self.last_stamp: float | None = None
         self.missing: str | None = None
 
+    def on_all_stop(self) -> None:
+        self.pid.reset()  # no integral wound up while stopped, no bump when the envelope clears
+        self.last_stamp = None
+
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         p: SearazorAttitudeParams = self.params  # type: ignore[assignment]
         return {"theta_surface": SetpointRange(p.theta_min, p.theta_max, "rad")}
@@ -129,6 +133,11 @@ class SearazorWheels(ActionAgent):
         self.pids = {side: PID(gains) for side in self.SIDES}
         self.last_stamp: float | None = None
         self.missing: dict[str, str | None] = {side: None for side in self.SIDES}
+
+    def on_all_stop(self) -> None:
+        for pid in self.pids.values():
+            pid.reset()
+        self.last_stamp = None
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         p: SearazorWheelsParams = self.params  # type: ignore[assignment]
