@@ -23,6 +23,7 @@ class Disturbance(Contributor):
         self.direction = d / np.linalg.norm(d)
         self.lever_arm = np.asarray(lever_arm, dtype=float)
         self._moment_per_newton = np.cross(self.lever_arm, self.direction)
+        self._moment_arm = float(np.linalg.norm(self._moment_per_newton))  # m
         self.last = 0.0
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
@@ -32,4 +33,4 @@ class Disturbance(Contributor):
 
     def internal(self) -> dict[str, float]:
         return {"disturbance_force_n": self.last,
-                "disturbance_moment_nm": float(self.last * np.linalg.norm(self._moment_per_newton))}
+                "disturbance_moment_nm": self.last * self._moment_arm}

@@ -119,8 +119,10 @@ class VectoredThruster(Contributor):
 
     @property
     def moment(self) -> float:
-        """M_y about the wheel axis (N m), eq. 8."""
-        return float(_thrust(self.thrust, self.alpha, self.r_th)[4])
+        """M_y about the wheel axis (N m), eq. 8: (r_th x F)_y, as ``_thrust`` computes it."""
+        r0, _, r2 = self.r_th.tolist()
+        a = self.alpha
+        return r2 * (self.thrust * math.cos(a)) - r0 * (-self.thrust * math.sin(a))
 
     def internal(self) -> dict[str, float]:
         a = self.alpha

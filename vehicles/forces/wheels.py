@@ -604,19 +604,21 @@ class MagneticWheel(Contributor):
 
     def internal(self) -> dict[str, float]:
         s = f"wheel_{self.side}"
-        d = self.diag
+        w = self.ws.tolist()  # Python floats, read once
+        d = WS_DIAG
+        attached = w[d + 8] > 0.0
         return {
-            f"{s}_angle_rad": self.angle,
-            f"{s}_speed_rad_s": self.speed,
-            f"{s}_traction_n": float(d[3]),
-            f"{s}_lateral_force_n": float(d[4]),
-            f"{s}_normal_force_n": float(d[1]),
-            f"{s}_adhesion_n": float(d[2]),
-            f"{s}_deflection_m": max(0.0, float(d[0])),
-            f"{s}_gap_m": self.gap,
-            f"{s}_slipping": 1.0 if self.slipping and self.attached else 0.0,
-            f"{s}_attached": 1.0 if self.attached else 0.0,
-            f"{s}_moment_nm": float(self.tau[4]),
+            f"{s}_angle_rad": w[WS_ANGLE],
+            f"{s}_speed_rad_s": w[WS_SPEED],
+            f"{s}_traction_n": w[d + 3],
+            f"{s}_lateral_force_n": w[d + 4],
+            f"{s}_normal_force_n": w[d + 1],
+            f"{s}_adhesion_n": w[d + 2],
+            f"{s}_deflection_m": max(0.0, w[d]),
+            f"{s}_gap_m": max(0.0, -w[d]),
+            f"{s}_slipping": 1.0 if w[WS_SLIPPING] > 0.0 and attached else 0.0,
+            f"{s}_attached": 1.0 if attached else 0.0,
+            f"{s}_moment_nm": w[WS_TAU + 4],
         }
 
 
@@ -688,9 +690,12 @@ class WheelPair(Contributor):
     def internal(self) -> dict[str, float]:
         out = self.left.internal()
         out.update(self.right.internal())
-        out["contact_normal_force_n"] = self.left.normal_force + self.right.normal_force
-        out["attached"] = 1.0 if self.left.attached and self.right.attached else 0.0
-        out["adhesion_margin_n"] = min(self.left.adhesion_margin, self.right.adhesion_margin)
-        out["wheels_moment_nm"] = float(self.left.tau[4] + self.right.tau[4])
+        left, right = out["wheel_left_normal_force_n"], out["wheel_right_normal_force_n"]
+        out["contact_normal_force_n"] = left + right
+        out["attached"] = 1.0 if out["wheel_left_attached"] == 1.0 and out["wheel_right_attached"] == 1.0 else 0.0
+        # each wheel's adhesion_margin: N + F_m - F_adh
+        out["adhesion_margin_n"] = min(left + out["wheel_left_adhesion_n"] - self.left.adhesion,
+                                       right + out["wheel_right_adhesion_n"] - self.right.adhesion)
+        out["wheels_moment_nm"] = out["wheel_left_moment_nm"] + out["wheel_right_moment_nm"]
         out["heading_surface_rad"] = self.heading
         return out

@@ -410,6 +410,8 @@ class _Grid:
         self.r, self.two_way, self.light = (np.empty((h, w), np.float32) for _ in range(3))
         self.r_bc = camera_rotation(p.direction_body)
         self.mount = np.asarray(p.position_body_m, dtype=float)
+        self.mount_position = tuple(float(a) for a in p.position_body_m)
+        self.mount_quaternion = _quaternion(self.r_bc)
 
 
 class Camera(Sensor):
@@ -550,6 +552,6 @@ class Camera(Sensor):
         self._seq += 1
         return CameraFrame(t=state.t, width=p.width, height=p.height, encoding=p.encoding,
                            data=encode_image(img, p.encoding, p.jpeg_quality), fx=g.fx, fy=g.fy, cx=g.cx, cy=g.cy,
-                           mount_position=tuple(float(a) for a in p.position_body_m),  # type: ignore[arg-type]
-                           mount_quaternion=_quaternion(camera_rotation(p.direction_body)),
+                           mount_position=g.mount_position,  # type: ignore[arg-type]
+                           mount_quaternion=g.mount_quaternion,
                            lights_level=p.lights, seq=self._seq)
