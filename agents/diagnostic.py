@@ -34,9 +34,11 @@ perception processes' own error events (``sensor.implausible``,
   (``control/<agent>``) and activated again when needed;
 - dangers: ``danger.leak`` from ``sensor/leak`` (latched, as ArduSub latches
   its failsafes; corroborated by the housing pressure), ``danger.low_battery``
-  from ``sensor/battery``; ``danger.adhesion`` (latched, critical) when a
-  hull-range sonar representation (kind ``range``) grows beyond the range
-  learned while attached by a margin; ``danger.obstacle`` from ``obstacle``
+  from ``sensor/battery``; ``danger.adhesion`` (latched, critical) when the
+  wheel axis' height over the hull, from a hull-range sonar representation
+  (kind ``range``) and the chassis angle (``hull_attitude``), grows beyond
+  the height learned while attached by a margin (lifting the nose on
+  purpose lengthens the range but is no loss of adhesion); ``danger.obstacle`` from ``obstacle``
   representations (obstacle-from-sonar on the forward sonar): a warning when
   an echo is within ``obstacle_warning_range_m`` or ``obstacle_warning_ttc_s``
   of collision, critical within the critical thresholds, each after
@@ -187,8 +189,12 @@ class DiagnosticParams(Params):
     leak_persist: NonNegativeFloat = Field(1.5, description="s of 'detected' before danger.leak (latched)")
     leak_corroboration_pa: PositiveFloat = Field(300.0, description="housing pressure rise that confirms a leak "
                                                  "(60 sigma of the housing sensor; 0.015 l of water in 5 l of air)")
-    adhesion_margin_m: PositiveFloat = Field(0.03, description="hull range growth over the attached range "
+    adhesion_margin_m: PositiveFloat = Field(0.03, description="growth of the wheel axis' height over the hull "
+                                             "(from the hull range and theta_surface) over the attached height "
                                              "(learned in the first seconds) that means the wheels left the hull")
+    hull_sonar_position_m: tuple[float, float, float] = Field(
+        (0.2, 0.0, -0.1), description="m, body frame from the wheel axis, the hull-range sonar looking along body "
+                                      "z (the Searazor's)")
     adhesion_learn_s: PositiveFloat = Field(1.0, description="s of hull range samples to learn the attached range")
     adhesion_persist: NonNegativeFloat = Field(0.2, description="s beyond the margin before danger.adhesion (latched)")
     obstacle_warning_range_m: PositiveFloat = Field(5.0, description="m; an echo closer is danger.obstacle "
@@ -306,7 +312,8 @@ class Diagnostic(Agent):
                                 clear_event="")
         self.adhesion = self._alarm("danger.adhesion", "hull adhesion", p.adhesion_persist, math.inf,
                                     severity="critical", clear_event="")
-        self.hull_range: list[float] = []  # the attached range, learned from the first samples
+        self.hull_range: list[float] = []  # the attached axle height, learned from the first samples
+        self.hull_theta: tuple[float, float] | None = None  # (t, theta_surface) from hull_attitude
         self.hull_range_t0: float | None = None
         self.low_battery = self._alarm("danger.low_battery", "battery", p.battery_persist, 30.0)
         self.critical_battery = self._alarm("danger.low_battery", "battery (critical)", p.battery_persist, 30.0,
@@ -442,6 +449,10 @@ class Diagnostic(Agent):
                 self.yaw.setdefault(rep.source, deque(maxlen=500)).append((t, yaw_rate))
         elif kind == "range":  # a sonar looking at the hull (altitude-from-sonar, kind: range)
             self._adhesion(t, extract(value, "range") if rep.valid else None)
+        elif kind == "hull_attitude":
+            theta = extract(value, "theta_surface")
+            if rep.valid and theta is not None:
+                self.hull_theta = (t, theta)
         elif kind == "hull_edges":
             p: DiagnosticParams = self.params  # type: ignore[assignment]
             b = extract(value, "brightness")
@@ -452,18 +463,32 @@ class Diagnostic(Agent):
             self._obstacle(t, rep)
 
     def _adhesion(self, t: float, hull_range: float | None) -> None:
-        """Loss of adhesion: the hull range grows beyond the attached range plus a margin (latched, critical)."""
+        """Loss of adhesion: the wheel axis' height over the hull, from the hull range and the chassis angle,
+        grows beyond the attached height plus a margin (latched, critical).
+
+        The sonar at body (x_s, 0, z_s) looking along body z sees the plate at
+        rho = (h + x_s sin theta - z_s cos theta) / cos theta (hull-attitude's geometry), so
+        h = rho cos theta - x_s sin theta + z_s cos theta: a chassis that lifts its nose on purpose
+        (theta_surface from ``hull_attitude``, 0 without one) lengthens the range but not h.
+        """
         if hull_range is None:
             return
         p: DiagnosticParams = self.params  # type: ignore[assignment]
+        theta = 0.0
+        if self.hull_theta is not None and t - self.hull_theta[0] <= 1.0:
+            theta = self.hull_theta[1]
+        x_s, _, z_s = p.hull_sonar_position_m
+        c, s_ = math.cos(theta), math.sin(theta)
+        height = hull_range * c - x_s * s_ + z_s * c
         if self.hull_range_t0 is None:
             self.hull_range_t0 = t
         if t - self.hull_range_t0 <= p.adhesion_learn_s:
-            self.hull_range.append(hull_range)
+            self.hull_range.append(height)
             return
-        attached = sorted(self.hull_range)[len(self.hull_range) // 2] if self.hull_range else hull_range
-        self.adhesion.detail = {"hull_range_m": hull_range, "attached_range_m": attached}
-        self.adhesion.update(t, hull_range > attached + p.adhesion_margin_m)
+        attached = sorted(self.hull_range)[len(self.hull_range) // 2] if self.hull_range else height
+        self.adhesion.detail = {"hull_range_m": hull_range, "axle_height_m": height, "attached_height_m": attached,
+                                "theta_surface_rad": theta}
+        self.adhesion.update(t, height > attached + p.adhesion_margin_m)
 
     def _on_sample(self, arrival: float, msg: Any) -> None:
         name = _SENSOR_OF.get(type(msg))

@@ -36,7 +36,7 @@ agents:
   - type: altitude-from-sonar
     params: {kind: range, min_range_m: 0.02, max_range_m: 5.0, near_margin_m: 0.05}
   - type: diagnostic
-    params: {keep_kinds: [hull_attitude, odometry, range], adhesion_margin_m: 0.08}
+    params: {keep_kinds: [hull_attitude, odometry, range]}
   - type: searazor-attitude
     params: {kp: 4.0, ki: 1.5, kd: 0.8}
   - type: searazor-wheels
@@ -56,6 +56,7 @@ success:
   - {name: the plan completes, event: plan.completed, min: 1}
   - {name: the lamps failure is caught, event: camera.dark, min: 1}
   - {name: stays attached to the hull, truth: state.attached, min: 1.0, max: 1.0}
+  - {name: "no false adhesion alarm (the lift lengthens the hull range)", event: danger.adhesion, max: 0}
   - {name: within 3 cm of the weld from 15 s, truth: y, min: 1.97, max: 2.03, from: 15}
 network:
   mode: peer
