@@ -2,19 +2,14 @@
 
 from __future__ import annotations
 
-import json
 
 from eaauvs.recording import read_json
 
-from conftest import MISSIONS, endpoint, run_cli
 
 
-def test_loss_of_adhesion_is_raised_within_one_slow_loop_period(tmp_path):
-    record = tmp_path / "adhesion.mcap"
-    proc = run_cli("run", str(MISSIONS / "diagnostics-adhesion.yaml"), "--listen", endpoint(), "--record",
-                   str(record), "--json", "--no-progress")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    assert json.loads(proc.stdout)["status"] == "succeeded"
+def test_loss_of_adhesion_is_raised_within_one_slow_loop_period(shipped_run):
+    result, record = shipped_run("diagnostics-adhesion")
+    assert result["status"] == "succeeded", result
     truth = [(d["t"], d["state"]["attached"]) for _, _, d in read_json(record, ["eaauvs/crawler1/truth"])]
     detached_at = next(t for t, attached in truth if attached < 1.0)
     events = [d for _, _, d in read_json(record) if "kind" in d and d.get("kind") == "danger.adhesion"]

@@ -7,7 +7,6 @@ minus the paper's (see vehicles/searazor.py): the paper's theta = -23 deg is +23
 
 from __future__ import annotations
 
-import json
 import math
 
 import numpy as np
@@ -15,32 +14,29 @@ import pytest
 
 from eaauvs.plot import lag, load_signals, settling_time
 
-from conftest import MISSIONS, endpoint, run_cli
 
 THETA = 0.40143  # rad, 23 deg: the paper's -23 deg
 
 
-def record(name: str, tmp_path_factory) -> tuple[dict, object]:
-    path = tmp_path_factory.mktemp(name) / f"{name}.mcap"
-    proc = run_cli("run", str(MISSIONS / f"{name}.yaml"), "--listen", endpoint(), "--record", str(path), "--json",
-                   "--no-progress")
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    return json.loads(proc.stdout), load_signals(path)
+def record(name: str, shipped_run) -> tuple[dict, object]:
+    result, path = shipped_run(name)  # the run the every-mission test makes too: once per session
+    assert result["status"] == "succeeded", result
+    return result, load_signals(path)
 
 
 @pytest.fixture(scope="module")
-def attitude(tmp_path_factory):
-    return record("searazor-attitude", tmp_path_factory)
+def attitude(shipped_run):
+    return record("searazor-attitude", shipped_run)
 
 
 @pytest.fixture(scope="module")
-def steering(tmp_path_factory):
-    return record("searazor-steering", tmp_path_factory)
+def steering(shipped_run):
+    return record("searazor-steering", shipped_run)
 
 
 @pytest.fixture(scope="module")
-def stabilisation(tmp_path_factory):
-    return record("searazor-stabilisation", tmp_path_factory)
+def stabilisation(shipped_run):
+    return record("searazor-stabilisation", shipped_run)
 
 
 def window(t: np.ndarray, v: np.ndarray, t0: float, t1: float = math.inf) -> np.ndarray:
