@@ -196,6 +196,8 @@ def _agents(registry: Registry, args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({g: {p.name: {"origin": p.origin, "summary": p.summary(),
                                        "loop": getattr(p.obj, "loop", None),
+                                       **({"uses": dict(p.obj.uses), "proposes": list(p.obj.proposes)}
+                                          if g == "behaviours" else {}),
                                        "params": p.params_model.model_json_schema() if p.params_model else None}
                               for p in registry.all(g)} for g in GROUPS}, indent=2))
         return EXIT_OK
@@ -209,6 +211,9 @@ def _agents(registry: Registry, args: argparse.Namespace) -> int:
             loop = getattr(p.obj, "loop", None)
             loop_text = f" [{loop if isinstance(loop, str) else f'{loop:g} Hz'}]" if loop is not None else ""
             print(f"  {p.name}{loop_text}: {p.summary()}")
+            if group == "behaviours":
+                uses = ", ".join(f"{k} {w:g}" for k, w in p.obj.uses.items())
+                print(f"      uses: {uses or 'nothing'}; proposes: {', '.join(p.obj.proposes)}")
             if fields:
                 print(f"      params: {fields}")
     print("\n'eaauvs agents NAME' prints a plug-in's parameter schema.")

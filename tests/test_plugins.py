@@ -87,3 +87,54 @@ def test_a_broken_plugin_is_named_with_what_it_lacks(tmp_path):
     env = make_dist(tmp_path / "c", "[eaauvs.vehicles]\nwrong = myplug:Echo\n")
     proc = run_cli("agents", env=env)
     assert proc.returncode == 2 and "is not a subclass of eaauvs.Vehicle" in proc.stderr
+
+
+BEHAVIOUR_PLUGIN = '''
+from pydantic import Field
+from eaauvs import Params
+from eaauvs.behaviour import Behaviour
+
+
+class DriftParams(Params):
+    depth: float = Field(2.0, ge=0.0, description="m")
+
+
+class Drift(Behaviour):
+    """Sits at a depth and lets the current carry it."""
+
+    Params = DriftParams
+    uses = {"depth": 1.0}
+    proposes = ("depth",)
+
+    def propose(self):
+        return {"depth": self.params.depth}
+
+
+class NoLaw(Behaviour):
+    Params = DriftParams
+    uses = {"depth": 1.0}
+    proposes = ("depth",)
+'''
+
+
+def test_a_third_party_behaviour_registers_and_is_checked(tmp_path):
+    env = make_dist(tmp_path / "site", "[eaauvs.behaviours]\ndrift = myplug:Drift\n", BEHAVIOUR_PLUGIN)
+    proc = run_cli("agents", "--json", env=env)
+    assert proc.returncode == 0, proc.stderr
+    drift = json.loads(proc.stdout)["behaviours"]["drift"]
+    assert drift["uses"] == {"depth": 1.0} and drift["proposes"] == ["depth"] and "myplug 0.1" in drift["origin"]
+    mission = tmp_path / "m.yaml"
+    mission.write_text(f"name: drift\nvehicle: {{type: openrov, params: {{thruster_inputs: true}}}}\n"
+                       f"clock: {{until: 30}}\nnetwork: {{listen: ['{endpoint()}']}}\n"
+                       "agents: [{type: depth-from-pressure}, {type: ahrs}, {type: rov-autopilot}]\n"
+                       "plan:\n  - name: drift\n    behaviours: [{type: drift, params: {depth: 2.0}}]\n"
+                       "success: [{name: at 2 m, truth: z, min: 1.7, max: 2.3, from: 20}]\n")
+    proc = run_cli("run", str(mission), "--no-progress", env=env)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(mission.read_text().replace("depth: 2.0}", "dpeth: 2.0}"))
+    proc = run_cli("validate", str(bad), env=env)
+    assert proc.returncode == 2 and "plan[0].behaviours[0].params.dpeth: unknown field 'dpeth'" in proc.stderr
+    env = make_dist(tmp_path / "b", "[eaauvs.behaviours]\nnolaw = myplug:NoLaw\n", BEHAVIOUR_PLUGIN)
+    proc = run_cli("agents", env=env)
+    assert proc.returncode == 2 and "plug-in 'nolaw' in behaviours" in proc.stderr and "propose()" in proc.stderr
