@@ -269,7 +269,20 @@ class Bus:
             subs = self._route(key)
         for sub in subs:
             if isinstance(msg, sub.model):
-                sub._deliver(key, msg)
+                # Subscription._deliver, inline: this is the in-process path of every message
+                sub.latest = msg
+                sub.latest_key = key
+                cb = sub.callback
+                if cb is not None:
+                    try:
+                        cb(key, msg)
+                    except Exception:  # a subscriber's bug must not reach the publisher
+                        stats.callback_errors += 1
+                        log.exception("subscription callback of %s on %s failed", sub.owner, sub.pattern)
+                else:
+                    mb = sub.mailbox
+                    if mb is not None and not mb.put((key, msg)) and mb._lossless:
+                        self._overflow(sub, key)
                 stats.delivered += 1
             else:
                 stats.type_mismatch += 1

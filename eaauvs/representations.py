@@ -83,16 +83,18 @@ class RepresentationDB:
             stream = self._new_stream(ident)
         else:
             last = stream.latest
-            if last is not None and (rep.stamp, rep.seq) <= (last.stamp, last.seq):
+            # (stamp, seq) <= (last.stamp, last.seq), without building the tuples (stamps are finite)
+            if last is not None and (rep.stamp < last.stamp or (rep.stamp == last.stamp and rep.seq <= last.seq)):
                 self.stats.stale_ignored += 1
                 return
             self._streams.move_to_end(ident)
         stream.latest = rep
         stream.history.append(rep)
         self.stats.written += 1
-        for kind, mailbox in self._watchers:
-            if kind is None or kind == rep.kind:
-                mailbox.put(self._effective(rep))
+        if self._watchers:
+            for kind, mailbox in self._watchers:
+                if kind is None or kind == rep.kind:
+                    mailbox.put(self._effective(rep))
 
     def _new_stream(self, ident: tuple[str, str]) -> _Stream:
         if len(self._streams) >= self.max_streams:
@@ -148,16 +150,22 @@ class RepresentationDB:
 
     def best(self, kind: str, *, max_age: float | None = None) -> Representation | None:
         """The valid representation of ``kind`` with the highest confidence x freshness."""
+        streams = self._by_kind.get(kind)
+        if not streams:
+            return None
         now = self.clock.now()
+        rules = self._rules
+        half_life = self.half_life
         chosen: Representation | None = None
         chosen_score = -1.0
-        for rep in self._latest_each(kind, None):
-            if not self.is_valid(rep):
+        for stream in streams.values():  # what _latest_each and is_valid do, inline: this runs per sample
+            rep = stream.latest
+            if rep is None or not rep.valid or (rules and self.rule_for(rep.kind, rep.source) is not None):
                 continue
             age = max(0.0, now - rep.stamp)
             if max_age is not None and age > max_age:
                 continue
-            score = rep.confidence * math.pow(0.5, age / self.half_life)
+            score = rep.confidence * math.pow(0.5, age / half_life)
             if score > chosen_score:
                 chosen, chosen_score = rep, score
         return chosen

@@ -17,6 +17,16 @@ description: Lawnmower survey at 10 m in a current; the depth sensor sticks mid-
 vehicle:
   type: torpedo
   name: auv1
+  # Rates (issue 6's benchmark), as a REMUS-class vehicle runs them: the plant ticks at 50 Hz (the torpedo's
+  # default is 100 Hz) with the IMU/AHRS at 50 Hz, the rate MEMS attitude sensors of this class are run at for
+  # navigation and for a 20 Hz autopilot (the default is 100 Hz). Pressure, altimeter and obstacle sonar stay
+  # at 10 Hz, the DVL at 5 Hz. The RK4 step is 10 ms (default 5 ms): within 1 cm and 0.1 deg of the 5 ms
+  # trajectory over a 60 s rudder and stern-plane manoeuvre (tests/test_performance_invariants.py).
+  rate_hz: 50
+  params:
+    integration_step: 0.01
+    sensors:
+      imu: {rate_hz: 50}
   faults:
     - {sensor: pressure, type: stuck, start: 240}
 environment:

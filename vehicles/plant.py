@@ -118,6 +118,11 @@ class Plant(Vehicle):
         self.subs = {name: ctx.subscribe(f"actuator/{name}", ActuatorCommand) for name in self.specs}
         self.refused = 0
         self.sensors = build_sensors(self.sensor_models(), p.sensors, self.faults, ctx.rng)
+        # per-tick invariants: the enabled sensors with their full keys, the bus, the body's own tick
+        self.sensor_keys = [(s, ctx.key(f"sensor/{s.name}")) for s in self.sensors if s.params.enabled]
+        self.bus_publish = ctx.bus.publish
+        tick = getattr(self.body, "integrate_tick", None)
+        self._tick = tick if (tick is not None and p.integrator == "rk4") else None
         self.truth_every = max(1, round(1.0 / (p.truth_hz * dt)))
         self.k = 0
         self.internal: dict[str, float] = {}
@@ -145,25 +150,41 @@ class Plant(Vehicle):
         On the simulated clock the interval is exactly one period. On the wall
         clock a late tick integrates the whole interval that elapsed, so plant
         time never falls behind real time.
+
+        A body may integrate a whole tick itself (``integrate_tick``, e.g. the
+        torpedo's compiled step with its actuator lags): the same arithmetic as
+        the loop below, without the per-step state objects its contributors do
+        not read.
         """
         ctx = self.ctx
         now = ctx.now()
         steps = max(0, round((now - self.t) / self.h))
         t, x, h = self.t, self.x, self.h
-        for _ in range(steps):
-            x = self.integrate(t, x, h, self.inputs, self.env, self.contributors, self.internal)
-            t += h
-            s = self.body.state(t, x, self.env, self.internal)
-            for c in self.contributors:
-                c.advance(h, s, self.inputs, self.env)
+        if steps:
+            y = self._tick(t, x, h, steps, self.inputs, self.env, self.contributors, self.internal) \
+                if self._tick is not None else None
+            if y is not None:
+                x = y
+            else:
+                integrate, body, env, inputs, internal = self.integrate, self.body, self.env, self.inputs, self.internal
+                contributors = self.contributors
+                for _ in range(steps):
+                    x = integrate(t, x, h, inputs, env, contributors, internal)
+                    t += h
+                    s = body.state(t, x, env, internal)
+                    for c in contributors:
+                        c.advance(h, s, inputs, env)
         self.x, self.t = x, now
         self.collect_internal()
         state = self.state()
-        for sensor in self.sensors:
+        publish = self.bus_publish
+        for sensor, key in self.sensor_keys:
+            if now + 1e-9 < sensor._next_t:  # not due (what Sensor.due says first, without the call)
+                continue
             if sensor.due(now):
                 msg = sensor.sample(state, self.env)
                 if msg is not None:
-                    ctx.publish(f"sensor/{sensor.name}", msg)
+                    publish(key, msg)
         if self.k % self.truth_every == 0:
             self.publish_truth(state)
         self.k += 1

@@ -220,6 +220,39 @@ class TorpedoBody(RigidBody):
             self._f_delta[sl] = f.delta
         return sc
 
+    def integrate_tick(self, t: float, x: np.ndarray, h: float, steps: int, inputs: dict[str, float],
+                       env: Environment, contributors: Sequence[ForceContributor],
+                       internal: dict[str, float]) -> np.ndarray | None:
+        """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
+
+        The same operations in the same order as ``rk4`` then ``advance`` step by step; what does not change
+        within a tick (gravity, buoyancy, density, the propeller's constants) is loaded once, and no
+        :class:`PlantState` is built between steps: none of these contributors reads it in ``advance``.
+        None when the contributors are not this body's own (the plant then runs its generic loop).
+        """
+        if not self.fused(contributors):
+            return None
+        sc = self._load(env)
+        pr, fdelta, fslices = self.propeller, self._f_delta, self._f_slices
+        r, d = self.restoring, self.damping
+        minv, ma, packed = self.M_inv, self.m_a, self._packed
+        r_g, r_b, d_lin, d_quad, ct, cq, pos = r.r_g, r.r_b, d.d_lin, d.d_quad, pr.ct, pr.cq, pr.position
+        hinge, normal, coef = self._f_hinge, self._f_normal, self._f_coef
+        current = env.current_ned
+        parts = self._parts
+        half = 0.5 * h
+        for k in range(steps):
+            if k:  # the actuator states advanced by the previous step (what _load reads)
+                sc[4] = pr.n_rpm * RPM_TO_RPS
+                for f, sl in fslices:
+                    fdelta[sl] = f.delta
+            x = _rk4_fused(x, h, current(t), current(t + half), current(t + h), minv, ma, packed, sc, r_g, r_b,
+                           d_lin, d_quad, ct, cq, pos, fdelta, hinge, normal, coef)
+            t += h
+            for c in parts:
+                c.advance(h, None, inputs, env)  # type: ignore[arg-type]
+        return x
+
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         if not self.fused(contributors):

@@ -101,7 +101,8 @@ class RateLoop:
         self.output = 0.0
 
     def update(self, setpoint: float, measurement: float, rate: float, dt: float, ff: float = 0.0) -> float:
-        if not all(math.isfinite(v) for v in (setpoint, measurement, rate, dt, ff)) or dt <= 0.0:
+        finite = math.isfinite
+        if not (finite(setpoint) and finite(measurement) and finite(rate) and finite(dt) and finite(ff)) or dt <= 0.0:
             return self.output
         e = setpoint - measurement
         if self.wrap:

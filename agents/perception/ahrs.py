@@ -47,7 +47,7 @@ from eaauvs.perception import PerceptionAgent, PerceptionParams
 from eaauvs.sensor_messages import ImuSample
 from vehicles.environment import G
 
-from .navigation import acquisition_context, chi_square_gate
+from .navigation import _inv, acquisition_context, chi_square_gate
 
 __all__ = ["Ahrs", "AhrsParams", "AttitudeFilter", "quat_from_euler", "euler_from_quat", "quat_multiply"]
 
@@ -58,8 +58,6 @@ NIS_CLIP_FACTOR = 10.0  # a rejected NIS enters the average capped at this many 
 _I3 = np.eye(3)
 _I6 = np.eye(6)
 _H_REFERENCE = np.hstack((_I3, np.zeros((3, 3))))
-_DIAG_THETA = (np.arange(3), np.arange(3))
-_DIAG_BIAS = (np.arange(3, 6), np.arange(3, 6))
 
 
 def quat_multiply(a: Quat, b: Quat) -> Quat:
@@ -152,12 +150,13 @@ class AttitudeFilter:
         self.gyro = np.zeros(3)
         self.euler_sigma2 = np.radians((p.roll_pitch_sigma_deg, p.roll_pitch_sigma_deg, p.heading_sigma_deg)) ** 2
         self.floor2 = math.radians(p.reference_floor_deg) ** 2
+        self._floor2_i3 = self.floor2 * _I3  # the same array every sample
         self.gate = chi_square_gate(p.gate_sigma, MEASUREMENT_DOF)
         self.nis = 0.0  # the last reference NIS
 
     def reference_noise(self, phi: float, theta: float) -> np.ndarray:
         tinv = _euler_to_body(phi, theta)
-        return (tinv * self.euler_sigma2) @ tinv.T + self.floor2 * _I3
+        return (tinv * self.euler_sigma2) @ tinv.T + self._floor2_i3
 
     def start(self, t: float, attitude: Vec3, gyro: np.ndarray) -> None:
         p = self.p
@@ -173,18 +172,26 @@ class AttitudeFilter:
         p = self.p
         omega = 0.5 * (self.gyro + gyro) - self.b
         self.q = _normalise(quat_multiply(self.q, _rotvec_quat(omega * dt)))
-        phi = _I6.copy()
-        phi[0:3, 0:3] -= _skew(omega) * dt
-        phi[0:3, 3:6] = -dt * _I3
+        # Phi = [[I - [omega]x dt, -I dt], [0, I]], entry by entry as the array expression made it
+        # (0.0 - w dt off the diagonal, 1.0 - 0.0 on it; -dt * 0.0 = -0.0 beside -dt)
+        o0, o1, o2 = float(omega[0]), float(omega[1]), float(omega[2])
+        nd, z = -dt * 1.0, -dt * 0.0
+        phi = np.array(((1.0 - 0.0 * dt, 0.0 - (-o2) * dt, 0.0 - o1 * dt, nd, z, z),
+                        (0.0 - o2 * dt, 1.0 - 0.0 * dt, 0.0 - (-o0) * dt, z, nd, z),
+                        (0.0 - (-o1) * dt, 0.0 - o0 * dt, 1.0 - 0.0 * dt, z, z, nd),
+                        (0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
+                        (0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
+                        (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
         P = phi @ self.P @ phi.T
-        P[_DIAG_THETA] += (p.gyro_noise_rad_s * dt) ** 2
-        P[_DIAG_BIAS] += p.gyro_bias_walk ** 2 * dt
+        diag = P.reshape(36)[::7]  # a view of the diagonal: the same in-place additions, without fancy indexing
+        diag[0:3] += (p.gyro_noise_rad_s * dt) ** 2
+        diag[3:6] += p.gyro_bias_walk ** 2 * dt
         self.P = P
         self.t, self.gyro = t, gyro
 
     def _update(self, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float) -> tuple[bool, float]:
         PHt = self.P @ H.T
-        S_inv = np.linalg.inv(H @ PHt + R)
+        S_inv = _inv(H @ PHt + R)
         nis = float(y @ S_inv @ y)
         if nis > gate:
             return False, nis
@@ -214,15 +221,19 @@ class AttitudeFilter:
             return False
         d_pred = _down_in_body(self.q)
         y = -specific_force / norm - d_pred
-        H = np.zeros((3, 6))
-        H[:, 0:3] = _skew(d_pred)
+        d0, d1, d2 = float(d_pred[0]), float(d_pred[1]), float(d_pred[2])
+        H = np.array(((0.0, -d2, d1, 0.0, 0.0, 0.0), (d2, 0.0, -d0, 0.0, 0.0, 0.0),
+                      (-d1, d0, 0.0, 0.0, 0.0, 0.0)))  # [[d_pred]x, 0]
         sigma = (p.accel_sigma + excess) / p.g
         ok, _ = self._update(y, H, sigma * sigma * _I3, self.gate)
         return ok
 
     @property
     def sigma_theta(self) -> float:
-        return math.sqrt(max(0.0, float(np.max(np.diag(self.P)[0:3]))))
+        P = self.P
+        d0, d1, d2 = float(P[0, 0]), float(P[1, 1]), float(P[2, 2])
+        top = math.nan if (d0 != d0 or d1 != d1 or d2 != d2) else max(d0, d1, d2)  # np.max: NaN wins
+        return math.sqrt(max(0.0, top))
 
 
 class Ahrs(PerceptionAgent):
@@ -256,11 +267,16 @@ class Ahrs(PerceptionAgent):
         p: AhrsParams = self.params  # type: ignore[assignment]
         ctx = self.ctx
         att, rate, force = sample.attitude, sample.angular_rate, sample.specific_force
-        checks = [("attitude", a, -2.0 * math.pi, 2.0 * math.pi) for a in att]
-        checks += [("angular_rate", w, -p.max_rate, p.max_rate) for w in rate]
-        checks += [("specific_force", f, -p.max_specific_force, p.max_specific_force) for f in force]
-        if not self.admit(checks):
-            return
+        a_lim, w_lim, f_lim = 2.0 * math.pi, p.max_rate, p.max_specific_force
+        if not (-a_lim <= att[0] <= a_lim and -a_lim <= att[1] <= a_lim and -a_lim <= att[2] <= a_lim
+                and -w_lim <= rate[0] <= w_lim and -w_lim <= rate[1] <= w_lim and -w_lim <= rate[2] <= w_lim
+                and -f_lim <= force[0] <= f_lim and -f_lim <= force[1] <= f_lim and -f_lim <= force[2] <= f_lim):
+            # not plainly in range (a NaN fails every comparison): admit() decides, counts and reports
+            checks = [("attitude", a, -2.0 * math.pi, 2.0 * math.pi) for a in att]
+            checks += [("angular_rate", w, -p.max_rate, p.max_rate) for w in rate]
+            checks += [("specific_force", f, -p.max_specific_force, p.max_specific_force) for f in force]
+            if not self.admit(checks):
+                return
         f = self.filter
         t = sample.t
         gyro = np.array(rate)
@@ -291,9 +307,9 @@ class Ahrs(PerceptionAgent):
         c_cov = 1.0 / (1.0 + math.degrees(f.sigma_theta) / p.attitude_sigma_scale_deg)
         phi, theta, psi = euler_from_quat(f.q)
         c_pitch = min(1.0, max(0.0, (90.0 - math.degrees(abs(theta))) / (90.0 - p.max_pitch_deg)))
-        w = gyro - f.b
+        b = f.b
         attitude = (phi, theta, psi)
         context = acquisition_context(ctx.reps, t, attitude=attitude)
-        ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi, "p": float(w[0]), "q": float(w[1]),
-                                   "r": float(w[2])}, c_nis * c_cov, context)
+        ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi, "p": rate[0] - float(b[0]),
+                                   "q": rate[1] - float(b[1]), "r": rate[2] - float(b[2])}, c_nis * c_cov, context)
         ctx.represent("heading", {"heading": psi}, c_nis * c_cov * c_pitch, context)

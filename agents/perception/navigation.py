@@ -60,6 +60,23 @@ __all__ = ["Navigation", "NavigationParams", "NavigationFilter", "acquisition_co
 Vec3 = tuple[float, float, float]
 CONTEXT_MAX_AGE_S = 1.0
 
+# np.linalg.inv / solve without their Python wrappers (array checks, type promotion, errstate): the same
+# LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py). The
+# matrices here are innovation covariances H P H^T + R with R positive definite, never singular; a
+# non-finite result (a NaN that got in) goes through np.linalg again, which raises its LinAlgError.
+try:
+    from numpy.linalg import _umath_linalg as _gufuncs
+
+    def _inv(a: np.ndarray) -> np.ndarray:
+        r = _gufuncs.inv(a, signature="d->d")
+        return r if math.isfinite(r.sum()) else np.linalg.inv(a)
+
+    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        r = (_gufuncs.solve1 if b.ndim == 1 else _gufuncs.solve)(a, b, signature="dd->d")
+        return r if math.isfinite(r.sum()) else np.linalg.solve(a, b)
+except ImportError:  # pragma: no cover - a numpy without the private module
+    _inv, _solve = np.linalg.inv, np.linalg.solve
+
 
 def acquisition_context(reps: "RepresentationDB", stamp: float, *, position: Vec3 | None = None,
                         depth: float | None = None, attitude: Vec3 | None = None, altitude: float | None = None,
@@ -150,23 +167,32 @@ class NavigationFilter:
         r = rotation_zyx(*attitude)
         x, P = self.x, self.P
         x[0:3] += r @ x[3:6] * dt
-        F = np.eye(6)
-        F[0:3, 3:6] = r * dt
+        # F, Q entry by entry, each the same float operation as the block expressions they replace
+        # (F = eye with R dt; Q = qa dt^3/3 I + j j^T, qa dt^2/2 R and its transpose, qa dt I)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
+        f01 = [[r00 * dt, r01 * dt, r02 * dt], [r10 * dt, r11 * dt, r12 * dt], [r20 * dt, r21 * dt, r22 * dt]]
+        F = np.array(((1.0, 0.0, 0.0, *f01[0]), (0.0, 1.0, 0.0, *f01[1]), (0.0, 0.0, 1.0, *f01[2]),
+                      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
         qa = p.accel_std * p.accel_std
-        Q = np.zeros((6, 6))
-        Q[0:3, 0:3] = qa * dt ** 3 / 3.0 * np.eye(3)
-        Q[0:3, 3:6] = qa * dt * dt / 2.0 * r
-        Q[3:6, 0:3] = Q[0:3, 3:6].T
-        Q[3:6, 3:6] = qa * dt * np.eye(3)
-        j = _d_rotation_d_psi(*attitude) @ x[3:6] * (math.radians(p.heading_sigma_deg) * dt)
-        Q[0:3, 0:3] += np.outer(j, j)
+        c3, c2, c1 = qa * dt ** 3 / 3.0, qa * dt * dt / 2.0, qa * dt
+        dr = np.array(((-r10, -r11, -r12), (r00, r01, r02), (0.0, 0.0, 0.0)))  # dR/dpsi = S(e_z) R
+        j0, j1, j2 = (dr @ x[3:6] * (math.radians(p.heading_sigma_deg) * dt)).tolist()
+        q01 = [[c2 * r00, c2 * r01, c2 * r02], [c2 * r10, c2 * r11, c2 * r12], [c2 * r20, c2 * r21, c2 * r22]]
+        d0, d1 = c3 * 1.0, c3 * 0.0  # c3 I, then + j j^T
+        Q = np.array(((d0 + j0 * j0, d1 + j0 * j1, d1 + j0 * j2, *q01[0]),
+                      (d1 + j1 * j0, d0 + j1 * j1, d1 + j1 * j2, *q01[1]),
+                      (d1 + j2 * j0, d1 + j2 * j1, d0 + j2 * j2, *q01[2]),
+                      (q01[0][0], q01[1][0], q01[2][0], c1 * 1.0, c1 * 0.0, c1 * 0.0),
+                      (q01[0][1], q01[1][1], q01[2][1], c1 * 0.0, c1 * 1.0, c1 * 0.0),
+                      (q01[0][2], q01[1][2], q01[2][2], c1 * 0.0, c1 * 0.0, c1 * 1.0)))
         self.P = F @ P @ F.T + Q
 
     def update(self, z: np.ndarray, H: np.ndarray, R: np.ndarray) -> bool:
         """A measurement z = H X + noise(R); False (and counted) when the gate rejects it."""
         y = z - H @ self.x
-        S = H @ self.P @ H.T + R
-        nis = float(y @ np.linalg.solve(S, y))
+        HP = H @ self.P
+        S = HP @ H.T + R
+        nis = float(y @ _solve(S, y))
         m = len(z)
         gate = self.gate2.get(m)
         if gate is None:
@@ -174,13 +200,15 @@ class NavigationFilter:
         if nis > gate:
             self.rejected += 1
             return False
-        K = np.linalg.solve(S, H @ self.P).T
+        K = _solve(S, HP).T
         self.x = self.x + K @ y
-        I_KH = np.eye(6) - K @ H
+        I_KH = _I6 - K @ H
         self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays symmetric, positive
         return True
 
 
+_I3 = np.eye(3)
+_I6 = np.eye(6)
 _H_VELOCITY = np.hstack((np.zeros((3, 3)), np.eye(3)))
 _H_DEPTH = np.array(((0.0, 0.0, 1.0, 0.0, 0.0, 0.0),))
 
@@ -273,7 +301,7 @@ class Navigation(PerceptionAgent):
         if vel is not None and vel.valid:
             v = vel.value
             z = np.array((float(v["u"]), float(v["v"]), float(v["w"])))  # type: ignore[arg-type]
-            f.update(z, _H_VELOCITY, np.eye(3) * (p.dvl_sigma ** 2 / vel.confidence))
+            f.update(z, _H_VELOCITY, _I3 * (p.dvl_sigma ** 2 / vel.confidence))
         odo = self._new("odometry")
         if odo is not None:
             t_b = odometry_direction(attitude, self.hull_normal)

@@ -155,6 +155,7 @@ class Fin(Contributor):
         self.delta = 0.0  # servo angle, internal state (rad)
         self._delta = np.zeros(k)
         self._key = f"{name}_rad"
+        self._lag_a, self._lag = math.nan, 0.0  # the servo's lag factor for the last step size
 
     @property
     def surfaces(self) -> int:
@@ -169,12 +170,16 @@ class Fin(Contributor):
         return fin_kernel(state.nu_r, env.rho, self._delta, self.hinge, self.normal, self.coef)
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
+        """One integration step of the servo; ``state`` is not read (the torpedo's fused tick passes None)."""
         lim = self.max_deflection
         cmd = min(lim, max(-lim, float(inputs.get(self.input_name, 0.0))))
         if self.time_constant == 0.0:
             self.delta = cmd
         else:
-            self.delta += (cmd - self.delta) * -math.expm1(-dt / self.time_constant)
+            a = -dt / self.time_constant
+            if a != self._lag_a:  # the lag factor, computed once per step size (and time constant)
+                self._lag_a, self._lag = a, -math.expm1(a)
+            self.delta += (cmd - self.delta) * self._lag
         self._delta[:] = self.delta
 
     def internal(self) -> dict[str, float]:

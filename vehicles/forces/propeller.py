@@ -110,6 +110,7 @@ class Propeller(Contributor):
         self.cq = np.asarray(cq, dtype=float)
         self.j_max = float(j_max)
         self.n_rpm = 0.0  # the shaft speed, internal state
+        self._lag_a, self._lag = math.nan, 0.0  # the shaft lag's factor for the last step size
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         return propeller_kernel(state.nu_r, self.n_rpm * RPM_TO_RPS, env.rho, self.diameter, self.wake, self.j_max,
@@ -125,7 +126,10 @@ class Propeller(Contributor):
         if self.time_constant == 0.0:
             self.n_rpm = cmd
         else:
-            self.n_rpm += (cmd - self.n_rpm) * -math.expm1(-dt / self.time_constant)
+            a = -dt / self.time_constant
+            if a != self._lag_a:  # the lag factor, computed once per step size (and time constant)
+                self._lag_a, self._lag = a, -math.expm1(a)
+            self.n_rpm += (cmd - self.n_rpm) * self._lag
 
     def internal(self) -> dict[str, float]:
         return {"propeller_rpm": self.n_rpm}

@@ -1,0 +1,58 @@
+# yaml-language-server: $schema=../docs/mission.schema.json
+# MOOS-IvP's s1_alpha, on our torpedo (issue 6's side-by-side): one vehicle surveys the waypoints
+# (60, -40), (60, -160), (150, -160), (180, -100), (150, -40), then returns to (0, -20), with the
+# decision agent (the helm) at 4 Hz and the autopilot at 20 Hz. MOOS's local grid is x east, y north,
+# so its (x, y) is our [north, east] = [y, x].
+#
+# Differences, chosen: alpha runs 3 m/s on a 3-DOF kinematic simulator; our torpedo is Prestero's 6-DOF
+# REMUS at its 1.5 m/s cruise (1525 rpm is its limit, about 1.5 m/s), at 2 m depth, so the same path
+# takes twice as long in simulated time; the plant ticks at 20 Hz with its own 5 ms RK4 steps, the IMU
+# at 20 Hz, the DVL at 5 Hz and the pressure sensor at 5 Hz (MOOS's uSimMarine publishes NAV_* at the
+# AppTick); the navigation filter dead-reckons on them. Capture radius 5 m, as alpha's
+# 'capture_radius = 5' (its slip radius 15 m is our along-track passing rule).
+name: alpha-equivalent
+description: MOOS-IvP's s1_alpha waypoint survey on the torpedo, helm at 4 Hz, control at 20 Hz.
+vehicle:
+  type: torpedo
+  name: alpha
+  rate_hz: 20
+  params:
+    integration_step: 0.05
+    sensors:
+      imu: {rate_hz: 20}
+      pressure: {rate_hz: 5}
+      dvl: {rate_hz: 5}
+      sonar: {enabled: false}
+      sonar_forward: {enabled: false}
+environment:
+  seed: 1
+  bottom_depth: 30
+clock: {until: 1200, fast_hz: 20, slow_hz: 4, linger: 0}
+agents:
+  - type: depth-from-pressure
+  - type: attitude-from-imu
+  - type: velocity-from-dvl
+  - type: navigation
+  - type: torpedo-autopilot
+plan:
+  tasks:
+    - name: survey
+      behaviours:
+        - {type: hold-depth, params: {depth: 2.0}}
+        - {type: waypoints, params: {points: [[-40, 60], [-160, 60], [-160, 150], [-100, 180], [-40, 150]],
+                                     speed: 1.5, capture_radius: 5, lookahead: 10}}
+      until: {completed: [waypoints]}
+    - name: return
+      behaviours:
+        - {type: hold-depth, params: {depth: 2.0}}
+        - {type: go-to-waypoint, params: {point: [-20, 0], speed: 1.5, capture_radius: 5, lookahead: 10}}
+      until: {completed: [go-to-waypoint]}
+  always_needed: [depth, attitude, velocity, navigation]
+success:
+  - {name: the plan completes, event: plan.completed, min: 1, max: 1}
+  - {name: every waypoint reached, event: behaviour.waypoint, min: 6, max: 6}
+  - {name: ends at the return point (north), truth: x, min: -26, max: -14, final: true}
+  - {name: ends at the return point (east), truth: y, min: -6, max: 6, final: true}
+network:
+  mode: peer
+  listen: [tcp/127.0.0.1:7447]
