@@ -13,14 +13,17 @@ beside it: on a shared machine it moves less than the wall-clock one.
 
 ``--breakdown`` adds one more run of each mission with timers around the
 parts (the plant's integration, each sensor's measurement, each agent's steps
-and samples); what is left is the runtime, the bus and asyncio.
+and samples); what is left is the runtime, the bus and asyncio. ``--camera``
+times the camera's render alone: the frames of one run (state, environment,
+active faults) rendered again by a fresh camera, ``--repeats`` passes.
 
 Goals (issue 6): ``hull-inspection`` at least 30x real time with the camera at
 10 Hz, ``torpedo-survey`` at least 100x.
 
 Usage::
 
-    python bench/bench_missions.py [missions ...] [--repeats N] [--breakdown] [--quick] [--json FILE] [--core N]
+    python bench/bench_missions.py [missions ...] [--repeats N] [--breakdown] [--camera] [--quick] [--json FILE]
+                                   [--core N]
 """
 
 from __future__ import annotations
@@ -148,11 +151,43 @@ def breakdown(path: Path, registry: Any) -> dict[str, Any]:
     return {"sim_s": result.sim_time, "wall_s": result.wall_time, "parts_s": parts, "calls": dict(timers.calls)}
 
 
+def camera_frames(path: Path, registry: Any, repeats: int) -> dict[str, Any] | None:
+    """The camera's render alone, per frame: one run captures every frame's state, environment and active
+    faults; they are rendered again ``repeats`` times by a fresh camera of the same parameters."""
+    from vehicles.sensors.camera import Camera
+
+    captured: list[tuple[Any, Any, dict[int, Any], Any]] = []
+    original = Camera.render
+
+    def render(self, state, env):
+        captured.append((self.params, state, dict(self._active), env))
+        return original(self, state, env)
+
+    Camera.render = render  # type: ignore[method-assign]
+    try:
+        run_mission(path, registry)
+    finally:
+        Camera.render = original  # type: ignore[method-assign]
+    if not captured:
+        return None
+    cam = Camera(captured[0][0])
+    per_frame: list[float] = []
+    for _ in range(repeats + 1):  # the first pass warms up
+        w0 = time.perf_counter()
+        for params, state, active, env in captured:
+            cam._active = active
+            cam.render(state, env)
+        per_frame.append((time.perf_counter() - w0) / len(captured))
+    return {"frames": len(captured), "dark": sum(1 for c in captured if c[2]),
+            "render_ms": [1e3 * v for v in per_frame[1:]], "median_render_ms": 1e3 * median(per_frame[1:])}
+
+
 def main() -> int:
     ap = bench_parser(__doc__, "one repeat of 10 simulated seconds (figures not the reference)")
     ap.add_argument("missions", nargs="*", default=DEFAULT, help="mission files (default: hull-inspection)")
     ap.add_argument("--repeats", type=int, default=5, help="timed runs per mission (default 5)")
     ap.add_argument("--breakdown", action="store_true", help="one more, instrumented run: where the time goes")
+    ap.add_argument("--camera", action="store_true", help="the camera's render alone, over a run's frames")
     args = ap.parse_args()
     core = pin(args.core)
     from eaauvs.registry import Registry
@@ -201,6 +236,13 @@ def main() -> int:
             print(f"\nbreakdown of {p.stem} ({sim:.1f} s simulated in {wall:.2f} s wall, x{sim / wall:.1f}):\n")
             rows = [(k, v * 1e3 / sim, 100.0 * v / wall) for k, v in sorted(shown.items(), key=lambda kv: -kv[1])]
             print(table(("part", "ms per simulated s", "% of wall"), rows))
+    if args.camera:
+        for p in paths:
+            c = camera_frames(p, registry, repeats)
+            if c is not None:
+                figures[p.stem]["camera"] = c
+                print(f"\ncamera render of {p.stem}: {c['median_render_ms']:.3f} ms a frame (median of {repeats} passes"
+                      f" over its {c['frames']} frames, {c['dark']} with the lamps failed)")
     write_json(args.json, {"machine": machine(), "core": core, "repeats": repeats, "quick": args.quick,
                            "missions": figures})
     return 0
