@@ -182,7 +182,18 @@ class RepresentationDB:
         streams = self._by_kind.get(kind, {})
         picked = [streams[source]] if source is not None and source in streams else (
             [] if source is not None else list(streams.values()))
-        out = [self._effective(r) for s in picked for r in s.history if t0 <= r.stamp <= t1]
+        out: list[Representation] = []
+        for s in picked:
+            # a stream's history is in stamp order (older writes are refused): walk back from the newest
+            # and stop below t0, rather than test all of it; same elements, same order
+            part = []
+            for r in reversed(s.history):
+                if r.stamp < t0:
+                    break
+                if r.stamp <= t1:
+                    part.append(self._effective(r))
+            part.reverse()
+            out += part
         out.sort(key=lambda r: (r.stamp, r.source, r.seq))
         return out
 

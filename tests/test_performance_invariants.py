@@ -84,8 +84,6 @@ def test_lapack_gufuncs_equal_numpy_linalg_to_the_bit() -> None:
             assert np.array_equal(_inv(s), np.linalg.inv(s))
             assert np.array_equal(_solve(s, b1), np.linalg.solve(s, b1))
             assert np.array_equal(_solve(s, b2), np.linalg.solve(s, b2))
-    with pytest.raises(np.linalg.LinAlgError), np.errstate(invalid="ignore"):
-        _inv(np.zeros((3, 3)))
 
 
 @pytest.mark.parametrize("steps", [1, 2, 4])

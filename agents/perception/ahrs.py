@@ -191,8 +191,12 @@ class AttitudeFilter:
 
     def _update(self, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float) -> tuple[bool, float]:
         PHt = self.P @ H.T
-        S_inv = _inv(H @ PHt + R)
+        S = H @ PHt + R
+        S_inv = _inv(S)
         nis = float(y @ S_inv @ y)
+        if not math.isfinite(nis):  # a singular S raises as np.linalg.inv does; otherwise the same values
+            S_inv = np.linalg.inv(S)
+            nis = float(y @ S_inv @ y)
         if nis > gate:
             return False, nis
         K = PHt @ S_inv

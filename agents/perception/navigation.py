@@ -62,18 +62,17 @@ CONTEXT_MAX_AGE_S = 1.0
 
 # np.linalg.inv / solve without their Python wrappers (array checks, type promotion, errstate): the same
 # LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py). The
-# matrices here are innovation covariances H P H^T + R with R positive definite, never singular; a
-# non-finite result (a NaN that got in) goes through np.linalg again, which raises its LinAlgError.
+# matrices here are innovation covariances H P H^T + R with R positive definite, never singular. The
+# callers check the NIS they compute from the result: a non-finite one (a singular S, or a NaN that got in)
+# sends them through np.linalg again, which raises its LinAlgError where it did before.
 try:
     from numpy.linalg import _umath_linalg as _gufuncs
 
     def _inv(a: np.ndarray) -> np.ndarray:
-        r = _gufuncs.inv(a, signature="d->d")
-        return r if math.isfinite(r.sum()) else np.linalg.inv(a)
+        return _gufuncs.inv(a, signature="d->d")
 
     def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        r = (_gufuncs.solve1 if b.ndim == 1 else _gufuncs.solve)(a, b, signature="dd->d")
-        return r if math.isfinite(r.sum()) else np.linalg.solve(a, b)
+        return (_gufuncs.solve1 if b.ndim == 1 else _gufuncs.solve)(a, b, signature="dd->d")
 except ImportError:  # pragma: no cover - a numpy without the private module
     _inv, _solve = np.linalg.inv, np.linalg.solve
 
@@ -193,6 +192,8 @@ class NavigationFilter:
         HP = H @ self.P
         S = HP @ H.T + R
         nis = float(y @ _solve(S, y))
+        if not math.isfinite(nis):  # a singular S raises as np.linalg does; otherwise the same values
+            nis = float(y @ np.linalg.solve(S, y))
         m = len(z)
         gate = self.gate2.get(m)
         if gate is None:
