@@ -50,13 +50,43 @@ def test_station_keeping_in_a_current(station):
     held = station.t >= 45.0
     print(f"station keeping: max {error[held].max():.3f} m, rms {np.sqrt(np.mean(error[held] ** 2)):.3f} m "
           f"from 45 s; arrived within 1 m at {station.t[np.argmax(error < 1.0)]:.1f} s")
-    # within the capture radius plus the cross tolerance: the hold law re-aligns on each drift (a slow
-    # cycle of about 12 s) rather than settling nose into the current
-    assert error[held].max() < 1.5
-    assert np.sqrt(np.mean(error[held] ** 2)) < 1.0
+    # the weathervaning law holds the navigation estimate to a few cm; most of what is left is the
+    # estimate's own error, about 0.4 m, picked up while accelerating into the transit (the EKF's velocity
+    # lags the DVL); the re-aligning law of before held max 1.5 m, rms 1.0 m here
+    assert error[held].max() < 1.0
+    assert np.sqrt(np.mean(error[held] ** 2)) < 0.7
+    psi = np.degrees(station.eta[station.t >= 60.0, 5])
+    assert np.max(np.abs((psi - 300.0 + 180.0) % 360.0 - 180.0)) < 10.0  # nose into the current (from 300 deg)
     assert np.max(np.abs(station.eta[station.t >= 30.0, 2] - 3.0)) < 0.1
     modes = [e["data"]["mode"] for e in events_of(station, "autopilot.position_mode")]
     assert modes[0] == "hold" and "transit" not in modes  # captured once, never released
+
+
+@pytest.fixture(scope="module")
+def varying(tmp_path_factory):
+    """Hold where it starts, at 3 m, in a current towards 300 deg of 0.05-0.25 m/s (period 60 s), starting
+    broadside to it (heading 0): no transit, so the navigation estimate stays within a few cm of truth."""
+    env = {**SEA, "current": {"speed": 0.15, "direction_deg": 300, "variation_amplitude": 0.1,
+                              "variation_period": 60}}
+    return simulate(tmp_path_factory.mktemp("varying"), rov(), [*PERCEPTION, autopilot(), script(
+        {"depth": [(0.0, 3.0)], "north": [(0.0, 0.0)], "east": [(0.0, 0.0)]})], 150.0, environment=env)
+
+
+def test_station_keeping_in_a_varying_current(varying):
+    """The weathervaning hold: nose into the current whatever its speed, the position held from truth."""
+    run = varying
+    error = np.hypot(run.eta[:, 0], run.eta[:, 1])
+    held = run.t >= 40.0
+    rms = np.sqrt(np.mean(error[held] ** 2))
+    psi = np.degrees(run.eta[:, 5])
+    off = np.abs((psi - 120.0 + 180.0) % 360.0 - 180.0)  # from the up-current heading
+    print(f"varying current: max {error[held].max():.3f} m, rms {rms:.3f} m from 40 s; heading within "
+          f"{off[held].max():.1f} deg of up-current; depth within {np.max(np.abs(run.eta[held, 2] - 3.0)):.3f} m")
+    assert error[held].max() < 0.6 and rms < 0.3
+    assert off[held].max() < 15.0  # it weathervanes: the heading does not cycle
+    assert np.max(np.abs(run.eta[held, 2] - 3.0)) < 0.05
+    modes = [e["data"]["mode"] for e in events_of(run, "autopilot.position_mode")]
+    assert modes == ["transit", "hold"] or modes == ["hold"]  # captured once, never released
 
 
 def test_thruster_commands_within_limits(station):
@@ -154,16 +184,27 @@ def test_allocator_exact_when_unsaturated_and_bounded_when_saturated():
     assert 0.0 < a.achieved[2] <= 0.5 and a.achieved[0] < 18.0
 
 
-def test_position_law_transit_capture_and_realign():
-    law = PositionLaw(1.0, 2.0, 0.3, 0.4)
-    mode, psi_d, u_d, _ = law.update(10.0, 0.0, 0.0, 0.0, math.pi / 2, 0.5)
+def test_position_law_transit_capture_weathervane_and_release():
+    law = PositionLaw(1.0, 2.0, 0.4, lookahead=0.5, cross_damping=3.0, weathervane_gain=0.05, max_offset=1.0,
+                      reaim_distance=1.0)
+    mode, psi_d, u_d, _ = law.update(10.0, 0.0, 0.0, 0.0, math.pi / 2, 0.0, 0.0, 0.5, 0.02)
     assert mode == "transit" and psi_d == pytest.approx(0.0) and u_d == pytest.approx(0.0, abs=1e-12)  # turn first
-    mode, psi_d, u_d, _ = law.update(10.0, 0.0, 0.0, 0.0, 0.0, 0.5)
+    mode, psi_d, u_d, _ = law.update(10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.5, 0.02)
     assert u_d == pytest.approx(0.5)
-    mode, psi_d, u_d, along = law.update(10.0, 0.0, 9.5, 0.1, 0.1, 0.5)
-    assert mode == "hold" and psi_d == pytest.approx(0.1) and along == pytest.approx(0.5 * math.cos(0.1) - 0.1 *
-                                                                                    math.sin(0.1))
-    mode, psi_d, _, _ = law.update(10.0, 0.0, 10.0, -0.5, 0.1, 0.5)  # pushed 0.5 m west: face the target
-    assert mode == "hold" and psi_d == pytest.approx(math.pi / 2) and law.realignments == 1
-    mode, *_ = law.update(10.0, 0.0, 12.5, 0.0, 0.0, 0.5)
+    # captured facing 0.1 rad: psi_w = 0.1; the target 0.5 m ahead, 0.1 m to port of the vehicle
+    mode, psi_d, u_d, along = law.update(10.0, 0.0, 9.5, 0.1, 0.1, 0.0, 0.0, 0.5, 0.02)
+    assert mode == "hold" and u_d is None
+    assert along == pytest.approx(0.5 * math.cos(0.1) - 0.1 * math.sin(0.1))
+    e_c = -0.5 * math.sin(0.1) - 0.1 * math.cos(0.1)
+    assert law.cross == pytest.approx(e_c)
+    assert psi_d == pytest.approx(0.1 + math.atan(e_c / 0.5), abs=1e-3)  # nose towards the target's side
+    assert law.psi_w == pytest.approx(0.1 + 0.05 * e_c * 0.02)  # the integral turns psi_w the same way
+    # drifting towards the target (v_c < 0 with the target to port): the damping takes the offset back
+    _, psi_damped, _, _ = law.update(10.0, 0.0, 9.5, 0.1, 0.1, 0.0, -0.1, 0.5, 0.02)
+    assert psi_damped > psi_d
+    # pushed 1.2 m past the target along psi_w: the current is from behind, psi_w is re-aimed at the target
+    mode, psi_d, _, _ = law.update(10.0, 0.0, 11.2, 0.0, 0.1, 0.0, 0.0, 0.5, 0.02)
+    assert mode == "hold" and law.reaims == 1
+    assert math.cos(law.psi_w) == pytest.approx(-1.0) and math.cos(psi_d) == pytest.approx(-1.0)  # facing south
+    mode, *_ = law.update(10.0, 0.0, 12.5, 0.0, 0.0, 0.0, 0.0, 0.5, 0.02)
     assert mode == "transit"

@@ -21,34 +21,58 @@ saturated, conditional integration, the derivative from a measured rate):
   once in an ``autopilot.feedforward_only`` event.
 
 **Position mode** (when both ``north`` and ``east`` setpoints are given),
-from the ``navigation`` representation (x, y, psi, u), for an under-actuated
-vehicle that cannot push sideways. With the target at distance d and
-bearing beta from the vehicle:
+from the ``navigation`` representation (x, y, psi, and u, v: the body
+velocity over the ground, from the DVL), for an under-actuated vehicle that
+cannot push sideways: it weathervanes. With the target at distance d and
+bearing beta from the vehicle, (dn, de) = target - (x, y):
 
 - *transit*, farther than ``capture_radius_m`` R: point at the target and
   drive, psi_d = beta, u_d = min(U, k_d d) max(0, cos(beta - psi)): it turns
   before it goes, slows as it arrives; U is the ``speed`` setpoint when one
   is given, else ``transit_speed``. This is DUNE's go-to-station leg.
 - *hold*, inside R (left again beyond ``release_radius_m``, the hysteresis
-  that keeps the modes from chattering): keep the heading psi_h and control
-  the along-heading error e_a = (target - position) . (cos psi_h, sin psi_h)
-  with X = Kp_a e_a + Ki_a int e_a - Kd_a u; the integral carries the
-  current's drag. The cross-heading error e_c cannot be controlled; when it
-  passes ``cross_tolerance_m`` the current has pushed the vehicle sideways,
-  so psi_h is re-aligned to the bearing of the target, which after a drift
-  points up-current: the vehicle ends facing the current, where its
-  thrusters hold it. psi_h starts as the heading at capture; it is
-  re-aligned only once the vehicle points within 10 deg of the last psi_h,
-  and the surge force is scaled by max(0, cos(psi_h - psi)) so that it
-  never pushes across its own turn. The heading integral moves only within
-  10 deg of the setpoint.
+  that keeps the modes from chattering): a weathervane heading psi_w, the
+  learned up-current direction (psi_w = psi at capture), and in its frame
+
+      e_c = -dn sin psi_w + de cos psi_w            (cross error, + to starboard)
+      v_c = u sin(psi - psi_w) + v cos(psi - psi_w)  (sideways drift over ground)
+      psi_d = psi_w + sat(atan((e_c - T_c v_c) / Delta), phi_max)
+      d psi_w / dt = k_w e_c                         (the ILOS integral)
+
+  and along the body, where the thrust acts,
+
+      e_a = dn cos psi + de sin psi,
+      X = max(0, cos(psi_d - psi)) (Kp_a e_a + Ki_a int e_a - Kd_a u).
+
+  Why it settles nose into the current: held still in a current V_c at an
+  angle phi off up-current, the thrust X balances the along-body drag and
+  the sway drag Y_v V_c sin(phi) (Y_v = 8 N s/m on the plant) pushes the
+  vehicle sideways towards the side the nose is turned to; so turning the
+  nose towards the target (atan term, the LOS law of Fossen 2021 ch. 12
+  with lookahead Delta = ``lookahead_m``; the drift term -T_c v_c, T_c =
+  ``cross_damping_s``, is its damping) moves the vehicle across, and the
+  only steady state (e_c = 0, v_c = 0, d psi_w / dt = 0) has no sway drag:
+  phi = 0, the nose into the (unknown) current and the thrust against it,
+  the integral Ki_a int e_a carrying the current's drag. The integral k_w
+  (``weathervane_gain``, the integral of Fossen's ILOS) is what
+  learns the current's direction, and follows it when it turns. The cross
+  loop is linearly d s^2 + (G/Delta) s + G k_w = 0 with G = Y_v V_c and d
+  the sway damping; Delta = 0.5 m and k_w = 0.05 rad/(m s) keep it damped
+  (zeta >= 0.7) down to 0.05 m/s of current. If the target falls more than
+  ``reaim_distance_m`` behind psi_w (dn cos psi_w + de sin psi_w < -that),
+  the current is from behind: psi_w is re-aimed at the target (psi_w =
+  beta), which then points up-current; this is a rare reset (the start
+  facing down-current), not a cycle. Near the target e_c and v_c are small
+  and smooth, so the heading does not chatter; there is no re-aiming at the
+  bearing of a near target, which is ill-defined.
 
 DUNE's StationKeeping idles inside its radius and drives back when it
 drifts out, which for a hovering ROV in a current makes a saw-tooth of
-radius R; ArduSub's position hold assumes a lateral thruster. The hold law
-above keeps the vehicle still along its axis and turns it into the
-current instead. In position mode a ``heading`` setpoint is ignored (an
-event says so once): the position law owns the heading.
+radius R; ArduSub's position hold assumes a lateral thruster; Fossen 2021
+ch. 13's weathervaning DP turns the heading to the environmental force,
+which this law learns through e_c instead of a force estimate. In position
+mode a ``heading`` setpoint is ignored (an event says so once): the
+position law owns the heading.
 
 **Thrust allocation.** tau = (X, Z, N) = B f, f = (port, starboard,
 vertical), B = [[1, 1, 0], [0, 0, 1], [d, -d, 0]]. Unsaturated, f = B^+ tau
@@ -111,36 +135,43 @@ class WrenchAllocator:
 
 
 class PositionLaw:
-    """The transit / hold law of the module doc: pure arithmetic; returns (mode, psi_d, u_d or None, e_a)."""
+    """The transit / weathervaning hold law of the module doc: pure arithmetic, one ``update`` per tick."""
 
-    def __init__(self, capture_radius: float, release_radius: float, cross_tolerance: float,
-                 approach_gain: float) -> None:
-        self.capture, self.release = capture_radius, release_radius
-        self.cross_tolerance, self.approach_gain = cross_tolerance, approach_gain
+    def __init__(self, capture_radius: float, release_radius: float, approach_gain: float, lookahead: float,
+                 cross_damping: float, weathervane_gain: float, max_offset: float, reaim_distance: float) -> None:
+        self.capture, self.release, self.approach_gain = capture_radius, release_radius, approach_gain
+        self.lookahead, self.cross_damping = lookahead, cross_damping
+        self.weathervane_gain, self.max_offset, self.reaim = weathervane_gain, max_offset, reaim_distance
+        self.reaims = 0  # times psi_w was re-aimed at the target (it had the current from behind)
         self.mode: Literal["transit", "hold"] = "transit"
-        self.psi_hold = 0.0
-        self.realignments = 0
-        self.settled_heading = math.radians(10.0)  # rad: re-align only once the last turn is done
+        self.psi_w = 0.0  # rad, the weathervane heading: the learned up-current direction (hold)
+        self.cross = 0.0  # m, the last cross-heading error e_c (hold)
 
-    def update(self, north: float, east: float, x: float, y: float, psi: float,
-               transit_speed: float) -> tuple[str, float, float | None, float]:
+    def update(self, north: float, east: float, x: float, y: float, psi: float, u: float, v: float,
+               transit_speed: float, dt: float) -> tuple[str, float, float | None, float]:
+        """(mode, psi_d, u_d in transit else None, e_a the along-heading error in hold else 0)."""
         dn, de = north - x, east - y
         d = math.hypot(dn, de)
         beta = math.atan2(de, dn)
         if self.mode == "transit" and d < self.capture:
-            self.mode, self.psi_hold = "hold", psi
+            self.mode, self.psi_w = "hold", psi
         elif self.mode == "hold" and d > self.release:
             self.mode = "transit"
         if self.mode == "transit":
             u_d = min(transit_speed, self.approach_gain * d) * max(0.0, math.cos(ssa(beta - psi)))
             return self.mode, beta, u_d, 0.0
-        cross = -dn * math.sin(self.psi_hold) + de * math.cos(self.psi_hold)
-        settled = abs(ssa(self.psi_hold - psi)) < self.settled_heading
-        if abs(cross) > self.cross_tolerance and settled:  # not while still turning to the last one
-            self.psi_hold = beta
-            self.realignments += 1
-        along = dn * math.cos(self.psi_hold) + de * math.sin(self.psi_hold)
-        return self.mode, self.psi_hold, None, along
+        c, s = math.cos(self.psi_w), math.sin(self.psi_w)
+        if dn * c + de * s < -self.reaim:  # pushed past the target along psi_w: the current is from behind
+            self.psi_w, self.reaims = beta, self.reaims + 1
+            c, s = math.cos(beta), math.sin(beta)
+        self.cross = -dn * s + de * c
+        delta = psi - self.psi_w
+        v_c = u * math.sin(delta) + v * math.cos(delta)  # ground velocity across psi_w
+        offset = math.atan((self.cross - self.cross_damping * v_c) / self.lookahead)
+        offset = max(-self.max_offset, min(self.max_offset, offset))
+        self.psi_w = ssa(self.psi_w + self.weathervane_gain * self.cross * dt)
+        along = dn * math.cos(psi) + de * math.sin(psi)
+        return self.mode, ssa(self.psi_w + offset), None, along
 
 
 class RovAutopilotParams(ActionParams):
@@ -167,7 +198,15 @@ class RovAutopilotParams(ActionParams):
     # position
     capture_radius_m: PositiveFloat = Field(1.0, description="m; inside it the vehicle holds (module doc)")
     release_radius_m: PositiveFloat = Field(2.0, description="m; beyond it a holding vehicle transits again")
-    cross_tolerance_m: PositiveFloat = Field(0.5, description="m of cross-heading drift before it re-aligns")
+    lookahead_m: PositiveFloat = Field(0.5, description="m, Delta: the heading offset is atan((e_c - T_c v_c) / "
+                                                         "Delta) (hold)")
+    cross_damping_s: NonNegativeFloat = Field(3.0, description="s, T_c: the weight of the sideways drift v_c (hold)")
+    weathervane_gain: NonNegativeFloat = Field(0.05, description="rad per m s, k_w: the rate at which the cross "
+                                                                 "error turns the weathervane heading (hold)")
+    reaim_distance_m: PositiveFloat = Field(1.0, description="m the target may fall behind the weathervane "
+                                            "heading before that heading is re-aimed at the target (hold)")
+    max_heading_offset: float = Field(1.0, gt=0.0, le=math.pi / 2, description="rad, the largest offset of the "
+                                      "heading from the weathervane heading (hold)")
     transit_speed: PositiveFloat = Field(0.5, description="m/s, the transit speed without a speed setpoint")
     approach_gain: PositiveFloat = Field(0.4, description="1/s: the transit speed is at most this x distance")
     along_kp: NonNegativeFloat = Field(8.0, description="N per m of along-heading error (hold)")
@@ -220,7 +259,9 @@ class RovAutopilot(ActionAgent):
                                      integral_zone=math.radians(10.0))
         self.speed_loop = RateLoop(p.speed_kp, p.speed_ki, 0.0, x_min, x_max)
         self.along_loop = RateLoop(p.along_kp, p.along_ki, p.along_kd, x_min, x_max)
-        self.position = PositionLaw(p.capture_radius_m, p.release_radius_m, p.cross_tolerance_m, p.approach_gain)
+        self.position = PositionLaw(p.capture_radius_m, p.release_radius_m, p.approach_gain, p.lookahead_m,
+                                    p.cross_damping_s, p.weathervane_gain, p.max_heading_offset,
+                                    p.reaim_distance_m)
         self.stale: set[str] = set()
         self.seen: set[str] = set()  # loops that have had their measurement once
         self.feedforward_only = False
@@ -333,19 +374,19 @@ class RovAutopilot(ActionAgent):
             self.heading_ignored = True
             self.ctx.event("autopilot.heading_ignored", f"{self.ctx.name}: position mode owns the heading of this "
                            f"under-actuated vehicle; the heading setpoint is ignored", "info")
-        nav = self._read("navigation", ("x", "y", "u"), p.max_age_navigation)
+        nav = self._read("navigation", ("x", "y", "u", "v"), p.max_age_navigation)
         attitude = self._read("attitude", ("psi",), p.max_age_attitude)
         if not self._measured("position", nav if attitude is not None else None, "navigation and attitude"):
             self.along_loop.reset()
             self.speed_loop.reset()
             self.heading_loop.reset()
             return 0.0, 0.0
-        x, y, u = nav  # type: ignore[misc]
+        x, y, u, v = nav  # type: ignore[misc]
         psi = attitude[0]  # type: ignore[index]
         speed_sp = self.setpoints.get("speed")
         transit = abs(speed_sp) if speed_sp else p.transit_speed
         was = self.position.mode
-        mode, psi_d, u_d, along = self.position.update(north, east, x, y, psi, transit)
+        mode, psi_d, u_d, along = self.position.update(north, east, x, y, psi, u, v, transit, dt)
         if mode != was:
             self.ctx.event("autopilot.position_mode", f"{self.ctx.name}: {mode} (target N {north:.2f} m, "
                            f"E {east:.2f} m)", "info", mode=mode)
