@@ -52,7 +52,7 @@ def test_station_keeping_in_a_current(station):
           f"from 45 s; arrived within 1 m at {station.t[np.argmax(error < 1.0)]:.1f} s")
     # the weathervaning law holds the navigation estimate to a few cm; most of what is left is the
     # estimate's own error, about 0.4 m, picked up while accelerating into the transit (the EKF's velocity
-    # lags the DVL); the re-aligning law of before held max 1.5 m, rms 1.0 m here
+    # lags the DVL); the bounds here for the re-aligning law of before were max 1.5 m, rms 1.0 m
     assert error[held].max() < 1.0
     assert np.sqrt(np.mean(error[held] ** 2)) < 0.7
     psi = np.degrees(station.eta[station.t >= 60.0, 5])
