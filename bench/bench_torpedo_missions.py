@@ -19,7 +19,7 @@ tree): cProfile over ``Runtime.run``, the time attributed to the parts by the
 functions' own time (``tottime``) of the files that make them, in ms per
 simulated second. cProfile inflates every Python call, so the parts are
 shares, not absolute costs; the last column scales them to the uninstrumented
-run's wall time.
+runs' median CPU time.
 
 Goals (issue 6): torpedo-survey at least 100x real time; alpha-equivalent at
 least 600x (MOOS-IvP ran s1_alpha at about 390x here; its clock broke down
@@ -154,7 +154,7 @@ def breakdown(path: Path, registry: Any, rtf_wall: float | None) -> dict[str, An
         parts[_part(filename, func)] += tottime
     total = sum(parts.values())
     sim = result.sim_time
-    scale = (sim / rtf_wall) / total if rtf_wall else None  # the uninstrumented wall time over the profiled one
+    scale = (sim / rtf_wall) / total if rtf_wall else None  # the uninstrumented (CPU) time over the profiled one
     return {"sim_s": sim, "profiled_s": total, "parts_s": dict(parts), "scale": scale}
 
 
@@ -223,12 +223,12 @@ def main() -> int:
 
         registry = registry or Registry.from_entry_points()
         for p in paths:
-            rtf = figures[p.stem]["after"]["median_rtf"]
+            rtf = figures[p.stem]["after"]["median_rtf_cpu"]  # CPU time: what a loaded machine distorts least
             b = breakdown(p, registry, rtf)
             figures[p.stem]["breakdown"] = b
             sim, total, scale = b["sim_s"], b["profiled_s"], b["scale"]
             print(f"\nbreakdown of {p.stem} (profiled: {sim:.1f} s simulated in {total:.2f} s of Python and C "
-                  f"calls; unprofiled median x{rtf:.1f}):\n")
+                  f"calls; unprofiled median x{rtf:.1f} in CPU time):\n")
             rows = [(k, 100.0 * v / total, v * 1e3 / sim, (v * scale * 1e3 / sim) if scale else float("nan"))
                     for k, v in sorted(b["parts_s"].items(), key=lambda kv: -kv[1])]
             print(table(("part", "% of time", "ms per sim s (profiled)", "ms per sim s (scaled to the run)"), rows))
