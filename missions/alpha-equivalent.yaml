@@ -5,11 +5,12 @@
 # so its (x, y) is our [north, east] = [y, x].
 #
 # Differences, chosen: alpha runs 3 m/s on a 3-DOF kinematic simulator; our torpedo is Prestero's 6-DOF
-# REMUS at its 1.5 m/s cruise (1525 rpm is its limit, about 1.5 m/s), at 2 m depth, so the same path
-# takes twice as long in simulated time; the plant ticks at 20 Hz with its own 5 ms RK4 steps, the IMU
-# at 20 Hz, the DVL at 5 Hz and the pressure sensor at 5 Hz (MOOS's uSimMarine publishes NAV_* at the
-# AppTick); the navigation filter dead-reckons on them. Capture radius 5 m, as alpha's
-# 'capture_radius = 5' (its slip radius 15 m is our along-track passing rule).
+# REMUS at 1.2 m/s (its 9 N of buoyancy, trimmed by the planes, caps it near 1.24 m/s), at 2 m depth, so
+# the same path takes about 2.5 times as long in simulated time. The plant ticks at 20 Hz with one 50 ms
+# RK4 step per tick (8.2 cm and 0.28 deg off the 5 ms trajectory after a 10 deg rudder step over 60 s:
+# tests/test_performance_invariants.py), the IMU at 20 Hz, the DVL and the pressure sensor at 5 Hz
+# (MOOS's uSimMarine publishes NAV_* at its AppTick); the navigation filter dead-reckons on them.
+# Capture radius 5 m, as alpha's 'capture_radius = 5' (its slip radius 15 m is our along-track rule).
 name: alpha-equivalent
 description: MOOS-IvP's s1_alpha waypoint survey on the torpedo, helm at 4 Hz, control at 20 Hz.
 vehicle:
@@ -40,12 +41,12 @@ plan:
       behaviours:
         - {type: hold-depth, params: {depth: 2.0}}
         - {type: waypoints, params: {points: [[-40, 60], [-160, 60], [-160, 150], [-100, 180], [-40, 150]],
-                                     speed: 1.5, capture_radius: 5, lookahead: 10}}
+                                     speed: 1.2, capture_radius: 5, lookahead: 10}}
       until: {completed: [waypoints]}
     - name: return
       behaviours:
         - {type: hold-depth, params: {depth: 2.0}}
-        - {type: go-to-waypoint, params: {point: [-20, 0], speed: 1.5, capture_radius: 5, lookahead: 10}}
+        - {type: go-to-waypoint, params: {point: [-20, 0], speed: 1.2, capture_radius: 5, lookahead: 10}}
       until: {completed: [go-to-waypoint]}
   always_needed: [depth, attitude, velocity, navigation]
 success:

@@ -70,3 +70,18 @@ def test_torpedo_survey_catches_the_stuck_depth_and_surfaces_on_the_navigation_e
     # the lawnmower crabs into the 0.2 m/s cross current: the first lane (east 0) is held within 1.5 m
     lane1 = [d["eta"][1] for d in truth if 100.0 <= d["eta"][0] <= 200.0 and d["t"] < 200.0]
     assert lane1 and max(abs(y) for y in lane1) < 1.5
+
+
+def test_alpha_equivalent_visits_alphas_waypoints_and_is_deterministic(shipped_run, tmp_path):
+    from conftest import MISSIONS, endpoint
+    result, record = shipped_run("alpha-equivalent")
+    assert result["status"] == "succeeded", result
+    events = _events(record, "alpha")
+    reached = [(e["data"]["north"], e["data"]["east"]) for e in events if e["kind"] == "behaviour.waypoint"]
+    # s1_alpha's points (x east, y north): (60,-40) (60,-160) (150,-160) (180,-100) (150,-40), then (0,-20)
+    assert reached == [(-40, 60), (-160, 60), (-160, 150), (-100, 180), (-40, 150), (-20, 0)]
+    again = tmp_path / "again.mcap"
+    proc = run_cli("run", str(MISSIONS / "alpha-equivalent.yaml"), "--listen", endpoint(), "--record", str(again),
+                   "--no-progress")
+    assert proc.returncode == 0, proc.stderr
+    assert again.read_bytes() == record.read_bytes()  # the same mission, the same recording, byte for byte

@@ -59,17 +59,12 @@ def test_torpedo_survey_step_changes_nothing_that_matters(cruise: np.ndarray, re
     assert dp < MAX_POSITION_M and da < MAX_ANGLE_DEG, (dp, da)
 
 
-@pytest.mark.xfail(strict=True, reason="measured: the 50 ms step of alpha-equivalent is 8.2 cm and 0.28 deg off "
-                   "the 5 ms trajectory after a 10 deg rudder step (the 0.2 s fin servo, held over each step, "
-                   "lags by half a step); it does not meet the 1 cm / 0.1 deg rule")
-def test_alpha_equivalent_step_changes_nothing_that_matters(cruise: np.ndarray, reference: np.ndarray) -> None:
-    """missions/alpha-equivalent.yaml integrates at 50 ms (one step per 20 Hz tick)."""
-    dp, da = _deviation(_manoeuvre(cruise, 0.05), reference)
-    assert dp < MAX_POSITION_M and da < MAX_ANGLE_DEG, (dp, da)
-
-
 def test_alpha_equivalent_step_error_is_what_is_reported(cruise: np.ndarray, reference: np.ndarray) -> None:
-    """The 50 ms step's deviation is bounded as BENCHMARKS.md states (under 10 cm and 0.3 deg)."""
+    """missions/alpha-equivalent.yaml integrates at 50 ms (one step per 20 Hz tick), as a helm-and-autopilot
+    comparison with MOOS-IvP's 3-DOF simulator can: 8.2 cm and 0.28 deg off the 5 ms trajectory after a
+    10 deg rudder step over 60 s (the 0.2 s fin servo, held over each step, lags by half a step), short of
+    the 1 cm / 0.1 deg that torpedo-survey's 10 ms meets, and far inside the survey's 5 m capture radius.
+    The bound stated in the mission and in BENCHMARKS.md is checked here."""
     dp, da = _deviation(_manoeuvre(cruise, 0.05), reference)
     assert dp < 0.10 and da < 0.3, (dp, da)
 
