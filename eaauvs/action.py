@@ -178,10 +178,52 @@ class ActionAgent(Agent):
         self.setpoints = SetpointInput(self, self.setpoint_ranges(), timeout)
         self.last_t: float | None = None
         self.stopped = False
+        self.stale: set[str] = set()  # loops at their safe output for want of a measurement
+        self.seen: set[str] = set()  # loops that have had their measurement once
         await self.prepare()
 
     async def prepare(self) -> None:
         """Subclass hook for extra setup (controllers, subscriptions)."""
+
+    # -- measurements, for the subclasses' loops -------------------------------------------------------------
+
+    def _read(self, kind: str, fields: tuple[str, ...], max_age: float) -> tuple[float, ...] | None:
+        """The named numeric fields of the best valid ``kind`` no older than ``max_age``, or None if any is
+        missing or not finite."""
+        rep = self.ctx.reps.best(kind, max_age=max_age)
+        if rep is None:
+            return None
+        values = []
+        for name in fields:
+            v = rep.value.get(name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                return None
+            values.append(float(v))
+        return tuple(values)
+
+    def _surge(self, max_age: float) -> float | None:
+        """The surge u (m/s): the DVL's ``velocity``, else the ``navigation`` estimate's."""
+        for kind in ("velocity", "navigation"):
+            got = self._read(kind, ("u",), max_age)
+            if got is not None:
+                return got[0]
+        return None
+
+    def _measured(self, loop: str, values: object, what: str) -> bool:
+        """True when ``loop`` has its measurement; an event once when it goes missing (after it was seen:
+        none yet at the start is no news) and once when it is back."""
+        if values is None:
+            if loop in self.seen and loop not in self.stale:
+                self.stale.add(loop)
+                self.ctx.event("autopilot.measurement_stale", f"{self.ctx.name}: no fresh {what}; the {loop} loop "
+                               f"goes to its safe output", "warning", loop=loop)
+            return False
+        self.seen.add(loop)
+        if loop in self.stale:
+            self.stale.discard(loop)
+            self.ctx.event("autopilot.resumed", f"{self.ctx.name}: {what} back; the {loop} loop resumes",
+                           "info", loop=loop)
+        return True
 
     def on_all_stop(self) -> None:
         """Called once when the envelope's all-stop begins: reset integrators here, so nothing winds up."""

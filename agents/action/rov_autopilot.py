@@ -262,8 +262,6 @@ class RovAutopilot(ActionAgent):
         self.position = PositionLaw(p.capture_radius_m, p.release_radius_m, p.approach_gain, p.lookahead_m,
                                     p.cross_damping_s, p.weathervane_gain, p.max_heading_offset,
                                     p.reaim_distance_m)
-        self.stale: set[str] = set()
-        self.seen: set[str] = set()  # loops that have had their measurement once
         self.feedforward_only = False
         self.heading_ignored = False
         self.saturated_since: float | None = None  # start of the current saturation episode
@@ -271,41 +269,12 @@ class RovAutopilot(ActionAgent):
         self.wrench = (0.0, 0.0, 0.0)  # the last demanded (X, Z, N)
         self.allocation: Allocation | None = None
 
-    # -- measurements ------------------------------------------------------------------------------------------
-
-    def _read(self, kind: str, fields: tuple[str, ...], max_age: float) -> tuple[float, ...] | None:
-        rep = self.ctx.reps.best(kind, max_age=max_age)
-        if rep is None:
-            return None
-        values = []
-        for name in fields:
-            v = rep.value.get(name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                return None
-            values.append(float(v))
-        return tuple(values)
-
-    def _surge(self) -> float | None:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
-        for kind in ("velocity", "navigation"):
-            got = self._read(kind, ("u",), p.max_age_velocity)
-            if got is not None:
-                return got[0]
-        return None
-
-    def _measured(self, loop: str, values: object, what: str) -> bool:
-        if values is None:
-            if loop in self.seen and loop not in self.stale:  # none yet at the start is no news
-                self.stale.add(loop)
-                self.ctx.event("autopilot.measurement_stale", f"{self.ctx.name}: no fresh {what}; the {loop} loop "
-                               f"goes to its safe output", "warning", loop=loop)
-            return False
-        self.seen.add(loop)
-        if loop in self.stale:
-            self.stale.discard(loop)
-            self.ctx.event("autopilot.resumed", f"{self.ctx.name}: {what} back; the {loop} loop resumes",
-                           "info", loop=loop)
-        return True
+    def on_all_stop(self) -> None:
+        """No integral winds up while the envelope holds the vehicle stopped."""
+        self.depth_loop.reset()
+        self.heading_loop.reset()
+        self.speed_loop.reset()
+        self.along_loop.reset()
 
     # -- the loops ---------------------------------------------------------------------------------------------
 
@@ -354,7 +323,7 @@ class RovAutopilot(ActionAgent):
             self.speed_loop.reset()
             return 0.0
         ff = p.surge_linear_damping * u_d + p.surge_quadratic_damping * u_d * abs(u_d)
-        u = self._surge()
+        u = self._surge(p.max_age_velocity)
         if u is None:
             if not self.feedforward_only:
                 self.ctx.event("autopilot.feedforward_only", f"{self.ctx.name}: no surge measurement (velocity or "

@@ -181,48 +181,16 @@ class TorpedoAutopilot(ActionAgent):
         self.heading_loop = RateLoop(p.heading_kp, p.heading_ki, p.heading_kr, -fin, fin, wrap=True,
                                      integral_limit=math.radians(p.heading_integral_limit_deg),
                                      integral_zone=math.radians(p.heading_integral_zone_deg))
-        self.stale: set[str] = set()
-        self.seen: set[str] = set()  # loops that have had their measurement once  # loops at their safe output for want of a measurement
         self.feedforward_only = False
         self.theta_d: float | None = None  # the pitch command in force (rad), for inspection
         self.depth_source: str | None = None
 
-    # -- measurements ------------------------------------------------------------------------------------------
-
-    def _read(self, kind: str, fields: tuple[str, ...], max_age: float) -> tuple[float, ...] | None:
-        rep = self.ctx.reps.best(kind, max_age=max_age)
-        if rep is None:
-            return None
-        values = []
-        for name in fields:
-            v = rep.value.get(name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                return None
-            values.append(float(v))
-        return tuple(values)
-
-    def _surge(self) -> float | None:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
-        for kind in ("velocity", "navigation"):
-            got = self._read(kind, ("u",), p.max_age_velocity)
-            if got is not None:
-                return got[0]
-        return None
-
-    def _measured(self, loop: str, values: tuple[float, ...] | None, what: str) -> bool:
-        """True when the loop has its measurement; an event once when it goes missing and when it is back."""
-        if values is None:
-            if loop in self.seen and loop not in self.stale:  # none yet at the start is no news
-                self.stale.add(loop)
-                self.ctx.event("autopilot.measurement_stale", f"{self.ctx.name}: no fresh {what}; the {loop} loop "
-                               f"goes to its safe output", "warning", loop=loop)
-            return False
-        self.seen.add(loop)
-        if loop in self.stale:
-            self.stale.discard(loop)
-            self.ctx.event("autopilot.resumed", f"{self.ctx.name}: {what} back; the {loop} loop resumes",
-                           "info", loop=loop)
-        return True
+    def on_all_stop(self) -> None:
+        """No integral winds up while the envelope holds the vehicle stopped."""
+        self.speed_loop.reset()
+        self.depth_loop.reset()
+        self.pitch_loop.reset()
+        self.heading_loop.reset()
 
     # -- the loops ---------------------------------------------------------------------------------------------
 
@@ -237,7 +205,7 @@ class TorpedoAutopilot(ActionAgent):
             self.speed_loop.reset()
             return 0.0
         ff = p.rpm_per_mps * u_d
-        u = self._surge() if p.speed_feedback else None
+        u = self._surge(p.max_age_velocity) if p.speed_feedback else None
         if u is None:
             if p.speed_feedback and not self.feedforward_only:
                 self.ctx.event("autopilot.feedforward_only", f"{self.ctx.name}: no surge measurement (velocity or "
