@@ -71,3 +71,27 @@ def shipped_run(tmp_path_factory):
             cache[name] = (json.loads(proc.stdout), record)
         return cache[name]
     return run
+
+
+def run_missions_in_parallel(paths: dict[str, Path], tmp: Path, timeout: float = 280) -> dict[str, tuple[Path, str]]:
+    """Run several missions through the CLI at once (the suite's machine has two cores): name -> (recording,
+    the JSON summary printed). Every one must exit 0; a failure names the mission with its output."""
+    procs = {}
+    for name, path in paths.items():
+        record = tmp / f"{name}.mcap"
+        cmd = [sys.executable, "-m", "eaauvs", "run", str(path), "--listen", endpoint(), "--record", str(record),
+               "--json", "--no-progress"]
+        procs[name] = (record, subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                                stdin=subprocess.DEVNULL, text=True))
+    out = {}
+    try:
+        for name, (record, proc) in procs.items():
+            stdout, stderr = proc.communicate(timeout=timeout)
+            assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{stdout}\n{stderr}"
+            out[name] = (record, stdout)
+    finally:
+        for _, proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return out

@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +21,7 @@ from eaauvs.recording import read_json
 from agents.diagnostic import DiagnosticParams
 from agents.diagnostic_checks import CameraMotionCheck, rotation_from_quaternion
 
-from conftest import MISSIONS, REPO, endpoint
+from conftest import MISSIONS, run_missions_in_parallel
 
 P = DiagnosticParams()
 SLOW = 0.5
@@ -57,25 +55,8 @@ class Run:
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     tmp = tmp_path_factory.mktemp("motion")
-    procs = {}
-    for name in ("camera-frozen", "camera", "dvl"):
-        record = tmp / f"{name}.mcap"
-        cmd = [sys.executable, "-m", "eaauvs", "run", str(MISSIONS / f"diagnostics-{name}.yaml"), "--listen",
-               endpoint(), "--record", str(record), "--json", "--no-progress"]
-        procs[name] = (record, subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                                stdin=subprocess.DEVNULL, text=True))
-    out = {}
-    try:
-        for name, (record, proc) in procs.items():
-            stdout, stderr = proc.communicate(timeout=280)
-            assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{stdout}\n{stderr}"
-            out[name] = Run(record, stdout)
-    finally:
-        for _, proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    return out
+    paths = {name: MISSIONS / f"diagnostics-{name}.yaml" for name in ("camera-frozen", "camera", "dvl")}
+    return {name: Run(record, stdout) for name, (record, stdout) in run_missions_in_parallel(paths, tmp).items()}
 
 
 @pytest.mark.timeout(300)

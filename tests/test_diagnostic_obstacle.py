@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +23,7 @@ from vehicles.environment import Sphere, VerticalWall
 
 from agents.diagnostic import DiagnosticParams
 
-from conftest import MISSIONS, REPO, endpoint
+from conftest import MISSIONS, run_missions_in_parallel
 
 P = DiagnosticParams()
 SLOW = 0.5  # s, the slow loop
@@ -84,25 +82,8 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     (tmp / "free.yaml").write_text("\n".join(free).replace("name: diagnostics-obstacle", "name: obstacle-free") + "\n")
     paths = {"sphere": MISSIONS / "diagnostics-obstacle.yaml", "wall": MISSIONS / "diagnostics-obstacle-wall.yaml",
              "free": tmp / "free.yaml"}
-    procs = {}
-    for name, path in paths.items():
-        record = tmp / f"{name}.mcap"
-        cmd = [sys.executable, "-m", "eaauvs", "run", str(path), "--listen", endpoint(), "--record", str(record),
-               "--json", "--no-progress"]
-        procs[name] = (record, subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                                                stdin=subprocess.DEVNULL, text=True))
-    out = {}
-    try:
-        for name, (record, proc) in procs.items():
-            stdout, stderr = proc.communicate(timeout=200)
-            assert proc.returncode == 0, f"{name}: exit {proc.returncode}\n{stdout}\n{stderr}"
-            out[name] = Run(record, stdout)
-    finally:
-        for _, proc in procs.values():
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    return out
+    return {name: Run(record, stdout)
+            for name, (record, stdout) in run_missions_in_parallel(paths, tmp, timeout=200).items()}
 
 
 @pytest.mark.timeout(240)
