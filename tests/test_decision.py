@@ -244,3 +244,45 @@ def test_plan_errors_name_file_line_and_field(write_mission):
     assert f"{path}:7:" in text and "unknown behaviour type 'uses-gamma'; expected one of:" in text
     assert f"{path}:8:" in text and "plan.tasks[0].behaviours[1].params.valu: unknown field 'valu'" in text
     assert "until.completed names 'nobody'" in text
+
+
+def test_a_leak_replans_to_the_surface_on_the_real_vehicle(write_mission, tmp_path):
+    """The OpenROV holds 5 m; its housing leaks from 30 s; the diagnostic agent raises danger.leak and the
+    decision agent (no safety envelope in this mission) surfaces it by its contingency."""
+    result, record = _run(write_mission, """
+        name: leak
+        vehicle:
+          type: openrov
+          name: rov1
+          params:
+            thruster_inputs: true
+            sensors:
+              leak: {housing: {leak_start_s: 30.0}}
+              internal_pressure: {housing: {leak_start_s: 30.0}}
+        clock: {until: 120, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: depth-from-pressure}
+          - {type: ahrs}
+          - {type: diagnostic}
+          - {type: rov-autopilot}
+        plan:
+          tasks:
+            - name: hold
+              behaviours: [{type: hold-depth, params: {depth: 5.0}}, {type: hold-heading, params: {heading_deg: 90}}]
+          contingencies:
+            - name: leak
+              events: [danger.leak]
+              task: {name: surface, behaviours: [{type: surface, params: {speed: null}}]}
+        success:
+          - {name: holds 5 m before the leak, truth: z, min: 4.7, max: 5.3, from: 20, to: 30}
+          - {name: ends at the surface, truth: z, max: 0.5, final: true}
+    """, tmp_path)
+    assert result.status == "succeeded", result.reasons
+    events = [d for t, _, d in _read_json(record) if "/event/" in t]
+    danger = next(e for e in events if e["kind"] == "danger.leak")
+    replan = next(e for e in events if e["kind"] == "plan.contingency")
+    assert 30.0 < danger["t"] < 34.0 and replan["data"]["trigger"] == "danger.leak"
+    assert 0.0 <= replan["t"] - danger["t"] <= 0.5  # within one slow period
+    ended = next(e for e in events if e["kind"] == "plan.aborted")
+    assert ended["t"] < 100.0 and result.sim_time == ended["t"] + 0.5
