@@ -52,7 +52,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat
+from pydantic import Field, NonNegativeFloat, PositiveFloat, ValidationError
 
 from eaauvs import Agent, Params
 from eaauvs.behaviour import Behaviour, BehaviourContext, Status
@@ -95,6 +95,7 @@ class _Candidate:
     eligible: bool = False
     active: bool = False
     done: Status | None = None
+    crashed: str | None = None  # what the behaviour's own code raised, if it did
 
     @property
     def name(self) -> str:
@@ -130,6 +131,20 @@ class DecisionAgent(Agent):
         self._last_active: tuple[str, ...] | None = None
         self._last_active_t = -math.inf
         self._undeclared: set[tuple[str, str]] = set()
+        self._resume_contingency: str | None = None
+        saved = ctx.stash.get("decision")
+        if saved is not None:  # restarted after a crash: pick the plan up where it was
+            self.ended = bool(saved.get("ended"))
+            self.next_index = saved["next"]
+            self.resume_index = saved["resume"]
+            if saved["contingency"] is not None:
+                self._resume_contingency = saved["contingency"]
+            elif saved["index"] >= 0:
+                self.next_index = saved["index"]  # that task starts again, from its beginning
+            ctx.event("decision.restarted", "decision agent restarted: " + (
+                "the plan had ended" if self.ended else
+                f"running contingency {saved['contingency']!r} again" if saved["contingency"] else
+                f"task {saved['index'] + 1} starts again"), "warning")
         if self.plan.contingencies:
             ctx.subscribe("event/**", Event, callback=self._on_event)
 
@@ -154,6 +169,10 @@ class DecisionAgent(Agent):
         if self.ended:
             return
         now = self.ctx.now()
+        if self._resume_contingency is not None:
+            c = next(c for c in self.plan.contingencies if c.name == self._resume_contingency)
+            self._resume_contingency = None
+            self._begin(c.task, -1, now, c, reason=f"contingency {c.name!r}, again after a restart")
         if self.current is None:
             self._start_next(now)
             if self.current is None:
@@ -212,6 +231,8 @@ class DecisionAgent(Agent):
             candidates.append(_Candidate(spec, behaviour, spec.group or spec.behaviour_name, weights,
                                          floor if floor is not None else 0.5 * total))
         self.current = _RunningTask(task, index, now, candidates, contingency)
+        self.ctx.stash["decision"] = {"index": index, "next": self.next_index, "resume": self.resume_index,
+                                      "contingency": contingency.name if contingency is not None else None}
         self._last_active = None
         self.ctx.event("task.started", f"task {task.name!r} started ({reason})", "info", task=task.name,
                        behaviours=[c.name for c in candidates])
@@ -278,7 +299,16 @@ class DecisionAgent(Agent):
         c.active = active
         if active:
             c.behaviour.ctx.started = self.ctx.now()
-            c.behaviour.start()
+            try:
+                c.behaviour.start()
+            except Exception as exc:  # a plug-in's bug fails its task, never the decision agent
+                self._crash(c, "start", exc)
+
+    def _crash(self, c: _Candidate, where: str, exc: Exception) -> None:
+        if c.crashed is None:
+            c.crashed = f"{where}() raised {type(exc).__name__}: {exc}"
+            self.ctx.log.debug("behaviour %s raised", c.name, exc_info=exc)
+            self.ctx.event("behaviour.crashed", f"{c.name}: {c.crashed}", "error", behaviour=c.name)
 
     def _deactivate_all(self, run: _RunningTask) -> None:
         for c in run.candidates:
@@ -321,7 +351,14 @@ class DecisionAgent(Agent):
         chosen: dict[str, tuple[float, str]] = {}
         active = sorted((c for c in run.candidates if c.active), key=lambda c: (-c.spec.priority, -c.score))
         for c in active:
-            for var, value in c.behaviour.propose().items():
+            if c.crashed is not None:
+                continue
+            try:
+                proposal = {str(var): float(value) for var, value in c.behaviour.propose().items()}
+            except Exception as exc:  # not a dict of numbers, or the law raised
+                self._crash(c, "propose", exc)
+                continue
+            for var, value in proposal.items():
                 if var not in type(c.behaviour).proposes:
                     if (c.name, var) not in self._undeclared:
                         self._undeclared.add((c.name, var))
@@ -329,17 +366,29 @@ class DecisionAgent(Agent):
                                   f"not declare in 'proposes' ({', '.join(type(c.behaviour).proposes)}); ignored",
                                   "error", behaviour=c.name, variable=var)
                     continue
-                chosen.setdefault(var, (float(value), c.name))
+                chosen.setdefault(var, (value, c.name))
         for var, (value, name) in chosen.items():
             ctx.publish(f"setpoint/{var}", Setpoint(t=now, variable=var, value=value, source=ctx.name,
                                                     behaviour=name))
         for c in active:
-            for pred in c.behaviour.predict(self.horizon):
-                if not (math.isfinite(pred.value) and pred.tolerance > 0):
+            if c.crashed is not None:
+                continue
+            try:
+                predictions = list(c.behaviour.predict(self.horizon))
+            except Exception as exc:
+                self._crash(c, "predict", exc)
+                continue
+            for pred in predictions:
+                if not (isinstance(pred.value, (int, float)) and math.isfinite(pred.value)
+                        and isinstance(pred.tolerance, (int, float)) and pred.tolerance > 0):
                     continue
-                ctx.publish(f"behaviour/prediction/{c.name}", Prediction(
-                    t=now, behaviour=c.name, kind=pred.kind, field=pred.field, value=pred.value,
-                    t_for=pred.t_for, tolerance=pred.tolerance))
+                try:
+                    msg = Prediction(t=now, behaviour=c.name, kind=pred.kind, field=pred.field, value=pred.value,
+                                     t_for=pred.t_for, tolerance=pred.tolerance)
+                except (ValidationError, AttributeError) as exc:
+                    self._crash(c, "predict", exc)
+                    break
+                ctx.publish(f"behaviour/prediction/{c.name}", msg)
         self._publish_active(run, now)
 
     # -- the end of a task, of the plan -------------------------------------------------------
@@ -349,7 +398,15 @@ class DecisionAgent(Agent):
         for c in run.candidates:
             if not c.active or c.done is not None:
                 continue
-            st = c.behaviour.status()
+            if c.crashed is not None:
+                self._fail(run, now, f"behaviour {c.name!r} {c.crashed}")
+                return
+            try:
+                st = c.behaviour.status()
+            except Exception as exc:
+                self._crash(c, "status", exc)
+                self._fail(run, now, f"behaviour {c.name!r} {c.crashed}")
+                return
             if st.state == "failed":
                 self._fail(run, now, f"behaviour {c.name!r} failed: {st.reason}")
                 return
@@ -415,6 +472,9 @@ class DecisionAgent(Agent):
 
     def _end(self, kind: str, severity: str, why: str) -> None:
         self.ended = True
+        self.ctx.stash["decision"] = {**self.ctx.stash.get("decision", {"index": -1, "next": self.next_index,
+                                                                        "resume": None, "contingency": None}),
+                                      "ended": True}
         if self.current is not None:
             self._deactivate_all(self.current)
         self.ctx.event(kind, why, severity)  # type: ignore[arg-type]

@@ -451,6 +451,14 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
     if plan and registry.get("agents", DECISION_AGENT) is None:
         problems.append(_at(shown, source, ("plan",), f"the mission has a plan but no {DECISION_AGENT!r} agent "
                             "is installed to execute it"))
+    takers = [i for i, spec in enumerate(agents if isinstance(agents, list) else [])
+              if isinstance(spec, dict) and isinstance(spec.get("type"), str)
+              and (plug := registry.get("agents", spec["type"])) is not None
+              and plug.params_model is not None and "plan" in plug.params_model.model_fields]
+    if plan and not takers and DECISION_AGENT in seen:
+        problems.append(_at(shown, source, ("agents", seen[DECISION_AGENT], "name"),
+                            f"the name {DECISION_AGENT!r} is the decision agent's, which the plan needs; "
+                            "give this agent another name"))
     safety = data.get("safety")
     if isinstance(safety, dict):
         splug = registry.get("agents", SAFETY_AGENT)

@@ -274,8 +274,9 @@ class Runtime:
             rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
             specs.append((spec.agent_name, cls, cls.Params.model_validate(spec.params), spec,
                           None if rate is None else float(rate), spec.overrun or cls.overrun, None))
-        # The plan goes to the decision agent: the one listed, or one added for it.
-        deciders = [i for i, sp in enumerate(specs) if sp[3] is not None and sp[3].type == DECISION_AGENT]
+        # The plan goes to the decision agent: the one listed, or one added for it (named 'decision').
+        # a listed agent takes the plan when its Params has a 'plan' field (the decision agent, or a subclass)
+        deciders = [i for i, sp in enumerate(specs) if sp[3] is not None and "plan" in sp[1].Params.model_fields]
         if m.plan.tasks or deciders:
             dplug = self.registry.get("agents", DECISION_AGENT)
             assert dplug is not None, "load_mission checks that the decision agent is installed"

@@ -286,3 +286,87 @@ def test_a_leak_replans_to_the_surface_on_the_real_vehicle(write_mission, tmp_pa
     assert 0.0 <= replan["t"] - danger["t"] <= 0.5  # within one slow period
     ended = next(e for e in events if e["kind"] == "plan.aborted")
     assert ended["t"] < 100.0 and result.sim_time == ended["t"] + 0.5
+
+
+class Broken(UsesAlpha):
+    """Its control law raises from 2 s of activity."""
+
+    def propose(self) -> dict[str, float]:
+        if self.ctx.elapsed >= 2.0:
+            raise ZeroDivisionError("a bug in a plug-in")
+        return {"depth": 1.0}
+
+
+def test_a_behaviour_that_raises_fails_its_task_not_the_decision_agent(write_mission, tmp_path):
+    reg = _registry()
+    reg.register("behaviours", "broken", Broken)
+    path = write_mission("""
+        name: broken
+        vehicle: {type: idle}
+        clock: {until: 30, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents: [{type: test-script}]
+        plan:
+          tasks:
+            - name: work
+              behaviours: [{type: broken}]
+              on_failure: fallback
+          contingencies:
+            - name: fallback
+              events: [never.]
+              task: {name: safe, behaviours: [{type: uses-beta, params: {value: 0.0, complete_after: 1.0}}]}
+        success:
+          - {name: the fallback ran, event: plan.aborted, min: 1}
+    """.replace("ENDPOINT", endpoint()))
+    mission = load_mission(path, reg)
+    record = tmp_path / "run.mcap"
+    result = asyncio.run(Runtime(mission, reg, record=record).run())
+    assert result.status == "succeeded", result.reasons
+    decision = next(a for a in result.agents if a.name == "decision")
+    assert decision.restarts == 0 and not decision.error
+    events = [(d["t"], d["kind"], d["text"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])]
+    crashed = [e for e in events if e[1] == "behaviour.crashed"]
+    # active from 0.5 s (the first representation), raising on the tick of 2.5 s: the task fails on that tick
+    assert len(crashed) == 1 and crashed[0][0] == 2.5 and "ZeroDivisionError: a bug in a plug-in" in crashed[0][2]
+    failed = next(e for e in events if e[1] == "task.failed")
+    assert failed[0] == 2.5 and "propose() raised ZeroDivisionError" in failed[2]
+    assert [k for _, k, _ in events if k.startswith("plan.")] == ["plan.aborted"]
+
+
+def test_a_restarted_decision_agent_resumes_its_plan(write_mission, tmp_path):
+    from agents.decision import DecisionAgent
+
+    class Crashing(DecisionAgent):
+        def step(self) -> None:
+            if self.ctx.now() >= 4.0 and not self.ctx.stash.get("crashed"):
+                self.ctx.stash["crashed"] = True
+                raise RuntimeError("injected")
+            super().step()
+
+    reg = _registry()
+    reg.register("agents", "crashing-decision", Crashing)
+    path = write_mission("""
+        name: resume
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents: [{type: test-script}, {type: crashing-decision, name: decision}]
+        plan:
+          - name: first
+            behaviours: [{type: uses-alpha, params: {complete_after: 2.0}}]
+          - name: second
+            behaviours: [{type: uses-beta, params: {complete_after: 5.0}}]
+    """.replace("ENDPOINT", endpoint()))
+    mission = load_mission(path, reg)
+    record = tmp_path / "run.mcap"
+    result = asyncio.run(Runtime(mission, reg, record=record).run())
+    assert result.status == "succeeded", result.reasons
+    assert next(a for a in result.agents if a.name == "decision").restarts == 1
+    events = [(d["t"], d["kind"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])
+              if d["kind"].startswith(("task.", "plan.", "decision.restarted"))]
+    # first completes at 2.5 s; second starts then, the agent crashes at 4.0 s and restarts 0.1 s later
+    # (its first restart's backoff), and the second task starts again rather than the first
+    started = [t for t, k in events if k == "task.started"]
+    assert events[0:3] == [(0.0, "task.started"), (2.5, "task.completed"), (2.5, "task.started")]
+    assert ("decision.restarted" in [k for _, k in events]) and len(started) == 3
+    assert [k for _, k in events][-2:] == ["task.completed", "plan.completed"]
