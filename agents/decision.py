@@ -96,6 +96,7 @@ class _Candidate:
     active: bool = False
     done: Status | None = None
     crashed: str | None = None  # what the behaviour's own code raised, if it did
+    started: bool = False  # start() has run (in this task); a later activation is a resume()
 
     @property
     def name(self) -> str:
@@ -109,6 +110,7 @@ class _RunningTask:
     started: float
     candidates: list[_Candidate]
     contingency: Contingency | None = None
+    severity: int = -1  # the rank of the event that triggered the contingency (-1: a plan task)
     unsatisfied_since: dict[str, float] = field(default_factory=dict)
 
 
@@ -125,20 +127,21 @@ class DecisionAgent(Agent):
         self.horizon = p.prediction_horizon or (ctx.period or 0.5)
         self.pending: list[tuple[Contingency, Event]] = []
         self.current: _RunningTask | None = None
-        self.resume_index: int | None = None
+        # the runs a contingency interrupted, innermost last: (task index, contingency name or None, severity)
+        self.stack: list[tuple[int, str | None, int]] = []
         self.next_index = 0
         self.ended = False
         self._last_active: tuple[str, ...] | None = None
         self._last_active_t = -math.inf
         self._undeclared: set[tuple[str, str]] = set()
-        self._resume_contingency: str | None = None
+        self._resume_contingency: tuple[str, int] | None = None
         saved = ctx.stash.get("decision")
         if saved is not None:  # restarted after a crash: pick the plan up where it was
             self.ended = bool(saved.get("ended"))
             self.next_index = saved["next"]
-            self.resume_index = saved["resume"]
+            self.stack = list(saved["stack"])
             if saved["contingency"] is not None:
-                self._resume_contingency = saved["contingency"]
+                self._resume_contingency = (saved["contingency"], saved["severity"])
             elif saved["index"] >= 0:
                 self.next_index = saved["index"]  # that task starts again, from its beginning
             ctx.event("decision.restarted", "decision agent restarted: " + (
@@ -170,14 +173,15 @@ class DecisionAgent(Agent):
             return
         now = self.ctx.now()
         if self._resume_contingency is not None:
-            c = next(c for c in self.plan.contingencies if c.name == self._resume_contingency)
+            name, severity = self._resume_contingency
+            c = next(c for c in self.plan.contingencies if c.name == name)
             self._resume_contingency = None
-            self._begin(c.task, -1, now, c, reason=f"contingency {c.name!r}, again after a restart")
+            self._begin(c.task, -1, now, c, reason=f"contingency {c.name!r}, again after a restart", severity=severity)
         if self.current is None:
             self._start_next(now)
-            if self.current is None:
-                return
         self._contingencies(now)
+        if self.current is None:
+            return
         for _ in range(len(self.plan.tasks) + len(self.plan.contingencies) + 1):
             run = self.current
             if run is None or self.ended:
@@ -194,17 +198,31 @@ class DecisionAgent(Agent):
         while self.pending:
             c, ev = self.pending.pop(0)
             run = self.current
+            severity = SEVERITY_ORDER[ev.severity]
             if run is not None and run.contingency is c:
                 continue  # already handling it
+            if run is not None and run.contingency is not None and (
+                    severity <= run.severity or (run.contingency.then == "end" and c.then == "resume")):
+                # a running contingency yields only to a more severe trigger, and one that ends the plan
+                # never to one that would resume it
+                self.ctx.event("plan.contingency_ignored", f"{ev.kind} from {ev.source} would run contingency "
+                               f"{c.name!r}, but {run.contingency.name!r} runs for a trigger as severe or more",
+                               "info", contingency=c.name, running=run.contingency.name, trigger=ev.kind)
+                continue
             self.ctx.event("plan.contingency", f"re-planning on {ev.kind} from {ev.source} ({ev.text}): "
                            f"running contingency {c.name!r}", "warning", contingency=c.name, trigger=ev.kind,
                            trigger_source=ev.source)
-            if run is not None and run.contingency is None:
-                self.resume_index = run.index
-            self._begin(c.task, -1, now, c, reason=f"contingency {c.name!r} on {ev.kind}: {ev.text}")
+            if run is not None:
+                self.ctx.event("task.interrupted", f"task {run.task.name!r} interrupted by contingency {c.name!r}",
+                               "info", task=run.task.name, contingency=c.name)
+                self.stack.append((run.index, run.contingency.name if run.contingency else None, run.severity))
+            self._begin(c.task, -1, now, c, reason=f"contingency {c.name!r} on {ev.kind}: {ev.text}",
+                        severity=severity)
 
     def _start_next(self, now: float) -> None:
         tasks = self.plan.tasks
+        if not tasks:
+            return  # a plan of contingencies only: nothing runs until one is triggered
         if self.next_index >= len(tasks):
             self._end("plan.completed", "info", f"all {len(tasks)} tasks completed")
             return
@@ -212,7 +230,8 @@ class DecisionAgent(Agent):
         self.next_index += 1
         self._begin(tasks[i], i, now, None, reason=f"task {i + 1} of {len(tasks)}")
 
-    def _begin(self, task: PlanTask, index: int, now: float, contingency: Contingency | None, reason: str) -> None:
+    def _begin(self, task: PlanTask, index: int, now: float, contingency: Contingency | None, reason: str,
+               severity: int = -1) -> None:
         p: DecisionParams = self.params  # type: ignore[assignment]
         if self.current is not None:
             self._deactivate_all(self.current)
@@ -230,9 +249,10 @@ class DecisionAgent(Agent):
             floor = spec.min_score if spec.min_score is not None else cls.min_score
             candidates.append(_Candidate(spec, behaviour, spec.group or spec.behaviour_name, weights,
                                          floor if floor is not None else 0.5 * total))
-        self.current = _RunningTask(task, index, now, candidates, contingency)
-        self.ctx.stash["decision"] = {"index": index, "next": self.next_index, "resume": self.resume_index,
-                                      "contingency": contingency.name if contingency is not None else None}
+        self.current = _RunningTask(task, index, now, candidates, contingency, severity)
+        self.ctx.stash["decision"] = {"index": index, "next": self.next_index, "stack": list(self.stack),
+                                      "contingency": contingency.name if contingency is not None else None,
+                                      "severity": severity}
         self._last_active = None
         self.ctx.event("task.started", f"task {task.name!r} started ({reason})", "info", task=task.name,
                        behaviours=[c.name for c in candidates])
@@ -298,11 +318,14 @@ class DecisionAgent(Agent):
     def _set_active(self, c: _Candidate, active: bool) -> None:
         c.active = active
         if active:
-            c.behaviour.ctx.started = self.ctx.now()
+            first = not c.started
+            c.started = True
+            if first:
+                c.behaviour.ctx.started = self.ctx.now()
             try:
-                c.behaviour.start()
+                c.behaviour.start() if first else c.behaviour.resume()
             except Exception as exc:  # a plug-in's bug fails its task, never the decision agent
-                self._crash(c, "start", exc)
+                self._crash(c, "start" if first else "resume", exc)
 
     def _crash(self, c: _Candidate, where: str, exc: Exception) -> None:
         if c.crashed is None:
@@ -450,8 +473,13 @@ class DecisionAgent(Agent):
                 self._end("plan.aborted", "warning", f"contingency {run.contingency.name!r} completed; "
                           "the plan ends there")
                 return
-            self.next_index = self.resume_index if self.resume_index is not None else self.next_index
-            self.resume_index = None
+            if self.stack:  # back to what it interrupted: a task starts again from its beginning
+                index, name, severity = self.stack.pop()
+                if name is not None:
+                    c = next(c for c in self.plan.contingencies if c.name == name)
+                    self._begin(c.task, -1, now, c, reason=f"contingency {name!r} resumed", severity=severity)
+                    return
+                self.next_index = index
         self.current = None
         self._start_next(now)
 
@@ -462,18 +490,20 @@ class DecisionAgent(Agent):
         if task.on_failure == "next" and run.contingency is None:
             self.current = None
             self._start_next(now)
-        elif task.on_failure in ("abort", "next"):
+        elif task.on_failure in ("abort", "next") or run.contingency is not None:
+            # a contingency's task that fails ends the plan: there is nothing safer to fall back on
             self._end("plan.failed", "error", f"task {task.name!r} failed: {why}")
         else:
             c = next(c for c in self.plan.contingencies if c.name == task.on_failure)
-            if run.contingency is None:
-                self.resume_index = run.index
-            self._begin(c.task, -1, now, c, reason=f"on_failure of {task.name!r}: {why}")
+            self.stack.append((run.index, None, -1))
+            self._begin(c.task, -1, now, c, reason=f"on_failure of {task.name!r}: {why}",
+                        severity=SEVERITY_ORDER["error"])
 
     def _end(self, kind: str, severity: str, why: str) -> None:
         self.ended = True
         self.ctx.stash["decision"] = {**self.ctx.stash.get("decision", {"index": -1, "next": self.next_index,
-                                                                        "resume": None, "contingency": None}),
+                                                                        "stack": [], "contingency": None,
+                                                                        "severity": -1}),
                                       "ended": True}
         if self.current is not None:
             self._deactivate_all(self.current)

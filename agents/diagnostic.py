@@ -107,7 +107,10 @@ from .diagnostic_checks import (PRODUCES, REP_POLICIES, SENSOR_MODELS, SENSOR_PO
                                 CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor, StreamPolicy,
                                 Target, VerticalCheck, YawRateCheck, extract, interpolate, rotation_from_quaternion)
 
-__all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES"]
+__all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES", "ANGLE_FIELDS"]
+
+# Fields that are angles (rad) whatever the kind: a prediction of one is compared modulo 2 pi.
+ANGLE_FIELDS = frozenset({"heading", "psi", "phi", "theta", "theta_surface", "yaw"})
 
 # the perception processes' own error signals (seed 001: "error signals issued by collection process")
 ERROR_EVENTS = ("sensor.implausible", "sensor.out_of_range", "sensor.undecodable", "perception.rejected")
@@ -701,7 +704,8 @@ class Diagnostic(Agent):
             reps = self.ctx.reps.window(pred.kind, pred.t_for - 1.0, now)
             samples = [(r.stamp, v) for r in reps if r.valid
                        for v in (extract(r.value, pred.field),) if v is not None]
-            value = interpolate(samples, pred.t_for, policy.angular)
+            angular = policy.angular or pred.field in ANGLE_FIELDS
+            value = interpolate(samples, pred.t_for, angular)
             coupling = self.couplings.get(pred.behaviour)
             if coupling is None:
                 coupling = self.couplings[pred.behaviour] = Coupling(pred.behaviour, self._alarm(
@@ -713,7 +717,7 @@ class Diagnostic(Agent):
                 else:
                     coupling.unverifiable += 1
                 continue
-            residual = math.remainder(value - pred.value, math.tau) if policy.angular else value - pred.value
+            residual = math.remainder(value - pred.value, math.tau) if angular else value - pred.value
             coupling.judge(pred.t_for, residual, pred.tolerance)
         self.predictions = keep
 

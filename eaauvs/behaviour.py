@@ -112,7 +112,11 @@ class Behaviour:
         self.params = params
 
     def start(self) -> None:
-        """Called when the behaviour is activated (again, after each inhibition)."""
+        """Called when the behaviour is first activated in its task."""
+
+    def resume(self) -> None:
+        """Called when it is activated again after an inhibition in the same task: its progress (the next
+        waypoint, a captured station, a turn's target) is kept; override to refresh what must be."""
 
     def propose(self) -> dict[str, float]:
         """The control law: setpoints for some of ``proposes``; an empty dict proposes nothing this tick."""

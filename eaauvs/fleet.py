@@ -28,6 +28,17 @@ def renamed(mission: Mission, vehicle: str) -> Mission:
     return mission.model_copy(update={"vehicle": mission.vehicle.model_copy(update={"name": vehicle})})
 
 
+def _record_path(m: Mission, record_dir: Path | None) -> Path | None:
+    """``record_dir/<vehicle>.mcap``; else the mission's own recording with the vehicle's name added, so that
+    copies of one mission never write one file."""
+    if record_dir is not None:
+        return record_dir / f"{m.vehicle.name}.mcap"
+    if m.record is None:
+        return None
+    path = Path(m.record.path)
+    return path.with_name(f"{path.stem}-{m.vehicle.name}{path.suffix}")
+
+
 async def run_fleet(missions: list[Mission], registry: Registry, *, network: NetworkSpec | None = None,
                     record_dir: Path | None = None, **overrides: Any) -> list[MissionResult]:
     """Run the missions together on one simulated clock; results in the order given."""
@@ -50,8 +61,7 @@ async def run_fleet(missions: list[Mission], registry: Registry, *, network: Net
             clock.activity.leave()
 
     runtimes = [Runtime(m, registry, clock=clock, session=session, handle_signals=False, on_started=on_started,
-                        record=(record_dir / f"{m.vehicle.name}.mcap") if record_dir is not None else None,
-                        **overrides) for m in missions]
+                        record=_record_path(m, record_dir), **overrides) for m in missions]
     driver = asyncio.get_running_loop().create_task(clock.drive(), name="fleet-clock")
     try:
         return list(await asyncio.gather(*(r.run() for r in runtimes)))

@@ -216,7 +216,8 @@ class PlanTask(Strict):
     behaviours: list[BehaviourSpec] = Field(min_length=1)
     until: Until = Until()
     on_failure: str = Field("abort", description="'abort' (the plan fails), 'next' (go on with the next task) "
-                            "or the name of a contingency to run")
+                            "or the name of a contingency to run; a contingency's own task that fails always "
+                            "ends the plan as failed")
 
     @model_validator(mode="after")
     def _names(self) -> "PlanTask":
@@ -481,8 +482,9 @@ def _check_plan(shown: str, plan: Any, source: SourceMap, registry: Registry) ->
         plan, base = {"tasks": plan}, ("plan",)
         where = [(base + (i,), t) for i, t in enumerate(plan["tasks"])]
     elif isinstance(plan, dict):
-        where = [(("plan", "tasks", i), t) for i, t in enumerate(plan.get("tasks") or [])]
-        for i, c in enumerate(plan.get("contingencies") or []):
+        tasks, contingencies = plan.get("tasks"), plan.get("contingencies")
+        where = [(("plan", "tasks", i), t) for i, t in enumerate(tasks if isinstance(tasks, list) else [])]
+        for i, c in enumerate(contingencies if isinstance(contingencies, list) else []):
             if isinstance(c, dict):
                 where.append((("plan", "contingencies", i, "task"), c.get("task")))
     else:

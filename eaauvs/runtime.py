@@ -277,7 +277,7 @@ class Runtime:
         # The plan goes to the decision agent: the one listed, or one added for it (named 'decision').
         # a listed agent takes the plan when its Params has a 'plan' field (the decision agent, or a subclass)
         deciders = [i for i, sp in enumerate(specs) if sp[3] is not None and "plan" in sp[1].Params.model_fields]
-        if m.plan.tasks or deciders:
+        if m.plan.tasks or m.plan.contingencies or deciders:
             dplug = self.registry.get("agents", DECISION_AGENT)
             assert dplug is not None, "load_mission checks that the decision agent is installed"
             dcls = dplug.obj

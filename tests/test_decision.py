@@ -32,6 +32,7 @@ class ScriptParams(Params):
     beta_confidence: float = 0.6
     event_at: float | None = None
     event_kind: str = "sensor.stuck"
+    events: list[tuple[float, str, str]] = []  # more events: (at, kind, severity)
 
 
 class Script(Agent):
@@ -42,6 +43,7 @@ class Script(Agent):
 
     async def setup(self) -> None:
         self.fired = False
+        self.more = sorted(self.params.events)  # type: ignore[attr-defined]
 
     def step(self) -> None:
         p: ScriptParams = self.params  # type: ignore[assignment]
@@ -53,6 +55,9 @@ class Script(Agent):
             self.fired = True
             self.ctx.event(p.event_kind, "scripted fault", "warning", subject="depth/x",
                            targets=["depth/depth-from-pressure"])
+        while self.more and now >= self.more[0][0]:
+            _, kind, severity = self.more.pop(0)
+            self.ctx.event(kind, f"scripted {kind}", severity)  # type: ignore[arg-type]
 
 
 class ProposeParams(Params):
@@ -197,8 +202,9 @@ def test_a_contingency_replans_on_an_event_and_ends_the_plan(write_mission, tmp_
               if d["kind"].startswith(("task.", "plan."))]
     # the event of 4.0 s arrives after the slow tick of 4.0 s has run: it is handled on the next one, one
     # slow period later at most
-    assert events[:3] == [(0.0, "task.started"), (4.5, "plan.contingency"), (4.5, "task.started")]
-    assert events[3:] == [(6.5, "task.completed"), (6.5, "plan.aborted")]
+    assert events[:4] == [(0.0, "task.started"), (4.5, "plan.contingency"), (4.5, "task.interrupted"),
+                          (4.5, "task.started")]
+    assert events[4:] == [(6.5, "task.completed"), (6.5, "plan.aborted")]
     sps = [(d["t"], d["value"]) for _, _, d in read_json(record, ["eaauvs/auv1/setpoint/depth"])]
     assert {v for t, v in sps if t < 4.5} == {10.0} and {v for t, v in sps if t >= 4.5} == {0.0}
 
@@ -370,3 +376,177 @@ def test_a_restarted_decision_agent_resumes_its_plan(write_mission, tmp_path):
     assert events[0:3] == [(0.0, "task.started"), (2.5, "task.completed"), (2.5, "task.started")]
     assert ("decision.restarted" in [k for _, k in events]) and len(started) == 3
     assert [k for _, k in events][-2:] == ["task.completed", "plan.completed"]
+
+
+def test_a_leak_contingency_is_not_cancelled_by_a_lesser_one_that_would_resume(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: preempt
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script, params: {events: [[3.0, danger.leak, critical], [5.0, power.low, warning],
+                                                 [6.0, sensor.stuck, error]]}}
+        plan:
+          tasks:
+            - name: survey
+              behaviours: [{type: uses-alpha, params: {value: 5.0}}]
+          contingencies:
+            - name: leak
+              events: [danger.leak]
+              task: {name: go-up, behaviours: [{type: uses-beta, params: {value: 0.0, complete_after: 5.0}}]}
+            - name: battery
+              events: [power.low]
+              task: {name: pause, behaviours: [{type: uses-beta, params: {value: 2.0, complete_after: 1.0}}]}
+              then: resume
+            - name: stuck
+              events: [sensor.stuck]
+              min_severity: error
+              task: {name: level, behaviours: [{type: uses-beta, params: {value: 1.0, complete_after: 1.0}}]}
+              then: resume
+    """, tmp_path)
+    events = [(d["t"], d["kind"], d["data"].get("contingency")) for _, _, d in read_json(
+        record, ["eaauvs/auv1/event/**"]) if d["kind"].startswith("plan.")]
+    # the leak (critical) runs; the low battery (warning, would resume) and the stuck sensor (error, less
+    # severe) are ignored; the leak's contingency ends the plan
+    assert events == [(3.5, "plan.contingency", "leak"), (5.5, "plan.contingency_ignored", "battery"),
+                      (6.5, "plan.contingency_ignored", "stuck"), (8.5, "plan.aborted", None)]
+    sps = [(d["t"], d["value"]) for _, _, d in read_json(record, ["eaauvs/auv1/setpoint/depth"])]
+    assert {v for t, v in sps if t >= 3.5} == {0.0}
+
+
+def test_a_resuming_contingency_returns_to_the_task_it_interrupted(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: resume
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents:
+          - {type: test-script, params: {events: [[3.0, power.low, warning], [3.6, danger.leak, critical]]}}
+        plan:
+          tasks:
+            - name: survey
+              behaviours: [{type: uses-alpha, params: {value: 5.0, complete_after: 4.0}}]
+          contingencies:
+            - name: battery
+              events: [power.low]
+              task: {name: pause, behaviours: [{type: uses-beta, params: {value: 2.0, complete_after: 2.0}}]}
+              then: resume
+            - name: leak
+              events: [danger.leak]
+              task: {name: hover, behaviours: [{type: uses-beta, params: {value: 1.0, complete_after: 1.0}}]}
+              then: resume
+    """, tmp_path)
+    assert result.status == "succeeded", result.reasons
+    started = [(d["t"], d["data"]["task"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])
+               if d["kind"] == "task.started"]
+    # the leak (more severe) interrupts the pause; when it ends, the pause starts again; when the pause
+    # ends, the survey starts again from its beginning, and completes 4 s later
+    assert started == [(0.0, "survey"), (3.5, "pause"), (4.0, "hover"), (5.0, "pause"), (7.0, "survey")]
+    kinds = [d["kind"] for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])]
+    assert kinds[-1] == "plan.completed"
+
+
+class NavParams(Params):
+    speed: float = 2.0
+    gap: tuple[float, float] = (7.0, 10.0)
+
+
+class NavScript(Agent):
+    """A navigation estimate moving north at ``speed``, silent during ``gap``."""
+
+    Params = NavParams
+    loop = "fast"
+
+    def step(self) -> None:
+        p: NavParams = self.params  # type: ignore[assignment]
+        now = self.ctx.now()
+        if not p.gap[0] <= now < p.gap[1]:
+            self.ctx.represent("navigation", {"x": p.speed * now, "y": 0.0, "z": 0.0, "psi": 0.0, "u": p.speed,
+                                              "v": 0.0, "w": 0.0}, 0.9)
+            self.ctx.represent("heading", {"heading": 0.0}, 0.9)
+
+
+def test_a_route_survives_a_short_loss_of_navigation(write_mission, tmp_path):
+    reg = _registry()
+    reg.register("agents", "nav-script", NavScript)
+    path = write_mission("""
+        name: route
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents: [{type: nav-script}]
+        plan:
+          - name: route
+            behaviours: [{type: waypoints, params: {points: [[10, 0], [40, 0], [80, 0]], capture_radius: 3}}]
+    """.replace("ENDPOINT", endpoint()))
+    mission = load_mission(path, reg)
+    record = tmp_path / "run.mcap"
+    result = asyncio.run(Runtime(mission, reg, record=record).run())
+    assert result.status == "succeeded", result.reasons
+    events = [d for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])]
+    reached = [(e["t"], e["data"]["index"]) for e in events if e["kind"] == "behaviour.waypoint"]
+    switches = [(e["t"], e["data"]["active"]) for e in events if e["kind"] == "decision.switch"]
+    # navigation is silent from 7 s: too old at 9.0 s; it is back at 10 s. The route goes on at waypoint 2.
+    lost = next(t for t, a in switches if a == [])
+    back = next(t for t, a in switches if t > lost and a == ["waypoints"])
+    assert lost == 9.0 and back == 10.5, switches  # the 10.0 s tick ran before the first new estimate
+    assert [i for _, i in reached] == [0, 1, 2]
+    heading = [(d["t"], d["value"]) for _, _, d in read_json(record, ["eaauvs/auv1/setpoint/heading"])]
+    assert all(abs(v) < 0.2 for _, v in heading)  # never told to turn back to waypoint 1
+
+
+def test_go_to_a_waypoint_from_its_own_line_heads_for_it(write_mission, tmp_path):
+    reg = _registry()
+    reg.register("agents", "nav-script", NavScript)
+    path = write_mission("""
+        name: goto
+        vehicle: {type: idle}
+        clock: {until: 60, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents: [{type: nav-script, params: {gap: [100, 101]}}]
+        plan:
+          - name: go
+            behaviours: [{type: go-to-waypoint, params: {point: [30, 0], capture_radius: 3,
+                                                         start_from_here: false}}]
+    """.replace("ENDPOINT", endpoint()))
+    mission = load_mission(path, reg)
+    record = tmp_path / "run.mcap"
+    asyncio.run(Runtime(mission, reg, record=record).run())
+    reached = [d["t"] for _, _, d in read_json(record, ["eaauvs/auv1/event/**"]) if d["kind"] == "behaviour.waypoint"]
+    assert len(reached) == 1 and 13.5 <= reached[0] <= 14.0  # at 27 m of 30 (2 m/s), not at once
+
+
+def test_a_plan_of_contingencies_only_waits_for_its_trigger(write_mission, tmp_path):
+    result, record = _run(write_mission, """
+        name: watchdog
+        vehicle: {type: idle}
+        clock: {until: 30, fast_hz: 10, slow_hz: 2, linger: 0.5}
+        network: {listen: [ENDPOINT]}
+        agents: [{type: test-script, params: {events: [[3.0, danger.leak, critical]]}}]
+        plan:
+          contingencies:
+            - name: leak
+              events: [danger.leak]
+              task: {name: up, behaviours: [{type: uses-beta, params: {value: 0.0, complete_after: 1.0}}]}
+    """, tmp_path)
+    kinds = [(d["t"], d["kind"]) for _, _, d in read_json(record, ["eaauvs/auv1/event/**"])
+             if d["kind"].startswith("plan.")]
+    assert kinds == [(3.5, "plan.contingency"), (4.5, "plan.aborted")]
+
+
+def test_malformed_plan_sections_are_sentences(write_mission):
+    from conftest import run_cli
+    for text, field in (("plan: {tasks: 5}", "plan.tasks"), ("plan: {contingencies: 7}", "plan.contingencies")):
+        path = write_mission(f"name: bad\nvehicle: {{type: idle}}\n{text}\n", f"{field}.yaml")
+        proc = run_cli("validate", str(path))
+        assert proc.returncode == 2 and "Traceback" not in proc.stderr and field in proc.stderr, proc.stderr
+
+
+def test_seam_geometry_ignores_malformed_lines():
+    from agents.behaviours.hull import CameraGeometry, seam_geometry
+    cam = CameraGeometry(320, 240, 70, 45, 0.168, 0.2)
+    good = [100.0, 240.0, 140.0, 0.0]
+    assert seam_geometry({"lines": [["nan", 240, 140, 0], [None, 1, 2, 3], [True, 1, 2, 3]]}, cam, 0.6) is None
+    assert seam_geometry({"lines": [["nan", 240, 140, 0], good]}, cam, 0.6) == seam_geometry({"lines": [good]}, cam, 0.6)
+    assert seam_geometry({"lines": [good]}, CameraGeometry(320, 240, 70, 0.0, 0.2, 0.2), 0.6) is None  # along the plate

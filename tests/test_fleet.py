@@ -32,3 +32,15 @@ def test_two_vehicles_of_one_name_are_refused(registry):
     base = load_mission(MISSIONS / "default.yaml", registry)
     with pytest.raises(MissionError, match="two missions of the fleet drive a vehicle named 'rov1'"):
         asyncio.run(run_fleet([base, base], registry, network=NetworkSpec(listen=[endpoint()])))
+
+
+def test_copies_of_a_recorded_mission_record_one_file_each(registry, tmp_path):
+    from eaauvs.mission import RecordSpec
+    base = load_mission(MISSIONS / "default.yaml", registry).model_copy(
+        update={"record": RecordSpec(path=tmp_path / "shared.mcap")})
+    fleet = [renamed(base, f"rov{i}") for i in (1, 2)]
+    results = asyncio.run(run_fleet(fleet, registry, network=NetworkSpec(listen=[endpoint()]), until=5.0))
+    assert [r.record_path for r in results] == [tmp_path / "shared-rov1.mcap", tmp_path / "shared-rov2.mcap"]
+    for i in (1, 2):
+        topics = {t.split("/")[1] for t, _, _ in read_json(tmp_path / f"shared-rov{i}.mcap")}
+        assert topics == {f"rov{i}"}

@@ -78,6 +78,10 @@ class ClimbToAttitude(Behaviour):
     def start(self) -> None:
         self.within_since: float | None = None
 
+    @property
+    def can_complete(self) -> bool:
+        return self.params.complete_after is not None
+
     def propose(self) -> dict[str, float]:
         p: ClimbParams = self.params
         out = {"theta_surface": math.radians(p.theta_surface_deg)}
@@ -167,11 +171,14 @@ def seam_geometry(value: dict[str, Any], cam: "CameraGeometry", max_tilt: float)
     cx, cy = 0.5 * w, 0.5 * hgt
     f = 0.5 * w / math.tan(0.5 * cam.hfov)
     st, ct = math.sin(cam.tilt), math.cos(cam.tilt)
+    if st < 0.05 or ct < 0.05:
+        return None  # the optical axis (nearly) along the plate or normal to it: no usable geometry
     y_vp = cy - f * st / ct
     best: tuple[float, float, float] | None = None
     for line in lines:
-        if not (isinstance(line, list) and len(line) == 4):
-            continue
+        if not (isinstance(line, list) and len(line) == 4 and all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in line)):
+            continue  # a malformed line is no line
         x1, y1, x2, y2 = (float(c) for c in line)
         if abs(y2 - y1) <= 1.0:
             continue
@@ -266,6 +273,8 @@ class FollowSeam(Behaviour):
         if h is None:
             return
         seam_heading = h + angle
+        if not math.isfinite(seam_heading):
+            return
         dt = now - self.last_t if self.last_t is not None else None
         self.last_t = now
         shared = self.ctx.shared
@@ -280,8 +289,8 @@ class FollowSeam(Behaviour):
         h = _hull_heading(self.ctx)
         if h is None:
             return []
-        return [PredictionSpec("hull_attitude", "heading", h + self.turn * horizon, self.ctx.now() + horizon,
-                               math.radians(8.0) + 0.5 * abs(self.turn) * horizon)]
+        return [PredictionSpec("hull_attitude", "heading", math.remainder(h + self.turn * horizon, math.tau),
+                               self.ctx.now() + horizon, math.radians(8.0) + 0.5 * abs(self.turn) * horizon)]
 
     def status(self) -> Status:
         d = _odometer(self.ctx)
@@ -331,8 +340,8 @@ class FollowHullRange(Behaviour):
         h = _hull_heading(self.ctx)
         if h is None:
             return []
-        return [PredictionSpec("hull_attitude", "heading", h + self.turn * horizon, self.ctx.now() + horizon,
-                               math.radians(8.0))]
+        return [PredictionSpec("hull_attitude", "heading", math.remainder(h + self.turn * horizon, math.tau),
+                               self.ctx.now() + horizon, math.radians(8.0))]
 
     def status(self) -> Status:
         p: FollowRangeParams = self.params

@@ -60,8 +60,8 @@ def position_estimate(ctx) -> tuple[float, float] | None:
     if rep is None:
         return None
     x, y = rep.value.get("x"), rep.value.get("y")
-    if isinstance(x, (int, float)) and isinstance(y, (int, float)):
-        return float(x), float(y)
+    if all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in (x, y)):
+        return float(x), float(y)  # type: ignore[arg-type]
     return None
 
 
@@ -84,6 +84,10 @@ class HoldDepth(Behaviour):
 
     def start(self) -> None:
         self.within_since: float | None = None
+
+    @property
+    def can_complete(self) -> bool:
+        return self.params.complete_after is not None
 
     def propose(self) -> dict[str, float]:
         return {"depth": self.params.depth}
@@ -167,6 +171,8 @@ class Waypoints(Behaviour):
     def start(self) -> None:
         self.points = self.waypoints()
         here = position_estimate(self.ctx)
+        # the first segment starts here, or (start_from_here: false, or no position yet) on the first point's
+        # own line: previous = the first point, reached by the capture radius
         self.previous = here if (self.params.start_from_here and here is not None) else self.points[0]
         self.index = 0
         self.e_int = 0.0
@@ -179,8 +185,10 @@ class Waypoints(Behaviour):
             a, b = self.previous, self.points[self.index]
             dn, de = b[0] - a[0], b[1] - a[1]
             length = math.hypot(dn, de)
-            along = ((pos[0] - a[0]) * dn + (pos[1] - a[1]) * de) / length if length > 0 else 0.0
-            if math.hypot(b[0] - pos[0], b[1] - pos[1]) <= p.capture_radius or along >= length:
+            # passing a waypoint along the track counts only on a real segment: a zero-length first segment
+            # (starting at the waypoint's own position) is reached by the capture radius alone
+            passed = length > 1e-6 and ((pos[0] - a[0]) * dn + (pos[1] - a[1]) * de) / length >= length
+            if math.hypot(b[0] - pos[0], b[1] - pos[1]) <= p.capture_radius or passed:
                 self.reached.append(self.ctx.now())
                 self.ctx.event("behaviour.waypoint", f"waypoint {self.index + 1} of {len(self.points)} "
                                f"({b[0]:g}, {b[1]:g}) reached", "info", index=self.index, north=b[0], east=b[1])
@@ -199,6 +207,8 @@ class Waypoints(Behaviour):
         if self.index >= len(self.points):
             return {}
         a, b = self.previous, self.points[self.index]
+        if math.hypot(b[0] - a[0], b[1] - a[1]) < 1e-6:  # no segment yet: head straight for the point
+            return {"heading": math.atan2(b[1] - pos[1], b[0] - pos[0]), "speed": p.speed}
         pi_p = math.atan2(b[1] - a[1], b[0] - a[0])
         e = -(pos[0] - a[0]) * math.sin(pi_p) + (pos[1] - a[1]) * math.cos(pi_p)
         now = self.ctx.now()
