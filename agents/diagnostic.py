@@ -95,17 +95,16 @@ import math
 from collections import deque
 from typing import Any, Callable
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
-
-from eaauvs import Agent, Params
+from eaauvs import Agent
 from eaauvs.messages import ActiveBehaviours, Control, Event, Prediction, ProcessReport, Representation
 from eaauvs.sensor_messages import BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample
 
 from eaauvs.diagnostics import Persistence
 
-from .diagnostic_checks import (PRODUCES, REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
-                                CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor, StreamPolicy,
+from .diagnostic_checks import (REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
+                                CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor,
                                 Target, VerticalCheck, YawRateCheck, extract, interpolate, rotation_from_quaternion)
+from .diagnostic_params import DiagnosticParams, merge_policy
 
 __all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES", "ANGLE_FIELDS"]
 
@@ -119,137 +118,6 @@ FRAME_STEP = 4  # pixels: the frame fallback reads every 4th row and column
 MAX_PENDING_PREDICTIONS = 1024
 RATE_MAX_AGE = 0.5  # s: an older angular rate or speed does not describe the vehicle at a frame
 Vec3 = tuple[float, float, float]
-
-
-class DiagnosticParams(Params):
-    streams: dict[str, StreamPolicy] = Field(default_factory=dict, description="per representation kind, merged "
-                                             "onto the built-in policies (REP_POLICIES); unknown kinds: timeout only")
-    sensors: dict[str, StreamPolicy] = Field(default_factory=dict, description="per raw sensor, merged onto "
-                                             "SENSOR_POLICIES")
-    watch_sensors: list[str] = Field(default_factory=lambda: list(SENSOR_MODELS),
-                                     description="raw sensors watched on sensor/<name>")
-    produces: dict[str, list[str]] = Field(default_factory=lambda: {k: list(v) for k, v in PRODUCES.items()},
-                                           description="sensor -> representation kinds a fault of it invalidates")
-    max_pitch_deg: float = Field(80.0, gt=0.0, lt=90.0, description="deg; beyond it the heading is not gated")
-    inbox: PositiveInt = Field(20000, description="samples buffered between slow steps (drop-oldest)")
-    max_streams: PositiveInt = Field(256, description="streams monitored at most")
-    flap_window: PositiveFloat = Field(60.0, description="s; each raise within it doubles the clearing window")
-    max_restore_after: PositiveFloat = Field(60.0, description="s; the longest clearing window")
-    trust_step: PositiveFloat = Field(0.2, le=1.0, description="a trust change this large is published")
-    # depth rate vs DVL heave
-    drift_window: PositiveFloat = Field(4.0, description="s over which depth rate and DVL heave are compared")
-    drift_allowance: PositiveFloat = Field(0.008, description="m/s of residual the CUSUM ignores")
-    drift_threshold: PositiveFloat = Field(0.1, description="m of unexplained depth change that is a drift")
-    drift_min_depth: NonNegativeFloat = Field(0.5, description="m; shallower, the pressure depth clamps at 0")
-    # odometry yaw rate vs gyro
-    yaw_window: PositiveFloat = Field(2.0, description="s")
-    yaw_allowance: PositiveFloat = Field(0.05, description="rad/s")
-    yaw_threshold: PositiveFloat = Field(0.5, description="rad of unexplained turn")
-    # DVL
-    lock_persist: NonNegativeFloat = Field(0.5, description="s without bottom lock before dvl.no_bottom_lock")
-    # camera
-    full_scale_dn: PositiveFloat = Field(255.0, description="full scale of the frame and of hull_edges brightness")
-    dark_level: float = Field(0.08, gt=0.0, lt=1.0, description="mean level (fraction of full scale) below which "
-                              "the image is dark")
-    min_contrast: float = Field(0.03, gt=0.0, lt=1.0, description="raw frame: standard deviation (fraction of "
-                                "full scale) below which contrast is too low")
-    min_edge_contrast: PositiveFloat = Field(0.01, description="hull_edges: edge contrast (1/px) below which "
-                                             "contrast is too low (camera-edges halves confidence at 0.04)")
-    min_coherence: float = Field(0.3, ge=0.0, le=1.0, description="hull_edges coherence below which it is "
-                                 "inconsistent")
-    coherence_max_turn_rate: PositiveFloat = Field(0.3, description="rad/s; turning faster explains incoherence")
-    dark_persist: NonNegativeFloat = Field(0.25, description="s of dark frames before camera.dark")
-    contrast_persist: NonNegativeFloat = Field(2.0, description="s")
-    coherence_persist: NonNegativeFloat = Field(1.0, description="s")
-    # camera image motion against the vehicle's own motion
-    camera_axis_body: Vec3 | None = Field(None, description="optical axis, body frame; none: from the frames' "
-                                          "mount (sensor/camera), else body x")
-    camera_surface_normal_body: Vec3 | None = Field(None, description="normal of the surface filmed, pointing "
-                                                    "away from the camera, body frame (a hull crawler: [0, 0, 1]);"
-                                                    " none: a surface facing the camera")
-    motion_allowance: PositiveFloat = Field(0.03, description="rad/s of image rotation the CUSUM ignores")
-    motion_relative: NonNegativeFloat = Field(0.3, description="... plus this fraction of the predicted rate "
-                                              "(perspective, translation)")
-    motion_threshold: PositiveFloat = Field(0.3, description="rad of image rotation the vehicle does not explain")
-    motion_match_gate: PositiveFloat = Field(0.15, description="rad; a larger frame-to-frame change is another "
-                                             "line")
-    motion_match_offset_px: PositiveFloat = Field(30.0, description="px; likewise for the offset")
-    motion_max_gap: PositiveFloat = Field(0.5, description="s; frames further apart are not compared")
-    moving_rate: PositiveFloat = Field(0.05, description="rad/s; turning faster, the image must move")
-    moving_speed: PositiveFloat = Field(0.05, description="m/s over ground; moving faster, the image must move")
-    frozen_angle_rad: NonNegativeFloat = Field(1e-4, description="rad; a smaller change of the dominant line "
-                                               "is no change (the detector's jitter is about 0.003 rad)")
-    frozen_offset_px: NonNegativeFloat = Field(0.005, description="px; likewise for its offset (hull_edges "
-                                               "rounds it to 0.01 px; the jitter is about 0.3 px)")
-    motion_persist: NonNegativeFloat = Field(0.5, description="s of frozen or inconsistent image motion before "
-                                             "camera.motion_inconsistent")
-    # opportunities
-    in_view_persist: NonNegativeFloat = Field(1.0, description="s of lit frames with lines before "
-                                              "opportunity.hull_edges_in_view")
-    out_of_view_s: PositiveFloat = Field(3.0, description="s of lit frames without lines before the edges count "
-                                         "as out of view (and may be announced again)")
-    # dangers
-    leak_persist: NonNegativeFloat = Field(1.5, description="s of 'detected' before danger.leak (latched)")
-    leak_corroboration_pa: PositiveFloat = Field(300.0, description="housing pressure rise that confirms a leak "
-                                                 "(60 sigma of the housing sensor; 0.015 l of water in 5 l of air)")
-    adhesion_margin_m: PositiveFloat = Field(0.03, description="growth of the wheel axis' height over the hull "
-                                             "(from the hull range and theta_surface) over the attached height "
-                                             "(learned in the first seconds) that means the wheels left the hull")
-    hull_sonar_position_m: tuple[float, float, float] = Field(
-        (0.2, 0.0, -0.1), description="m, body frame from the wheel axis, the hull-range sonar looking along body "
-                                      "z (the Searazor's)")
-    adhesion_learn_s: PositiveFloat = Field(1.0, description="s of hull range samples to learn the attached range")
-    adhesion_persist: NonNegativeFloat = Field(0.2, description="s beyond the margin before danger.adhesion (latched)")
-    obstacle_warning_range_m: PositiveFloat = Field(5.0, description="m; an echo closer is danger.obstacle "
-                                                    "(warning)")
-    obstacle_warning_ttc_s: PositiveFloat = Field(10.0, description="s; ... or a shorter time to collision")
-    obstacle_critical_range_m: PositiveFloat = Field(1.5, description="m; closer, danger.obstacle is critical")
-    obstacle_critical_ttc_s: PositiveFloat = Field(4.0, description="s; ... or a shorter time to collision")
-    obstacle_persist: NonNegativeFloat = Field(0.5, description="s of echoes within a threshold before "
-                                               "danger.obstacle (one echo from a fish is shorter)")
-    obstacle_hold_s: NonNegativeFloat = Field(0.35, description="s a lost ping keeps the last echo's verdict")
-    obstacle_hysteresis: float = Field(0.25, ge=0.0, le=2.0, description="a raised obstacle clears only beyond "
-                                       "(1 + this) x the thresholds...")
-    obstacle_clear_s: PositiveFloat = Field(2.0, description="... for this long (s)")
-    low_battery_soc: float = Field(0.25, ge=0.0, le=1.0)
-    critical_battery_soc: float = Field(0.1, ge=0.0, le=1.0)
-    battery_persist: NonNegativeFloat = Field(5.0, description="s")
-    # internal coupling
-    coupling_on: NonNegativeFloat = Field(1.0, description="s of abnormal residuals before behaviour.abnormal")
-    coupling_off: PositiveFloat = Field(2.0, description="s of normal residuals before behaviour.normal")
-    prediction_max_wait: PositiveFloat = Field(2.0, description="s after t_for to wait for a perception")
-    # resources
-    load_budget: PositiveFloat = Field(0.8, description="declared load of the active processes, cores")
-    overload_persist: NonNegativeFloat = Field(3.0, description="s")
-    keep_kinds: list[str] = Field(default_factory=lambda: ["depth"], description="kinds never inhibited "
-                                  "(the safety envelope needs depth)")
-    inhibit_after: NonNegativeFloat = Field(2.0, description="s a process is unneeded before it is inhibited")
-
-    @model_validator(mode="after")
-    def _levels(self) -> "DiagnosticParams":
-        if self.obstacle_critical_range_m > self.obstacle_warning_range_m or \
-                self.obstacle_critical_ttc_s > self.obstacle_warning_ttc_s:
-            raise ValueError("the obstacle's critical thresholds must not exceed its warning thresholds")
-        for name in ("camera_axis_body", "camera_surface_normal_body"):
-            v = getattr(self, name)
-            if v is not None and not any(v):
-                raise ValueError(f"{name} must not be zero")
-        return self
-
-    @field_validator("watch_sensors")
-    @classmethod
-    def _known_sensors(cls, v: list[str]) -> list[str]:
-        unknown = [name for name in v if name not in SENSOR_MODELS]
-        if unknown:
-            raise ValueError(f"unknown sensor {', '.join(unknown)}; known: {', '.join(SENSOR_MODELS)}")
-        return v
-
-
-def _merge(builtin: StreamPolicy | None, user: StreamPolicy | None) -> StreamPolicy:
-    base = builtin or StreamPolicy()
-    if user is None:
-        return base
-    return base.model_copy(update={k: getattr(user, k) for k in user.model_fields_set})
 
 
 class Diagnostic(Agent):
@@ -330,7 +198,7 @@ class Diagnostic(Agent):
                                     clear_event="resources.nominal")
         for name in p.watch_sensors:
             model = SENSOR_MODELS[name]
-            self.raw[name] = StreamMonitor(f"sensor {name}", _merge(SENSOR_POLICIES.get(name), p.sensors.get(name)),
+            self.raw[name] = StreamMonitor(f"sensor {name}", merge_policy(SENSOR_POLICIES.get(name), p.sensors.get(name)),
                                            self._alarm, self._sensor_targets(name))
             ctx.subscribe(f"sensor/{name}", model, callback=self._enqueue)
         ctx.subscribe("rep/**", Representation, callback=self._enqueue)
@@ -419,7 +287,7 @@ class Diagnostic(Agent):
                 return
             p: DiagnosticParams = self.params  # type: ignore[assignment]
             mon = self.reps[ident] = StreamMonitor(f"{rep.kind}/{rep.source}",
-                                                   _merge(REP_POLICIES.get(rep.kind), p.streams.get(rep.kind)),
+                                                   merge_policy(REP_POLICIES.get(rep.kind), p.streams.get(rep.kind)),
                                                    self._alarm, lambda ident=ident: (ident,))
         read = mon.read
         t = rep.context.stamp
@@ -700,7 +568,7 @@ class Diagnostic(Agent):
             if pred.t_for > now:
                 keep.append(pred)
                 continue
-            policy = _merge(REP_POLICIES.get(pred.kind), p.streams.get(pred.kind))
+            policy = merge_policy(REP_POLICIES.get(pred.kind), p.streams.get(pred.kind))
             reps = self.ctx.reps.window(pred.kind, pred.t_for - 1.0, now)
             samples = [(r.stamp, v) for r in reps if r.valid
                        for v in (extract(r.value, pred.field),) if v is not None]

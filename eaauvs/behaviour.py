@@ -37,7 +37,7 @@ from .messages import Representation
 if TYPE_CHECKING:
     from .agent import AgentContext
 
-__all__ = ["Behaviour", "BehaviourContext", "Status", "PredictionSpec", "RUNNING"]
+__all__ = ["Behaviour", "BehaviourContext", "Status", "PredictionSpec", "RUNNING", "Dwell"]
 
 
 @dataclass(frozen=True)
@@ -58,6 +58,21 @@ class PredictionSpec:
     value: float
     t_for: float
     tolerance: float
+
+
+class Dwell:
+    """How long a condition has held without a break (s): the "for N s within tolerance" of completions."""
+
+    def __init__(self) -> None:
+        self.since: float | None = None
+
+    def held(self, now: float, holds: bool) -> float:
+        if not holds:
+            self.since = None
+            return 0.0
+        if self.since is None:
+            self.since = now
+        return now - self.since
 
 
 class BehaviourContext:

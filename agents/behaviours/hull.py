@@ -44,7 +44,7 @@ from typing import Any
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from eaauvs import Params
-from eaauvs.behaviour import RUNNING, Behaviour, PredictionSpec, Status
+from eaauvs.behaviour import RUNNING, Behaviour, Dwell, PredictionSpec, Status
 
 __all__ = ["ClimbToAttitude", "SteerDifferential", "FollowSeam", "FollowHullRange", "seam_geometry"]
 
@@ -76,7 +76,7 @@ class ClimbToAttitude(Behaviour):
     proposes = ("theta_surface", "hull_speed")
 
     def start(self) -> None:
-        self.within_since: float | None = None
+        self.dwell = Dwell()
 
     @property
     def can_complete(self) -> bool:
@@ -104,13 +104,8 @@ class ClimbToAttitude(Behaviour):
         if p.complete_after is None:
             return RUNNING
         th = self.ctx.value("hull_attitude", "theta_surface")
-        now = self.ctx.now()
-        if th is None or abs(math.degrees(th) - p.theta_surface_deg) > p.tolerance_deg:
-            self.within_since = None
-            return RUNNING
-        if self.within_since is None:
-            self.within_since = now
-        if now - self.within_since >= p.complete_after:
+        within = th is not None and abs(math.degrees(th) - p.theta_surface_deg) <= p.tolerance_deg
+        if self.dwell.held(self.ctx.now(), within) >= p.complete_after and th is not None and within:
             return Status("completed", f"theta_surface {math.degrees(th):.1f} deg for {p.complete_after:g} s")
         return RUNNING
 

@@ -30,7 +30,7 @@ from typing import Sequence
 from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator
 
 from eaauvs import Params
-from eaauvs.behaviour import RUNNING, Behaviour, PredictionSpec, Status
+from eaauvs.behaviour import RUNNING, Behaviour, Dwell, PredictionSpec, Status
 
 __all__ = ["HoldDepth", "HoldHeading", "GoToWaypoint", "Waypoints", "Lawnmower", "Surface", "StationKeep",
            "depth_estimate", "heading_estimate", "position_estimate", "lawnmower_points"]
@@ -83,7 +83,7 @@ class HoldDepth(Behaviour):
     proposes = ("depth",)
 
     def start(self) -> None:
-        self.within_since: float | None = None
+        self.dwell = Dwell()
 
     @property
     def can_complete(self) -> bool:
@@ -108,13 +108,8 @@ class HoldDepth(Behaviour):
         if p.complete_after is None:
             return RUNNING
         est = depth_estimate(self.ctx)
-        now = self.ctx.now()
-        if est is None or abs(est[0] - p.depth) > p.tolerance:
-            self.within_since = None
-            return RUNNING
-        if self.within_since is None:
-            self.within_since = now
-        if now - self.within_since >= p.complete_after:
+        within = est is not None and abs(est[0] - p.depth) <= p.tolerance
+        if self.dwell.held(self.ctx.now(), within) >= p.complete_after and est is not None and within:
             return Status("completed", f"at {est[0]:.2f} m for {p.complete_after:g} s (target {p.depth:g} m)")
         return RUNNING
 
@@ -320,7 +315,7 @@ class Surface(Behaviour):
 
     def start(self) -> None:
         self.heading = heading_estimate(self.ctx)
-        self.shallow_since: float | None = None
+        self.shallow = Dwell()
 
     def propose(self) -> dict[str, float]:
         p: SurfaceParams = self.params
@@ -341,12 +336,7 @@ class Surface(Behaviour):
             if self.ctx.elapsed >= p.max_time:
                 return Status("completed", f"no depth estimate; {p.max_time:g} s of ascent elapsed")
             return RUNNING
-        if est[0] > p.surfaced_depth:
-            self.shallow_since = None
-            return RUNNING
-        if self.shallow_since is None:
-            self.shallow_since = now
-        if now - self.shallow_since >= p.settle:
+        if self.shallow.held(now, est[0] <= p.surfaced_depth) >= p.settle and est[0] <= p.surfaced_depth:
             return Status("completed", f"at {est[0]:.2f} m by the {est[1]} estimate")
         return RUNNING
 
