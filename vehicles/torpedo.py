@@ -183,6 +183,45 @@ def _rk4_fused(x, h, c0, c1, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, 
     return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
 
+@njit(cache=True)
+def _tick_fused(x, h, steps, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
+                f_normal, f_coef, fin_of, fins, fin_cmd, fin_lag, prop, prop_cmd, prop_lag):
+    """``steps`` of _rk4_fused, each followed by the actuators' first-order lags, as the step loop does.
+
+    cur[2k], cur[2k + 1], cur[2k + 2]: the currents at t_k, t_k + h/2, t_k + h. ``fins``/``prop`` hold the
+    deflections (rad) and the rpm and are updated in place; a negative lag means no lag (the command is taken).
+    f_delta[i] is the deflection of fin fin_of[i]; sc[4] the propeller's rev/s.
+    """
+    for k in range(steps):
+        if k:
+            sc[4] = prop[0] * RPM_TO_RPS
+            for i in range(f_delta.shape[0]):
+                f_delta[i] = fins[fin_of[i]]
+        x = _rk4_fused(x, h, cur[2 * k], cur[2 * k + 1], cur[2 * k + 2], minv, ma, packed, sc, r_g, r_b, d_lin,
+                       d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef)
+        # Propeller.advance, then each Fin.advance (the contributors' order; restoring and damping have none)
+        if prop_lag < 0.0:
+            prop[0] = prop_cmd
+        else:
+            prop[0] += (prop_cmd - prop[0]) * prop_lag
+        for j in range(fins.shape[0]):
+            if fin_lag[j] < 0.0:
+                fins[j] = fin_cmd[j]
+            else:
+                fins[j] += (fin_cmd[j] - fins[j]) * fin_lag[j]
+    return x
+
+
+def _lag(actuator: Fin | Propeller, dt: float) -> float:
+    """The first-order lag factor its ``advance`` uses over ``dt`` (cached there the same way); -1: no lag."""
+    if actuator.time_constant == 0.0:
+        return -1.0
+    a = -dt / actuator.time_constant
+    if a != actuator._lag_a:
+        actuator._lag_a, actuator._lag = a, -math.expm1(a)
+    return actuator._lag
+
+
 class TorpedoBody(RigidBody):
     """The hub with a compiled RK4 step for exactly these contributors (any other list: the composed path)."""
 
@@ -203,6 +242,12 @@ class TorpedoBody(RigidBody):
             k += f.surfaces
         self._sc = np.zeros(9)
         self._sc[0] = self.m
+        self._fin_of = np.array([j for j, f in enumerate(fins) for _ in range(f.surfaces)], dtype=np.int64)
+        self._fins = np.zeros(len(self.fins))
+        self._fin_cmd = np.zeros(len(self.fins))
+        self._fin_lag = np.zeros(len(self.fins))
+        self._prop = np.zeros(1)
+        self._cur = np.empty((0, 3))
 
     def fused(self, contributors: Sequence[ForceContributor]) -> bool:
         """True when ``contributors`` is this body's own list (and buoyancy does not vary with depth)."""
@@ -225,32 +270,43 @@ class TorpedoBody(RigidBody):
                        internal: dict[str, float]) -> np.ndarray | None:
         """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
 
-        The same operations in the same order as ``rk4`` then ``advance`` step by step; what does not change
-        within a tick (gravity, buoyancy, density, the propeller's constants) is loaded once, and no
-        :class:`PlantState` is built between steps: none of these contributors reads it in ``advance``.
-        None when the contributors are not this body's own (the plant then runs its generic loop).
+        The same operations in the same order as ``rk4`` then ``advance`` step by step, in one compiled call
+        (``_tick_fused``): what does not change within a tick (gravity, buoyancy, density, the propeller's
+        constants, the commands, the currents at the step times) is loaded once, and no :class:`PlantState`
+        is built between steps: none of these contributors reads it in ``advance``. None when the
+        contributors are not this body's own (the plant then runs its generic loop).
         """
         if not self.fused(contributors):
             return None
         sc = self._load(env)
-        pr, fdelta, fslices = self.propeller, self._f_delta, self._f_slices
+        pr, fins = self.propeller, self.fins
         r, d = self.restoring, self.damping
-        minv, ma, packed = self.M_inv, self.m_a, self._packed
-        r_g, r_b, d_lin, d_quad, ct, cq, pos = r.r_g, r.r_b, d.d_lin, d.d_quad, pr.ct, pr.cq, pr.position
-        hinge, normal, coef = self._f_hinge, self._f_normal, self._f_coef
+        # the currents at t_k, t_k + h/2 and t_k + h, with t_k accumulated as the step loop does (t += h)
+        cur = self._cur
+        if cur.shape[0] != 2 * steps + 1:
+            cur = self._cur = np.empty((2 * steps + 1, 3))
         current = env.current_ned
-        parts = self._parts
         half = 0.5 * h
+        tk = t
+        cur[0] = current(tk)
         for k in range(steps):
-            if k:  # the actuator states advanced by the previous step (what _load reads)
-                sc[4] = pr.n_rpm * RPM_TO_RPS
-                for f, sl in fslices:
-                    fdelta[sl] = f.delta
-            x = _rk4_fused(x, h, current(t), current(t + half), current(t + h), minv, ma, packed, sc, r_g, r_b,
-                           d_lin, d_quad, ct, cq, pos, fdelta, hinge, normal, coef)
-            t += h
-            for c in parts:
-                c.advance(h, None, inputs, env)  # type: ignore[arg-type]
+            cur[2 * k + 1] = current(tk + half)
+            cur[2 * k + 2] = current(tk + h)
+            tk += h
+        prop, fstate, fcmd, flag = self._prop, self._fins, self._fin_cmd, self._fin_lag
+        prop[0] = pr.n_rpm
+        for j, f in enumerate(fins):
+            lim = f.max_deflection
+            fstate[j] = f.delta
+            fcmd[j] = min(lim, max(-lim, float(inputs.get(f.input_name, 0.0))))
+            flag[j] = _lag(f, h)
+        x = _tick_fused(x, h, steps, cur, self.M_inv, self.m_a, self._packed, sc, r.r_g, r.r_b, d.d_lin, d.d_quad,
+                        pr.ct, pr.cq, pr.position, self._f_delta, self._f_hinge, self._f_normal, self._f_coef,
+                        self._fin_of, fstate, fcmd, flag, prop, float(inputs.get(pr.input_name, 0.0)), _lag(pr, h))
+        pr.n_rpm = float(prop[0])
+        for j, f in enumerate(fins):
+            f.delta = float(fstate[j])
+            f._delta[:] = f.delta
         return x
 
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
