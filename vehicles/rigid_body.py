@@ -111,6 +111,19 @@ def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> 
 
 
 @njit(cache=True)
+def _matvec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """a @ v for the small matrices of the hub, summed left to right (no BLAS call: it costs more than the sum)."""
+    n, m = a.shape
+    out = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += a[i, j] * v[j]
+        out[i] = s
+    return out
+
+
+@njit(cache=True)
 def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
                 x: np.ndarray, r: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """x_dot from the summed generalised force (eq. 10.137 and the kinematics).
@@ -138,7 +151,7 @@ def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
     c[4] = m * rgwv[1] - iow_w[1]
     c[5] = m * rgwv[2] - iow_w[2]
     # C_A nu = [-a1 x w, -a1 x v - a2 x w] with a = M_A nu
-    a = ma @ nu_r
+    a = _matvec(ma, nu_r)
     a1w = _cross(a[0], a[1], a[2], p, q, rr)
     a1v = _cross(a[0], a[1], a[2], u, v, w)
     a2w = _cross(a[3], a[4], a[5], p, q, rr)
@@ -148,7 +161,9 @@ def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
     c[3] -= a1v[0] + a2w[0]
     c[4] -= a1v[1] + a2w[1]
     c[5] -= a1v[2] + a2w[2]
-    acc = minv @ (tau - c)
+    for i in range(6):
+        c[i] = tau[i] - c[i]
+    acc = _matvec(minv, c)
     # nu_c_dot for a current constant in NED: d/dt (R^T v_c) = -S(w) R^T v_c = v_c,b x w
     wa, wb, wc = x[10], x[11], x[12]
     vc0, vc1, vc2 = x[7] - u, x[8] - v, x[9] - w
@@ -163,7 +178,8 @@ def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
     dx[4] = 0.5 * (q0 * wa - q3 * wb + q2 * wc)
     dx[5] = 0.5 * (q3 * wa + q0 * wb - q1 * wc)
     dx[6] = 0.5 * (-q2 * wa + q1 * wb + q0 * wc)
-    dx[7:13] = acc
+    for i in range(6):
+        dx[7 + i] = acc[i]
     return dx
 
 
@@ -171,7 +187,9 @@ def _derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
 def _relative(x: np.ndarray, current_ned: np.ndarray) -> tuple:
     r = quat_to_rotation(x[3:7])
     nu_r = x[7:13].copy()
-    nu_r[0:3] -= r.T @ current_ned
+    c0, c1, c2 = current_ned[0], current_ned[1], current_ned[2]
+    for i in range(3):  # R^T v_c
+        nu_r[i] -= r[0, i] * c0 + r[1, i] * c1 + r[2, i] * c2
     return r, nu_r
 
 
@@ -179,7 +197,8 @@ def _relative(x: np.ndarray, current_ned: np.ndarray) -> tuple:
 def _normalise(x: np.ndarray) -> np.ndarray:
     y = x.copy()
     n = math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2 + y[6] ** 2)
-    y[3:7] /= n
+    for i in range(3, 7):
+        y[i] /= n
     return y
 
 

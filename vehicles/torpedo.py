@@ -154,9 +154,11 @@ def _tau_fused(r: np.ndarray, nu_r: np.ndarray, sc: np.ndarray, r_g: np.ndarray,
                f_delta: np.ndarray, f_hinge: np.ndarray, f_normal: np.ndarray, f_coef: np.ndarray) -> np.ndarray:
     # sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign): the contributors in their list order
     tau = _restoring(r, sc[1], sc[2], r_g, r_b)
-    tau += _damping(d_lin, d_quad, nu_r)
-    tau += propeller_kernel(nu_r, sc[4], sc[3], sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])
-    tau += fin_kernel(nu_r, sc[3], f_delta, f_hinge, f_normal, f_coef)
+    a = _damping(d_lin, d_quad, nu_r)
+    b = propeller_kernel(nu_r, sc[4], sc[3], sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])
+    c = fin_kernel(nu_r, sc[3], f_delta, f_hinge, f_normal, f_coef)
+    for i in range(6):  # summed in the list's order, as tau += ... does (a loop: an array expression costs more)
+        tau[i] = ((tau[i] + a[i]) + b[i]) + c[i]
     return tau
 
 
@@ -172,15 +174,27 @@ def _f_fused(x, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_po
 def _rk4_fused(x, h, c0, c1, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
                f_normal, f_coef):
     """RigidBody.rk4, term for term, with the torpedo's contributors; c0, c1, c2: currents at t, t + h/2, t + h."""
+    n = x.shape[0]
+    hh = 0.5 * h
+    y = np.empty(n)
     k1 = _f_fused(x, c0, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
                   f_coef)
-    k2 = _f_fused(x + 0.5 * h * k1, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta,
-                  f_hinge, f_normal, f_coef)
-    k3 = _f_fused(x + 0.5 * h * k2, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta,
-                  f_hinge, f_normal, f_coef)
-    k4 = _f_fused(x + h * k3, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
-                  f_normal, f_coef)
-    return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+    for i in range(n):  # x + 0.5 * h * k1, element by element (the same operations; no array expression)
+        y[i] = x[i] + hh * k1[i]
+    k2 = _f_fused(y, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+                  f_coef)
+    for i in range(n):
+        y[i] = x[i] + hh * k2[i]
+    k3 = _f_fused(y, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+                  f_coef)
+    for i in range(n):
+        y[i] = x[i] + h * k3[i]
+    k4 = _f_fused(y, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+                  f_coef)
+    h6 = h / 6.0
+    for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
+        y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
+    return _normalise(y)
 
 
 @njit(cache=True)

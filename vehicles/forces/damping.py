@@ -18,7 +18,13 @@ from ..rigid_body import Contributor, PlantState
 
 @njit(cache=True)
 def _damping(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
-    return -(d_lin @ nu_r) - d_quad * np.abs(nu_r) * nu_r
+    out = np.empty(6)
+    for i in range(6):  # -(D_l nu) - D_q |nu| nu, D_l nu summed left to right (no BLAS call)
+        s = 0.0
+        for j in range(6):
+            s += d_lin[i, j] * nu_r[j]
+        out[i] = -s - d_quad[i] * abs(nu_r[i]) * nu_r[i]
+    return out
 
 
 class Damping(Contributor):

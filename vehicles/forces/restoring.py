@@ -18,12 +18,17 @@ from ..rigid_body import Contributor, PlantState
 
 @njit(cache=True)
 def _restoring(r: np.ndarray, weight: float, buoyancy: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
-    down = r[2, :]  # NED z expressed in the body frame: R^T e_z
-    fw = weight * down
-    fb = -buoyancy * down
+    d0, d1, d2 = r[2, 0], r[2, 1], r[2, 2]  # NED z expressed in the body frame: R^T e_z
+    w0, w1, w2 = weight * d0, weight * d1, weight * d2
+    b0, b1, b2 = -buoyancy * d0, -buoyancy * d1, -buoyancy * d2
+    g0, g1, g2 = r_g[0], r_g[1], r_g[2]
+    c0, c1, c2 = r_b[0], r_b[1], r_b[2]
     out = np.empty(6)
-    out[0:3] = fw + fb
-    out[3:6] = np.cross(r_g, fw) + np.cross(r_b, fb)
+    out[0], out[1], out[2] = w0 + b0, w1 + b1, w2 + b2
+    # r_g x f_W + r_b x f_B, element by element (what np.cross computes, without its temporaries)
+    out[3] = (g1 * w2 - g2 * w1) + (c1 * b2 - c2 * b1)
+    out[4] = (g2 * w0 - g0 * w2) + (c2 * b0 - c0 * b2)
+    out[5] = (g0 * w1 - g1 * w0) + (c0 * b1 - c1 * b0)
     return out
 
 
