@@ -449,6 +449,8 @@ class Diagnostic(Agent):
             check.tick(mon.window(t0, now), heave)
             alarm.detail = {"residual_m_s": check.residual, "cusum_m": max(check.cusum.high, check.cusum.low)}
             alarm.update(now, check.condition)
+        if not self.yaw:
+            return  # no odometer reports a yaw rate: nothing to hold the gyro against
         t1 = now - p.yaw_window
         gyro = [(t, v) for t, v in self.gyro_r if t >= t1]
         for source, series in self.yaw.items():

@@ -367,6 +367,10 @@ class Limit:
         for stage in self.stages:
             stage.update(now, None)
 
+    def signature(self) -> tuple[tuple[bool, bool], ...]:
+        """(in force, present) of each stage: everything the reported level, holding and events depend on."""
+        return tuple([(s.in_force, s.present) for s in self.stages])
+
     @property
     def level(self) -> SafetyLevel:
         level: SafetyLevel = "nominal"
@@ -604,10 +608,17 @@ class SafetyEnvelope(Agent):
     # -- inputs -----------------------------------------------------------------------------------
 
     def _on_rep(self, key: str, rep: Representation) -> None:
+        limits = self.by_kind.get(rep.kind, ())
+        if not limits:
+            return
         now = self.ctx.now()
-        for limit in self.by_kind.get(rep.kind, ()):
+        before = [limit.signature() for limit in limits]
+        for limit in limits:
             limit.update(now)
-        self._publish(now, tick=False)
+        # what _publish reports (levels, events, the state) follows from the stages' in_force and present
+        # alone: when none of these limits' changed, it would publish nothing, so it is not asked
+        if any(limit.signature() != b for limit, b in zip(limits, before)):
+            self._publish(now, tick=False)
 
     def _on_leak(self, key: str, sample: LeakSample) -> None:
         self.leak_sample = sample

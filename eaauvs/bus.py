@@ -256,6 +256,13 @@ class Bus:
         self._malformed_reported: dict[str, float] = {}
         self._closed = False
 
+    def remote_pending(self) -> bool:
+        """True while a remote sample has been received on a Zenoh thread and not yet delivered on the loop."""
+        for inlet in self._inlets.values():
+            if inlet._scheduled:
+                return True
+        return False
+
     # -- publishing -------------------------------------------------------
 
     def publish(self, key: str, msg: Message) -> None:

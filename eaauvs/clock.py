@@ -21,6 +21,7 @@ import heapq
 import itertools
 import time
 from abc import ABC, abstractmethod
+from typing import Callable
 
 
 __all__ = ["Clock", "SimClock", "WallClock", "Activity", "NS_PER_S", "to_ns"]
@@ -136,6 +137,9 @@ class SimClock(Clock):
         self._seq = itertools.count()
         self._stopped = False
         self.advances = 0
+        # Whether something from outside the loop (a remote sample) is on its way in; None: not known, so
+        # the driver always gives such callbacks one pass of the loop before time moves on.
+        self.external_pending: Callable[[], bool] | None = None
 
     def now_ns(self) -> int:
         return self._now
@@ -163,13 +167,17 @@ class SimClock(Clock):
         activity = self.activity
         while not self._stopped:
             await activity.wait_idle()
-            # One pass through the loop lets callbacks scheduled from other
-            # threads (remote Zenoh samples) land before time moves on.
-            await asyncio.sleep(0)
             if self._stopped:
                 return
-            if activity.busy > 0:
-                continue
+            # Callbacks scheduled from other threads (remote Zenoh samples) land before time moves on: the
+            # driver gives them passes through the loop while any is on its way (or, not knowing, one pass).
+            pending = self.external_pending
+            if pending is None or pending():
+                await asyncio.sleep(0)
+                if self._stopped:
+                    return
+                if activity.busy > 0 or (pending is not None and pending()):
+                    continue
             while heap and heap[0][2].cancelled():
                 heapq.heappop(heap)
             if not heap:

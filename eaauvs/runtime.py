@@ -237,6 +237,7 @@ class Runtime:
         self._build_slots()
         async with asyncio.TaskGroup() as tg:
             if isinstance(self.clock, SimClock) and self._own_clock:
+                self.clock.external_pending = self.bus.remote_pending  # this bus is all that comes from outside
                 driver = tg.create_task(self.clock.drive(), name="clock")
             else:
                 driver = None
