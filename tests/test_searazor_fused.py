@@ -9,6 +9,11 @@ alike (the disturbance's noise from the same seed). After every step the
 states and every reported internal value must agree to round-off: the fused
 path evaluates the same equations with the same operations (on this machine it
 agrees to the bit; the tolerance leaves room for another BLAS).
+
+The whole tick (``SearazorBody.integrate_tick``: several steps and their
+``advance`` in one compiled call, as the plant takes it) is checked against the
+plant's step loop on the fused body, to the bit: the same kernels in the same
+order.
 """
 
 from __future__ import annotations
@@ -152,3 +157,76 @@ def test_lifting_off_the_hull_and_spinning_free_agree_step_for_step():
     assert series(composed, "attached")[-1] == 0.0 and series(composed, "attached")[0] == 1.0
     assert series(composed, "wheel_left_gap_m")[-1] > 0.005
     assert series(composed, "wheel_left_speed_rad_s")[-1] > 1.0
+
+
+# -- the whole tick (SearazorBody.integrate_tick) against the plant's step loop ----------------------------------
+
+
+def tick_and_loop(params: dict, control: Callable[[float], dict[str, float]], steps: int, ticks: int):
+    """Two fused bodies alike: one integrated a tick at a time by ``integrate_tick``, the other by the plant's
+    generic loop (``rk4``, then ``body.state`` and every contributor's ``advance``, step by step); the inputs
+    change at each tick. Yields, after every tick, both states and both bodies' contributors."""
+    built = []
+    for _ in range(2):
+        p = SearazorParams(**params)
+        env = environment()
+        body, contributors = build_searazor(p, env)
+        x = searazor_initial_state(p, env)
+        prime(body, contributors, x, control(0.0), env)
+        built.append((env, body, contributors))
+    h = SearazorParams(**params).integration_step
+    (env_a, a, parts_a), (env_b, b, parts_b) = built
+    xa = xb = searazor_initial_state(SearazorParams(**params), env_a)
+    t = 0.0
+    for _ in range(ticks):
+        inputs = control(t)
+        y = a.integrate_tick(t, xa, h, steps, inputs, env_a, parts_a, {})
+        assert y is not None
+        xa = y
+        for _ in range(steps):
+            xb = b.rk4(t, xb, h, inputs, env_b, parts_b, {})
+            t += h
+            s = b.state(t, xb, env_b, {})
+            for c in parts_b:
+                c.advance(h, s, inputs, env_b)
+        yield (env_a, xa, parts_a), (env_b, xb, parts_b)
+
+
+@pytest.mark.parametrize("steps", [1, 2, 5])
+@pytest.mark.parametrize("case", ["drive", "braked", "lift-off"])
+def test_searazor_tick_equals_the_step_loop(case: str, steps: int) -> None:
+    """SearazorBody.integrate_tick gives the step loop's state, wheel and servo states, reports and
+    disturbance draws to the bit, while climbing and turning, braked, and lifting off the hull."""
+    params, control, t_end = {"drive": ({}, drive, 3.0),
+                              "braked": ({"wheel_brake": True, "friction": 0.08}, drive, 1.5),
+                              "lift-off": ({"adhesion": 8.0, "thrust": 20.0}, lift_off, 1.0)}[case]
+    ticks = int(round(t_end / (steps * SearazorParams(**params).integration_step)))
+    seen_slip = seen_detached = False
+    for (env_a, xa, parts_a), (env_b, xb, parts_b) in tick_and_loop(params, control, steps, ticks):
+        assert np.array_equal(xa, xb)
+        reports_a, reports_b = [c.internal() for c in parts_a], [c.internal() for c in parts_b]
+        assert reports_a == reports_b
+        wa, wb = parts_a[0], parts_b[0]
+        assert np.array_equal(wa.left.ws, wb.left.ws) and np.array_equal(wa.right.ws, wb.right.ws)
+        ta, tb = parts_a[1], parts_b[1]
+        assert (ta.alpha, ta.limited, ta.cmd) == (tb.alpha, tb.limited, tb.cmd)
+        assert (env_a._noise_k, env_a._noise) == (env_b._noise_k, env_b._noise)
+        seen_slip |= reports_b[0]["wheel_left_slipping"] == 1.0
+        seen_detached |= reports_b[0]["attached"] == 0.0
+    if case == "drive":
+        assert seen_slip
+    if case == "lift-off":
+        assert seen_detached
+
+
+def test_the_whole_tick_is_taken_only_where_the_fused_step_is() -> None:
+    env = environment()
+    plain, parts = build_searazor(SearazorParams(fused=False), env)
+    x0 = searazor_initial_state(SearazorParams(), env)
+    prime(plain, parts, x0, {}, env)
+    assert plain.integrate_tick(0.0, x0, 0.002, 5, {}, env, parts, {}) is None
+    body, parts = build_searazor(SearazorParams(), env)
+    assert body.integrate_tick(0.0, x0, 0.002, 5, {}, env, parts, {}) is None  # not primed
+    prime(body, parts, x0, {}, env)
+    assert body.integrate_tick(0.0, x0, 0.002, 5, {}, env, [*parts, Contributor()], {}) is None
+    assert body.integrate_tick(0.0, x0, 0.002, 5, {}, env, parts, {}) is not None

@@ -69,8 +69,8 @@ from .environment import Environment, PlateHull
 from .forces.damping import Damping
 from .forces.disturbance import Disturbance
 from .forces.restoring import Restoring
-from .forces.vectored_thruster import VectoredThruster, _thrust
-from .forces.wheels import WORK_SIZE, MagneticWheel, WheelPair, pair_force
+from .forces.vectored_thruster import SV_ALPHA, SV_LIMITED, VectoredThruster, _thrust, servo_step
+from .forces.wheels import WORK_SIZE, MagneticWheel, WheelPair, pair_advance, pair_force
 from .sensors import Camera, CameraParams, Imu, PressureSensor, Sonar, SonarParams, WheelEncoders, power_sensors
 from .plant import ActuatorSpec, Plant, PlantParams
 from .rigid_body import ForceContributor, RigidBody, STATE_SIZE, _derivative, _normalise, _relative
@@ -227,6 +227,26 @@ def _rk4_searazor(x: np.ndarray, h: float, c0: np.ndarray, c1: np.ndarray, c2: n
     return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
 
 
+@njit(cache=True)
+def _tick_searazor(x: np.ndarray, h: float, steps: int, cur: np.ndarray, dis: np.ndarray, plate: np.ndarray,
+                   wc_l: np.ndarray, ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float,
+                   sv: np.ndarray, k: np.ndarray, weight: float, buoyancy: float, minv: np.ndarray, ma: np.ndarray,
+                   packed: np.ndarray, e: np.ndarray, e_adv: np.ndarray) -> tuple:
+    """``steps`` of :func:`_rk4_searazor`, each followed by what the contributors' ``advance`` do: the wheel
+    pair's (:func:`pair_advance`, at R of the step's end) and the thruster servo's (:func:`servo_step` on
+    ``sv``); the others keep no state. ``cur`` (3 steps x 3) and ``dis`` (3 steps): the currents and
+    disturbances at each step's t, t + h/2, t + h. Returns the state and R at the end."""
+    r = np.empty((3, 3))
+    for s in range(steps):
+        j = 3 * s
+        x = _rk4_searazor(x, h, cur[j], cur[j + 1], cur[j + 2], dis[j], dis[j + 1], dis[j + 2], plate, wc_l, ws_l,
+                          tq_l, wc_r, ws_r, tq_r, sv[SV_ALPHA], k, weight, buoyancy, minv, ma, packed, e)
+        r, _ = _relative(x, cur[j + 2])  # body.state(t + h, x): R
+        pair_advance(h, x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e_adv)
+        servo_step(sv)
+    return x, r
+
+
 class SearazorBody(RigidBody):
     """The hub with a compiled RK4 step for the contributors of :func:`build_searazor` on a plate hull."""
 
@@ -284,6 +304,42 @@ class SearazorBody(RigidBody):
                            self.wheels.wc_r, right.ws, right.torque(inputs), thrust, self._k, rest.mass * env.g,
                            rest.buoyancy(env, 0.0), env.disturbance(t), self.M_inv, self.m_a, self._packed,
                            self._work, np.empty(6))
+
+    def integrate_tick(self, t: float, x: np.ndarray, h: float, steps: int, inputs: dict[str, float],
+                       env: Environment, contributors: Sequence[ForceContributor],
+                       internal: dict[str, float]) -> np.ndarray | None:
+        """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
+
+        The same operations in the same order as :meth:`rk4` then ``advance`` step by step, in one compiled
+        call: the currents and disturbances of every stage are evaluated first, in the loop's order (the
+        disturbance's noise is drawn in order of time); the inputs are held, so the wheel torques and the
+        thruster's command are read once; no :class:`PlantState` is built between steps (the wheels and the
+        thruster read only x and R of the step's end, which the kernel computes as ``body.state`` does).
+        None when the fused step does not apply (the plant then runs its generic loop).
+        """
+        plate = self._plate(contributors, env)
+        if plate is None or steps <= 0:
+            return None
+        wheels, thruster, rest = self.wheels, self.thruster, self.restoring
+        left, right = wheels.left, wheels.right
+        times = []
+        half = 0.5 * h
+        for _ in range(steps):
+            times += (t, t + half, t + h)
+            t += h
+        current, disturbance = env.current_ned, env.disturbance
+        cur = np.array([current(s) for s in times])
+        dis = [disturbance(s) for s in times]
+        self.disturbance.last = dis[-1]  # as the composed path leaves it: the last stage's value
+        thruster.take_command(inputs)
+        sv = thruster.servo(h)
+        x, r = _tick_searazor(x, h, steps, cur, np.array(dis), plate, wheels.wc_l, left.ws, left.torque(inputs),
+                              wheels.wc_r, right.ws, right.torque(inputs), sv, self._k, rest.mass * env.g,
+                              rest.buoyancy(env, 0.0), self.M_inv, self.m_a, self._packed, self._work, wheels.work)
+        thruster.limited, thruster.alpha = float(sv[SV_LIMITED]), float(sv[SV_ALPHA])
+        wheels.seen_at(r, plate[0:3])
+        thruster.seen_at(r, x, env)
+        return x
 
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:

@@ -37,7 +37,7 @@ from numba import njit
 from ..environment import Environment, PlateHull
 from ..rigid_body import Contributor, PlantState
 
-__all__ = ["VectoredThruster", "surface_pitch"]
+__all__ = ["VectoredThruster", "surface_pitch", "servo_step"]
 
 
 def surface_pitch(r: np.ndarray, n_out: np.ndarray) -> float:
@@ -58,6 +58,27 @@ def _thrust(thrust: float, alpha: float, r_th: np.ndarray) -> np.ndarray:
     tau[2] = -thrust * math.sin(alpha)
     tau[3:6] = np.cross(r_th, tau[0:3])
     return tau
+
+
+# The servo's state and constants as one vector (see VectoredThruster.servo).
+SV_LIMITED, SV_ALPHA, SV_CMD, SV_STEP, SV_LAG, SV_HAS_LAG = range(6)
+
+
+@njit(cache=True)
+def servo_step(sv: np.ndarray) -> None:
+    """One step of :meth:`VectoredThruster.advance`'s servo on ``sv``, in place: the same operations
+    (Python's min and max written out: the first argument unless the second is strictly beyond it)."""
+    step = sv[SV_STEP]
+    d = sv[SV_CMD] - sv[SV_LIMITED]
+    lo = -step
+    m = d if d > lo else lo  # max(-step, d)
+    m = m if m < step else step  # min(step, m)
+    limited = sv[SV_LIMITED] + m
+    sv[SV_LIMITED] = limited
+    if sv[SV_HAS_LAG] > 0.0:
+        sv[SV_ALPHA] = sv[SV_ALPHA] + sv[SV_LAG] * (limited - sv[SV_ALPHA])
+    else:
+        sv[SV_ALPHA] = limited
 
 
 class VectoredThruster(Contributor):
@@ -90,24 +111,39 @@ class VectoredThruster(Contributor):
         return _thrust(self.thrust, self.alpha, self.r_th)
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
-        cmd = inputs.get(self.input, self.cmd)
-        if math.isfinite(cmd):
-            self.cmd = self._clip(cmd)
+        self.take_command(inputs)
         step = self.max_rate * dt
         self.limited += min(step, max(-step, self.cmd - self.limited))
         if self.time_constant > 0.0:
             self.alpha += (1.0 - math.exp(-dt / self.time_constant)) * (self.limited - self.alpha)
         else:
             self.alpha = self.limited
+        self.seen_at(state.R, state.x, env)
+
+    def take_command(self, inputs: dict[str, float]) -> None:
+        """The newest angle command, clipped to the range (a non-finite one leaves the last)."""
+        cmd = inputs.get(self.input, self.cmd)
+        if math.isfinite(cmd):
+            self.cmd = self._clip(cmd)
+
+    def servo(self, dt: float) -> np.ndarray:
+        """The servo as :func:`servo_steps` takes it for steps of ``dt``: (limited, alpha, cmd, rate step,
+        lag factor, 1 with the lag / 0 without); ``take_command`` first."""
+        lag = self.time_constant > 0.0
+        return np.array((self.limited, self.alpha, self.cmd, self.max_rate * dt,
+                         (1.0 - math.exp(-dt / self.time_constant)) if lag else 0.0, 1.0 if lag else 0.0))
+
+    def seen_at(self, r: np.ndarray, x: np.ndarray, env: Environment) -> None:
+        """Keep the attitude of the last step (R, and the hull's normal at the position) for ``theta``."""
         hull = env.hull
         if hull is not None:  # theta is computed when reported
             cached = self._normal_of
             if cached is not None and cached[0] is hull:  # a plate: one normal everywhere
                 n_out = cached[1]
             else:
-                n_out = np.asarray(hull.normal(state.x[0:3]), dtype=float)
+                n_out = np.asarray(hull.normal(x[0:3]), dtype=float)
                 self._normal_of = (hull, n_out) if type(hull) is PlateHull else None
-            self._theta_at = (state.R, n_out)
+            self._theta_at = (r, n_out)
 
     @property
     def theta(self) -> float:

@@ -679,6 +679,11 @@ class WheelPair(Contributor):
         if hull is not None:  # the heading is computed when reported
             self._heading_at = (state.R, np.asarray(hull.normal(state.x[0:3]), dtype=float))
 
+    def seen_at(self, r: np.ndarray, n_out: np.ndarray) -> None:
+        """Keep the attitude of the last step (R, the hull's outward normal) for ``heading``: what
+        ``advance`` keeps, for a whole tick advanced by :func:`pair_advance` in a compiled loop."""
+        self._heading_at = (r, n_out)
+
     @property
     def heading(self) -> float:
         """The rolling direction on the hull at the last ``advance`` (:func:`surface_heading`)."""
