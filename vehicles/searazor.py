@@ -50,9 +50,16 @@ the disturbance, summed in the contributors' order, then the hub's
 (``pair_advance``). Any other contributor list or hull, or ``fused=False``,
 takes the composed path (the hub's loop over the contributors), which
 ``tests/test_searazor_fused.py`` checks it against, step for step (they agree
-to the bit). numba caches each module's kernels under that module's own file
-stamp: after changing a kernel in ``forces/wheels.py`` or ``rigid_body.py``,
-touch this file too (or clear ``__pycache__``), as for the torpedo.
+to the bit: the small products are summed left to right on both paths, never
+by a BLAS call). The plant takes a whole tick of such steps, each followed by
+the wheels' and the thruster's ``advance``, in one compiled call
+(:meth:`SearazorBody.integrate_tick`, the same arithmetic as its step loop).
+
+numba caches each module's kernels under a hash of that module's own source:
+the kernels here inline those of ``forces/wheels.py``,
+``forces/vectored_thruster.py`` and ``rigid_body.py``, so after changing one of
+them clear ``vehicles/__pycache__`` (touching this file is not enough: the
+hash is of the content), as for the torpedo.
 """
 
 from __future__ import annotations
@@ -216,15 +223,27 @@ def _rk4_searazor(x: np.ndarray, h: float, c0: np.ndarray, c1: np.ndarray, c2: n
     thrust[3] = r1 * thrust[2] - r2 * thrust[1]
     thrust[4] = r2 * thrust[0] - r0 * thrust[2]
     thrust[5] = r0 * thrust[1] - r1 * thrust[0]
+    n = x.shape[0]
+    hh = 0.5 * h
+    y = np.empty(n)
     k1 = _f_searazor(x, c0, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d0, minv, ma,
                      packed, e, tau)
-    k2 = _f_searazor(x + 0.5 * h * k1, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy,
-                     d1, minv, ma, packed, e, tau)
-    k3 = _f_searazor(x + 0.5 * h * k2, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy,
-                     d1, minv, ma, packed, e, tau)
-    k4 = _f_searazor(x + h * k3, c2, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d2,
-                     minv, ma, packed, e, tau)
-    return _normalise(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+    for i in range(n):  # x + 0.5 * h * k1, element by element (the same operations, no array temporaries)
+        y[i] = x[i] + hh * k1[i]
+    k2 = _f_searazor(y, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d1, minv, ma,
+                     packed, e, tau)
+    for i in range(n):
+        y[i] = x[i] + hh * k2[i]
+    k3 = _f_searazor(y, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d1, minv, ma,
+                     packed, e, tau)
+    for i in range(n):
+        y[i] = x[i] + h * k3[i]
+    k4 = _f_searazor(y, c2, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d2, minv, ma,
+                     packed, e, tau)
+    h6 = h / 6.0
+    for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
+        y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
+    return _normalise(y)
 
 
 @njit(cache=True)
@@ -234,11 +253,12 @@ def _tick_searazor(x: np.ndarray, h: float, steps: int, cur: np.ndarray, dis: np
                    packed: np.ndarray, e: np.ndarray, e_adv: np.ndarray) -> tuple:
     """``steps`` of :func:`_rk4_searazor`, each followed by what the contributors' ``advance`` do: the wheel
     pair's (:func:`pair_advance`, at R of the step's end) and the thruster servo's (:func:`servo_step` on
-    ``sv``); the others keep no state. ``cur`` (3 steps x 3) and ``dis`` (3 steps): the currents and
-    disturbances at each step's t, t + h/2, t + h. Returns the state and R at the end."""
+    ``sv``); the others keep no state. ``cur`` (2 steps + 1 rows of 3) and ``dis`` (2 steps + 1): the
+    currents and disturbances at t_0, t_0 + h/2, t_1, ..., t_steps (a step's end is the next one's start).
+    Returns the state and R at the end."""
     r = np.empty((3, 3))
     for s in range(steps):
-        j = 3 * s
+        j = 2 * s
         x = _rk4_searazor(x, h, cur[j], cur[j + 1], cur[j + 2], dis[j], dis[j + 1], dis[j + 2], plate, wc_l, ws_l,
                           tq_l, wc_r, ws_r, tq_r, sv[SV_ALPHA], k, weight, buoyancy, minv, ma, packed, e)
         r, _ = _relative(x, cur[j + 2])  # body.state(t + h, x): R
@@ -312,7 +332,8 @@ class SearazorBody(RigidBody):
 
         The same operations in the same order as :meth:`rk4` then ``advance`` step by step, in one compiled
         call: the currents and disturbances of every stage are evaluated first, in the loop's order (the
-        disturbance's noise is drawn in order of time); the inputs are held, so the wheel torques and the
+        disturbance's noise is drawn in order of time, and a step's end is the next one's start, with the
+        same value at the same time); the inputs are held, so the wheel torques and the
         thruster's command are read once; no :class:`PlantState` is built between steps (the wheels and the
         thruster read only x and R of the step's end, which the kernel computes as ``body.state`` does).
         None when the fused step does not apply (the plant then runs its generic loop).
@@ -322,11 +343,12 @@ class SearazorBody(RigidBody):
             return None
         wheels, thruster, rest = self.wheels, self.thruster, self.restoring
         left, right = wheels.left, wheels.right
-        times = []
+        times = [t]
         half = 0.5 * h
-        for _ in range(steps):
-            times += (t, t + half, t + h)
+        for _ in range(steps):  # t, t + h/2, then t + h, as rk4 takes them, and t += h as the loop does
+            times.append(t + half)
             t += h
+            times.append(t)
         current, disturbance = env.current_ned, env.disturbance
         cur = np.array([current(s) for s in times])
         dis = [disturbance(s) for s in times]

@@ -91,10 +91,31 @@ WORK_SIZE = 32
 
 
 @njit(cache=True)
+def _mv(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """r @ v for a 3x3 r, each row summed left to right (no BLAS call: it costs more than the sum, and its
+    kernel's fused multiply-adds would differ from the scalar code of the fused path)."""
+    out = np.empty(3)
+    v0, v1, v2 = v[0], v[1], v[2]
+    for i in range(3):
+        out[i] = r[i, 0] * v0 + r[i, 1] * v1 + r[i, 2] * v2
+    return out
+
+
+@njit(cache=True)
+def _mtv(r: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """r.T @ v for a 3x3 r, summed left to right (see :func:`_mv`)."""
+    out = np.empty(3)
+    v0, v1, v2 = v[0], v[1], v[2]
+    for i in range(3):
+        out[i] = r[0, i] * v0 + r[1, i] * v1 + r[2, i] * v2
+    return out
+
+
+@njit(cache=True)
 def _geometry(p: np.ndarray, r: np.ndarray, nu: np.ndarray, r_w: np.ndarray, n_out: np.ndarray,
               radius: float) -> tuple:
     """Contact point (body and NED), inward normal, rolling and lateral directions, contact velocity."""
-    n_in = -(r.T @ n_out)
+    n_in = -_mtv(r, n_out)
     a, c = n_in[0], n_in[2]
     h = math.sqrt(a * a + c * c)  # |n_in projected on the wheel plane|
     if h < 1e-9:  # hull normal along the axle: no meaningful contact, keep the body-z point
@@ -106,7 +127,7 @@ def _geometry(p: np.ndarray, r: np.ndarray, nu: np.ndarray, r_w: np.ndarray, n_o
     r_c = r_w + radius * d
     lat = np.cross(n_in, t)
     v_c = nu[0:3] + np.cross(nu[3:6], r_c)
-    p_c = p + r @ r_c
+    p_c = p + _mv(r, r_c)
     return r_c, p_c, n_in, t, lat, v_c
 
 
@@ -132,7 +153,7 @@ def _wheel(p: np.ndarray, r: np.ndarray, r_c: np.ndarray, n_in: np.ndarray, t: n
         n_force = max(0.0, k_n * delta + c_n * rate)
         f_m = f_adh
         cap = mu * n_force
-        moved = p + r @ r_cp0 - p_cp0  # NED motion of the step's contact point
+        moved = p + _mv(r, r_cp0) - p_cp0  # NED motion of the step's contact point
         s_y = s_y0 + moved[0] * l0[0] + moved[1] * l0[1] + moved[2] * l0[2]
         v_y = v_c[0] * lat[0] + v_c[1] * lat[1] + v_c[2] * lat[2]
         f_y = -(k_t * s_y + c_t * v_y)
@@ -175,8 +196,10 @@ def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws
     r_c, p_c, the rolling and lateral directions in the body frame, s_y, s_x) with the same operations in
     the same order, so the result is the composed path's to the bit."""
     n_out = plate[0:3]
-    r_n = r.T @ n_out
-    a, b, c = -r_n[0], -r_n[1], -r_n[2]  # n_in = -(R^T n_out)
+    n0, n1, n2 = plate[0], plate[1], plate[2]
+    a = -(r[0, 0] * n0 + r[1, 0] * n1 + r[2, 0] * n2)  # n_in = -(R^T n_out), as _mtv sums it
+    b = -(r[0, 1] * n0 + r[1, 1] * n1 + r[2, 1] * n2)
+    c = -(r[0, 2] * n0 + r[1, 2] * n1 + r[2, 2] * n2)
     h = math.sqrt(a * a + c * c)
     if h < 1e-9:
         d0, d2 = 0.0, 1.0
@@ -196,19 +219,23 @@ def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws
     vc0 = u + (q * rc2 - rr * rc1)
     vc1 = v + (rr * rc0 - p * rc2)
     vc2 = w + (p * rc1 - q * rc0)
-    r_c = e[_E_RC:_E_RC + 3]
-    r_c[0], r_c[1], r_c[2] = rc0, rc1, rc2
-    r_rc = r @ r_c
-    pc0, pc1, pc2 = x[0] + r_rc[0], x[1] + r_rc[1], x[2] + r_rc[2]
+    e[_E_RC], e[_E_RC + 1], e[_E_RC + 2] = rc0, rc1, rc2
+    rr0 = r[0, 0] * rc0 + r[0, 1] * rc1 + r[0, 2] * rc2  # R r_c (_mv)
+    rr1 = r[1, 0] * rc0 + r[1, 1] * rc1 + r[1, 2] * rc2
+    rr2 = r[2, 0] * rc0 + r[2, 1] * rc1 + r[2, 2] * rc2
+    pc0, pc1, pc2 = x[0] + rr0, x[1] + rr1, x[2] + rr2
     e[_E_PC], e[_E_PC + 1], e[_E_PC + 2] = pc0, pc1, pc2
     gap = e[_E_V:_E_V + 3]
     gap[0], gap[1], gap[2] = pc0 - plate[3], pc1 - plate[4], pc2 - plate[5]
     distance = np.dot(n_out, gap)  # PlateHull.distance
-    if ws[WS_PRIMED] > 0.0:
-        r_a = r @ ws[WS_RCP0:WS_RCP0 + 3]
+    if ws[WS_PRIMED] > 0.0:  # R r_cp0 (_mv)
+        a0, a1, a2 = ws[WS_RCP0], ws[WS_RCP0 + 1], ws[WS_RCP0 + 2]
+        ra0 = r[0, 0] * a0 + r[0, 1] * a1 + r[0, 2] * a2
+        ra1 = r[1, 0] * a0 + r[1, 1] * a1 + r[1, 2] * a2
+        ra2 = r[2, 0] * a0 + r[2, 1] * a1 + r[2, 2] * a2
         q0, q1, q2 = ws[WS_PCP0], ws[WS_PCP0 + 1], ws[WS_PCP0 + 2]
     else:  # not primed: the anchors are the contact point itself
-        r_a = r_rc
+        ra0, ra1, ra2 = rr0, rr1, rr2
         q0, q1, q2 = pc0, pc1, pc2
     # _wheel
     delta = -distance
@@ -224,9 +251,9 @@ def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws
         n_force = max(0.0, wc[WC_KN] * delta + wc[WC_CN] * rate)
         f_m = wc[WC_ADH]
         cap = wc[WC_MU] * n_force
-        m0 = x[0] + r_a[0] - q0
-        m1 = x[1] + r_a[1] - q1
-        m2 = x[2] + r_a[2] - q2
+        m0 = x[0] + ra0 - q0
+        m1 = x[1] + ra1 - q1
+        m2 = x[2] + ra2 - q2
         s_y = ws[WS_SY] + m0 * ws[WS_L0] + m1 * ws[WS_L0 + 1] + m2 * ws[WS_L0 + 2]
         v_y = vc0 * l0 + vc1 * l1 + vc2 * l2
         k_t, c_t = wc[WC_KT], wc[WC_CT]
@@ -345,13 +372,13 @@ def _advance_wheel(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, w
     else:
         ws[WS_SX] = 0.0
         ws[WS_SY] = 0.0
-    t_ned = r @ e[_E_T:_E_T + 3]
-    l_ned = r @ e[_E_L:_E_L + 3]
+    t0, t2 = e[_E_T], e[_E_T + 2]  # R t and R lat (_mv; t1 = 0 is summed too, as _mv does)
+    l0, l1, l2 = e[_E_L], e[_E_L + 1], e[_E_L + 2]
     for i in range(3):
         ws[WS_RCP0 + i] = e[_E_RC + i]
         ws[WS_PCP0 + i] = e[_E_PC + i]
-        ws[WS_T0 + i] = t_ned[i]
-        ws[WS_L0 + i] = l_ned[i]
+        ws[WS_T0 + i] = r[i, 0] * t0 + r[i, 1] * 0.0 + r[i, 2] * t2
+        ws[WS_L0 + i] = r[i, 0] * l0 + r[i, 1] * l1 + r[i, 2] * l2
     for i in range(_DIAG):
         ws[WS_DIAG + i] = e[_E_DIAG + i]
     for i in range(6):
@@ -524,7 +551,7 @@ class MagneticWheel(Contributor):
             p, state.R, r_c, n_in, t, lat, v_c, distance, self.radius, self.k_n, self.c_n, self.adhesion,
             self.gap_length, self.mu, self.k_t, self.c_t, self.brake, self.slipping, self.slip_sign,
             self.torque(inputs), self.b, self.s_y, self.s_x, r_cp0, p_cp0, self.l0, self.t0)
-        return tau, s_y, s_x, diag, r_c, p_c, state.R @ t, state.R @ lat
+        return tau, s_y, s_x, diag, r_c, p_c, _mv(state.R, t), _mv(state.R, lat)
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         return self._evaluate(state, inputs, env)[0]
