@@ -13,13 +13,15 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Awaitable, ClassVar, Literal, TypeVar
+import asyncio
+from typing import TYPE_CHECKING, Any, Awaitable, Callable, ClassVar, Literal, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, JsonValue
 
 from .clock import Clock
 from .keys import check_name
+from .mailbox import Mailbox
 from .messages import AcquisitionContext, Event, Message, Representation, Severity
 
 if TYPE_CHECKING:
@@ -82,6 +84,8 @@ class AgentContext:
         self.stats = stats
         self.log = logging.getLogger(f"eaauvs.agent.{name}")
         self._subs: list["Subscription[Any]"] = []
+        self._handled: list[tuple["Subscription[Any]", Callable[[Any], None]]] = []
+        self._failures: Mailbox[BaseException] | None = None  # a handler's exception, for serve() to raise
         self._seq = 0
         self.registry: Any = None  # the runtime's plug-in registry (the decision agent builds behaviours from it)
         #: survives the agent's restarts (the context is the slot's, not the instance's): what a restarted
@@ -102,6 +106,52 @@ class AgentContext:
         sub = self.bus.subscribe(f"{self.root}/{suffix}", model, owner=self.name, **options)
         self._subs.append(sub)
         return sub
+
+    def handle(self, suffix: str, model: type[M], handler: Callable[[M], None], **options: Any) -> "Subscription[M]":
+        """Call ``handler(message)`` for each ``model`` message on ``suffix``, as this agent's work.
+
+        An agent that handles its messages this way runs :meth:`serve` (``PerceptionAgent`` does). On the
+        simulated clock the bus calls the handler within the publisher's call, at the same instant and in
+        the same order as a mailbox would deliver it, but without waking a task per message; on the wall
+        clock the agent's own task calls it from the subscription's mailbox, so its cost stays its own and a
+        slow handler drops the oldest samples rather than delaying the publisher. Either way, an exception
+        in the handler ends :meth:`serve` with it, as if raised from ``run()``: the runtime's crash policy
+        applies, and nothing more is handled until the agent restarts.
+        """
+        if not self.clock.simulated:
+            sub = self.subscribe(suffix, model, **options)
+            self._handled.append((sub, handler))
+            return sub
+        if self._failures is None:
+            self._failures = Mailbox(self.clock.activity, 1, lossless=True)
+        failures = self._failures
+
+        def call(_key: str, msg: M) -> None:
+            if len(failures):
+                return  # the agent has failed: it handles nothing until restarted
+            try:
+                handler(msg)
+            except Exception as exc:  # the agent's crash, not the publisher's
+                failures.put(exc)
+
+        return self.subscribe(suffix, model, callback=call, **options)
+
+    async def serve(self) -> None:
+        """Until cancelled: run the handlers given to :meth:`handle`; raise the first exception one raises."""
+        if self.clock.simulated:
+            if self._failures is None:
+                self._failures = Mailbox(self.clock.activity, 1, lossless=True)
+            raise await self._failures.get()
+        async def pump(sub: "Subscription[Any]", handler: Callable[[Any], None]) -> None:
+            async for _key, msg in sub:
+                handler(msg)
+        if len(self._handled) == 1:
+            await pump(*self._handled[0])
+            return
+        async with asyncio.TaskGroup() as tg:
+            for sub, handler in self._handled:
+                tg.create_task(pump(sub, handler))
+        await asyncio.Event().wait()  # no handler at all: wait to be cancelled
 
     def event(self, kind: str, text: str, severity: Severity = "info", **data: JsonValue) -> None:
         """Publish an event on ``event/<first part of kind>``."""
@@ -133,6 +183,8 @@ class AgentContext:
         for sub in self._subs:
             sub.close()
         self._subs.clear()
+        self._handled.clear()
+        self._failures = None  # a restarted agent starts without its predecessor's failure
 
 
 class Agent:

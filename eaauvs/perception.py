@@ -57,9 +57,13 @@ class PerceptionAgent(Agent):
         self._last_report = ctx.now()
         self._last_warning = -math.inf
         self.control = ctx.subscribe(f"control/{ctx.name}", Control, callback=self._on_control)
-        self.samples = (ctx.subscribe(f"sensor/{self.sensor}", self.sample_model)
+        self.samples = (self.sample_subscription(f"sensor/{self.sensor}", self.sample_model)
                         if self.sensor and self.sample_model is not None else None)
         await self.prepare()
+
+    def sample_subscription(self, suffix: str, model: type[Message]) -> Any:
+        """The samples on ``suffix``, each to :meth:`process` (see :meth:`AgentContext.handle`)."""
+        return self.ctx.handle(suffix, model, self.process)
 
     async def prepare(self) -> None:
         """Subclass hook for extra setup."""
@@ -74,8 +78,7 @@ class PerceptionAgent(Agent):
 
     async def run(self) -> None:
         assert self.samples is not None, f"{type(self).__name__} names no sensor; override run()"
-        async for _key, sample in self.samples:
-            self.process(sample)
+        await self.ctx.serve()
 
     def process(self, sample: Any) -> None:
         """Time one sample through :meth:`on_sample`, if active; report periodically."""

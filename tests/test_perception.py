@@ -332,9 +332,10 @@ def test_altitude_tracks_the_bottom_and_counts_dropouts(torpedo_turn):
     errors = [r["value"]["altitude"] - (25.0 - t["eta"][2]) for r, t in run.at_truth(reps)]
     assert len(errors) > 400
     assert rms(errors) < 0.12 and abs(float(np.mean(errors))) < 0.02  # 0.5 % of 15 m is 0.075 m
-    pings = [s for s in run.messages["sensor/sonar"] if s["t"] < 60.0]  # the last one ends the mission
+    pings = [s for s in run.messages["sensor/sonar"] if s["t"] < 60.0]
     echoes = [s for s in pings if s["range"] is not None]
-    assert len(reps) == len(echoes) < len(pings)  # a dropout publishes nothing
+    before_end = [r for r in reps if r["context"]["stamp"] < 60.0]  # the ping at the end instant may count too
+    assert len(before_end) == len(echoes) < len(pings)  # a dropout publishes nothing
     assert not any(30.0 <= t < 32.0 for t in stamps(reps))
     first_after = next(r for r in reps if r["context"]["stamp"] >= 32.0)
     # c_gap = exp(-(2 s - 0.1 s) / 1 s) and 20 of 50 pings lost in the window
@@ -358,8 +359,8 @@ def test_altitude_confidence_falls_towards_the_end_of_the_sonar_range(torpedo_di
 
 def test_dvl_velocity_is_invalid_above_its_range_and_valid_below(torpedo_dive):
     run = torpedo_dive
-    reps = run.reps("velocity", "velocity-from-dvl")
-    samples = [s for s in run.messages["sensor/dvl"] if s["t"] < 50.0]
+    reps = [r for r in run.reps("velocity", "velocity-from-dvl") if r["context"]["stamp"] < 50.0]
+    samples = [s for s in run.messages["sensor/dvl"] if s["t"] < 50.0]  # the sample at the end may count too
     assert len(reps) == len(samples)  # one representation per sample, locked or not
     for rep, sample in zip(reps, samples):
         assert rep["valid"] == sample["bottom_lock"]
@@ -382,7 +383,8 @@ def test_dvl_velocity_is_invalid_above_its_range_and_valid_below(torpedo_dive):
 
 def test_dvl_without_bottom_is_invalid_on_every_sample(torpedo_deep_water):
     reps = torpedo_deep_water.reps("velocity", "velocity-from-dvl")
-    assert len(reps) == len([s for s in torpedo_deep_water.messages["sensor/dvl"] if s["t"] < 60.0]) > 250
+    samples = torpedo_deep_water.messages["sensor/dvl"]
+    assert len([r for r in reps if r["context"]["stamp"] < 60.0]) == len([s for s in samples if s["t"] < 60.0]) > 250
     assert all(not r["valid"] and r["reason"] == "no bottom lock" for r in reps)
 
 

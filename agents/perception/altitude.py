@@ -80,7 +80,7 @@ class AltitudeFromSonar(PerceptionAgent):
     async def prepare(self) -> None:
         p: AltitudeParams = self.params  # type: ignore[assignment]
         self.kinds = (p.kind,)  # this instance produces one of the two
-        self.samples = self.ctx.subscribe(f"sensor/{p.sensor}", SonarSample)
+        self.samples = self.sample_subscription(f"sensor/{p.sensor}", SonarSample)
         self.pings: deque[tuple[float, bool]] = deque()  # (t, echo) over the window
         self.dropouts = 0
         self.t_echo: float | None = None

@@ -68,7 +68,7 @@ class AttitudeFromImu(Agent):
     loop = "event"
 
     async def setup(self) -> None:
-        self.sub = self.ctx.subscribe("sensor/imu", ImuSample)
+        self.sub = self.ctx.handle("sensor/imu", ImuSample, self._on_imu)
         # (t, unwrapped Euler angles, integral of the gyro's Euler rates), oldest first
         self.history: deque[tuple[float, Vec3, Vec3]] = deque()
         self.last: tuple[float, Vec3, Vec3] | None = None  # t, raw angles, gyro Euler rates
@@ -108,12 +108,14 @@ class AttitudeFromImu(Agent):
         return singular / (1.0 + mismatch / p.consistency)
 
     async def run(self) -> None:
-        async for _key, sample in self.sub:
-            confidence = self._confidence(sample)
-            if confidence is None:
-                continue
-            phi, theta, psi = sample.attitude
-            p_rate, q_rate, r_rate = sample.angular_rate
-            self.ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi,
-                                            "p": p_rate, "q": q_rate, "r": r_rate}, confidence,
-                               AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))
+        await self.ctx.serve()
+
+    def _on_imu(self, sample: ImuSample) -> None:
+        confidence = self._confidence(sample)
+        if confidence is None:
+            return
+        phi, theta, psi = sample.attitude
+        p_rate, q_rate, r_rate = sample.angular_rate
+        self.ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi,
+                                        "p": p_rate, "q": q_rate, "r": r_rate}, confidence,
+                           AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))

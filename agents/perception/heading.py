@@ -22,18 +22,21 @@ class HeadingFromImu(Agent):
     loop = "event"
 
     async def setup(self) -> None:
-        self.sub = self.ctx.subscribe("sensor/imu", ImuSample)
+        self.sub = self.ctx.handle("sensor/imu", ImuSample, self._on_imu)
+        self.last: tuple[float, float] | None = None  # (t, psi) of the previous sample
 
     async def run(self) -> None:
+        await self.ctx.serve()
+
+    def _on_imu(self, sample: ImuSample) -> None:
         p: HeadingParams = self.params  # type: ignore[assignment]
-        last: tuple[float, float] | None = None
-        async for _key, sample in self.sub:
-            phi, theta, psi = sample.attitude
-            confidence = 1.0
-            if last is not None and sample.t > last[0]:
-                rate = math.remainder(psi - last[1], math.tau) / (sample.t - last[0])
-                mismatch = abs(rate - sample.angular_rate[2])
-                confidence = max(0.0, min(1.0, 1.5 - abs(rate) / p.max_turn_rate)) / (1.0 + mismatch / p.consistency)
-            last = (sample.t, psi)
-            self.ctx.represent("heading", {"heading": psi}, confidence,
-                               AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))
+        last = self.last
+        phi, theta, psi = sample.attitude
+        confidence = 1.0
+        if last is not None and sample.t > last[0]:
+            rate = math.remainder(psi - last[1], math.tau) / (sample.t - last[0])
+            mismatch = abs(rate - sample.angular_rate[2])
+            confidence = max(0.0, min(1.0, 1.5 - abs(rate) / p.max_turn_rate)) / (1.0 + mismatch / p.consistency)
+        self.last = (sample.t, psi)
+        self.ctx.represent("heading", {"heading": psi}, confidence,
+                           AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))

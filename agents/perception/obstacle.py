@@ -110,7 +110,7 @@ class ObstacleFromSonar(PerceptionAgent):
 
     async def prepare(self) -> None:
         p: ObstacleParams = self.params  # type: ignore[assignment]
-        self.samples = self.ctx.subscribe(f"sensor/{p.sensor}", SonarSample)
+        self.samples = self.sample_subscription(f"sensor/{p.sensor}", SonarSample)
         self.pings: deque[tuple[float, float | None]] = deque()  # (t, range or None) over the windows
         self.t_prev: float | None = None
         self.period: float | None = None
