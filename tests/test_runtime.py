@@ -89,15 +89,36 @@ class Listener(Agent):
             Listener.got.append(msg.n)
 
 
+class Handler(Agent):
+    """Event-driven through ctx.handle: logs each Counter on bench/x with the time; raises on n == crash_on."""
+
+    Params = CrashParams
+    loop = "event"
+    got: ClassVar[list[tuple[int, float]]] = []
+
+    async def setup(self) -> None:
+        self.ctx.handle("bench/x", Counter, self._on_counter)
+
+    def _on_counter(self, msg: Counter) -> None:
+        Handler.got.append((msg.n, self.ctx.now()))
+        if msg.n == int(self.params.crash_at) and CRASHES.get(self.ctx.name, 0) < self.params.crashes:  # type: ignore[attr-defined]
+            CRASHES[self.ctx.name] = CRASHES.get(self.ctx.name, 0) + 1
+            raise ZeroDivisionError("boom in a handler")
+
+    async def run(self) -> None:
+        await self.ctx.serve()
+
+
 @pytest.fixture
 def reg() -> Registry:
     r = Registry.from_entry_points()
     for name, cls in [("recorder", Recorder), ("crasher", Crasher), ("slow", SlowStep), ("catchup", CatchUp),
-                      ("listener", Listener)]:
+                      ("listener", Listener), ("handler", Handler)]:
         r.register("agents", name, cls)
     LOG.clear()
     CRASHES.clear()
     Listener.got = []
+    Handler.got = []
     return r
 
 
@@ -176,6 +197,34 @@ def test_event_driven_agent_receives_in_order(reg):
     _, result = run(m, reg)
     assert result.status == "succeeded"
     assert Listener.got == list(range(len(Listener.got))) and len(Listener.got) >= 50
+
+
+def test_handled_messages_arrive_at_their_instant_and_a_handler_crash_restarts_the_agent(reg):
+    """ctx.handle on the simulated clock: each message handled at the instant it was published, in order; an
+    exception in the handler is the agent's crash (restart with backoff), never the publisher's."""
+    m = mission([{"type": "counter", "name": "p", "params": {"publish": "x"}},
+                 {"type": "handler", "name": "h", "params": {"crash_at": 5, "crashes": 1}}], until=1.0)
+    _, result = run(m, reg)
+    assert result.status == "succeeded"
+    h = next(a for a in result.agents if a.name == "h")
+    p = next(a for a in result.agents if a.name == "p")
+    assert h.restarts == 1 and "ZeroDivisionError: boom in a handler" in h.error
+    assert p.restarts == 0 and p.state == "stopped"  # the publisher never saw the exception
+    ns = [n for n, _ in Handler.got]
+    assert ns[:6] == list(range(6))  # up to the crash, every message, in order
+    assert ns == sorted(ns) and len(set(ns)) == len(ns)  # after the restart: in order, none twice
+    assert ns[6] > 5  # messages published while the agent was down are not handled late
+    period = 1.0 / 50.0  # the counter's default rate
+    assert all(t == pytest.approx(n * period) for n, t in Handler.got)  # handled at the publishing instant
+
+
+def test_handled_messages_on_the_wall_clock_go_through_the_agents_own_task(reg):
+    m = mission([{"type": "counter", "name": "p", "params": {"publish": "x"}},
+                 {"type": "handler", "name": "h", "params": {"crash_at": 10**9}}], until=0.5)
+    _, result = run(m, reg, realtime=True)
+    assert result.status == "succeeded"
+    ns = [n for n, _ in Handler.got]
+    assert len(ns) >= 10 and ns == list(range(len(ns)))
 
 
 def test_stop_request_ends_at_once_with_safe_state(reg):
