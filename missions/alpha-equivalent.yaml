@@ -9,7 +9,9 @@
 # the same path takes about 2.5 times as long in simulated time. The plant ticks at 20 Hz with one 50 ms
 # RK4 step per tick (8.2 cm and 0.28 deg off the 5 ms trajectory after a 10 deg rudder step over 60 s:
 # tests/test_performance_invariants.py), the IMU at 20 Hz, the DVL and the pressure sensor at 5 Hz
-# (MOOS's uSimMarine publishes NAV_* at its AppTick); the navigation filter dead-reckons on them.
+# and the navigation filter at 5 Hz on them: MOOS's uSimMarine publishes NAV_* at its AppTick of 4 Hz, and
+# only the 4 Hz helm reads the position (the autopilot's depth, heading and speed come from the pressure
+# sensor, the IMU and the DVL).
 # Capture radius 5 m, as alpha's 'capture_radius = 5' (its slip radius 15 m is our along-track rule).
 name: alpha-equivalent
 description: MOOS-IvP's s1_alpha waypoint survey on the torpedo, helm at 4 Hz, control at 20 Hz.
@@ -34,6 +36,7 @@ agents:
   - type: attitude-from-imu
   - type: velocity-from-dvl
   - type: navigation
+    rate_hz: 5
   - type: torpedo-autopilot
 plan:
   tasks:
