@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, JsonValue
 from .clock import Clock
 from .keys import check_name
 from .mailbox import Mailbox
-from .messages import AcquisitionContext, Event, Message, Representation, Severity
+from .messages import AcquisitionContext, Event, Message, Representation, Severity, make_representation
 
 if TYPE_CHECKING:
     from .bus import Bus, Subscription
@@ -170,11 +170,8 @@ class AgentContext:
     ) -> Representation:
         """Publish a representation on ``rep/<kind>/<this agent>`` and return it."""
         now = self.clock.now()
-        rep = Representation(
-            kind=kind, source=self.name, stamp=now, seq=self._seq, value=value,
-            confidence=confidence, context=context or AcquisitionContext(stamp=now),
-            valid=valid, reason=reason,
-        )
+        rep = make_representation(kind, self.name, now, self._seq, value, confidence,
+                                  context or AcquisitionContext(stamp=now), valid, reason)
         self._seq += 1
         self.bus.publish(f"{self.root}/rep/{kind}/{self.name}", rep)
         return rep

@@ -24,6 +24,7 @@ __all__ = [
     "SEVERITY_ORDER",
     "AcquisitionContext",
     "Representation",
+    "make_representation",
     "Validity",
     "Health",
     "ActuatorCommand",
@@ -102,6 +103,45 @@ class Representation(Message):
     context: AcquisitionContext
     valid: bool = True
     reason: str = ""
+
+
+_REPRESENTATION_FIELDS = frozenset(("kind", "source", "stamp", "seq", "value", "confidence", "context", "valid",
+                                    "reason"))
+
+
+def make_representation(kind: str, source: str, stamp: float, seq: int, value: dict[str, Any], confidence: float,
+                        context: AcquisitionContext, valid: bool = True, reason: str = "") -> Representation:
+    """``Representation(...)``, with the same checks for the common case done here, faster than pydantic.
+
+    When every argument is of the plain type its field declares (a finite float stamp and confidence in
+    [0, 1], a non-negative int seq, non-empty str kind and source, an AcquisitionContext, a dict of str to
+    finite floats, ints, strs, bools or None) the model is built from a copy of them without pydantic's
+    validation pass, which would accept and keep them exactly as they are. Anything else (a NaN, a numpy
+    float, a nested value, an out-of-range confidence) goes through pydantic, which converts it or raises
+    its usual ValidationError. ``tests/test_messages.py`` holds both paths to the same results.
+    """
+    plain = (type(kind) is str and kind and type(source) is str and source and type(stamp) is float
+             and stamp - stamp == 0.0 and type(seq) is int and seq >= 0 and type(confidence) is float
+             and 0.0 <= confidence <= 1.0 and type(context) is AcquisitionContext and type(valid) is bool
+             and type(reason) is str and type(value) is dict)
+    if plain:
+        for k, v in value.items():  # x - x == 0 exactly when x is finite
+            t = type(v)
+            if type(k) is not str or not ((t is float and v - v == 0.0) or t is int or t is str or t is bool
+                                          or v is None):
+                plain = False
+                break
+    if plain:
+        rep = Representation.__new__(Representation)
+        object.__setattr__(rep, "__dict__", {"kind": kind, "source": source, "stamp": stamp, "seq": seq,
+                                             "value": dict(value), "confidence": confidence, "context": context,
+                                             "valid": valid, "reason": reason})
+        object.__setattr__(rep, "__pydantic_fields_set__", set(_REPRESENTATION_FIELDS))
+        object.__setattr__(rep, "__pydantic_extra__", None)
+        object.__setattr__(rep, "__pydantic_private__", None)
+        return rep
+    return Representation(kind=kind, source=source, stamp=stamp, seq=seq, value=value, confidence=confidence,
+                          context=context, valid=valid, reason=reason)
 
 
 class Validity(Message):

@@ -1,0 +1,61 @@
+"""make_representation: its fast path builds exactly what pydantic builds, and refuses what pydantic refuses."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from eaauvs.messages import AcquisitionContext, Representation, make_representation
+
+CTX = AcquisitionContext(stamp=1.5, position=(1.0, 2.0, 3.0), attitude=(0.1, 0.2, 0.3))
+
+GOOD = [
+    ("navigation", "navigation", 1.5, 3, {"x": 1.0, "y": -2.5, "n": 4, "mode": "dr", "locked": True, "q": None},
+     0.9, CTX, True, ""),
+    ("depth", "depth-from-pressure", 0.0, 0, {}, 0.0, CTX, False, "stuck"),
+    ("range", "sonar", 2.0, 7, {"range": 1e300}, 1.0, CTX, True, ""),
+    # not plain: pydantic converts (numpy float, tuple to list, int confidence) and the result must be its
+    ("attitude", "ahrs", 1.0, 1, {"phi": np.float64(0.25)}, 0.5, CTX, True, ""),
+    ("track", "obstacle", 1.0, 1, {"points": [1.0, 2], "nested": {"a": 1.0}}, 1, CTX, True, ""),
+]
+
+BAD = [
+    ("nan value", ("depth", "d", 1.0, 0, {"depth": math.nan}, 0.5, CTX, True, "")),
+    ("inf value", ("depth", "d", 1.0, 0, {"depth": math.inf}, 0.5, CTX, True, "")),
+    ("confidence above 1", ("depth", "d", 1.0, 0, {"depth": 1.0}, 1.5, CTX, True, "")),
+    ("NaN confidence", ("depth", "d", 1.0, 0, {"depth": 1.0}, math.nan, CTX, True, "")),
+    ("empty kind", ("", "d", 1.0, 0, {"depth": 1.0}, 0.5, CTX, True, "")),
+    ("negative seq", ("depth", "d", 1.0, -1, {"depth": 1.0}, 0.5, CTX, True, "")),
+    ("NaN stamp", ("depth", "d", math.nan, 0, {"depth": 1.0}, 0.5, CTX, True, "")),
+]
+
+FIELDS = ("kind", "source", "stamp", "seq", "value", "confidence", "context", "valid", "reason")
+
+
+@pytest.mark.parametrize("args", GOOD, ids=[a[0] for a in GOOD])
+def test_fast_and_validated_representations_are_the_same(args: tuple) -> None:
+    fast = make_representation(*args)
+    slow = Representation(**dict(zip(FIELDS, args)))
+    assert fast == slow
+    assert fast.model_dump_json() == slow.model_dump_json()
+    assert fast.model_dump() == slow.model_dump()
+    assert fast.model_fields_set == slow.model_fields_set
+    assert type(fast.value["phi"]) is float if "phi" in fast.value else True
+    with pytest.raises(ValidationError):
+        fast.confidence = 0.1  # type: ignore[misc]  # frozen, like any message
+
+
+def test_the_value_is_copied_so_the_producer_cannot_change_a_published_representation() -> None:
+    value = {"x": 1.0}
+    rep = make_representation("k", "s", 0.0, 0, value, 0.5, CTX)
+    value["x"] = 2.0
+    assert rep.value == {"x": 1.0}
+
+
+@pytest.mark.parametrize("why,args", BAD, ids=[b[0] for b in BAD])
+def test_what_pydantic_refuses_is_refused(why: str, args: tuple) -> None:
+    with pytest.raises(ValidationError):
+        make_representation(*args)
