@@ -50,7 +50,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat
 from eaauvs.perception import PerceptionAgent, PerceptionParams
 from eaauvs.sensor_messages import ImuSample, SonarSample
 
-from .navigation import acquisition_context, rotation_zyx
+from .navigation import acquisition_context
 
 __all__ = ["HullAttitude", "HullAttitudeParams", "plate_frame", "surface_angles", "theta_from_range"]
 
@@ -122,6 +122,7 @@ class HullAttitude(PerceptionAgent):
     async def prepare(self) -> None:
         p: HullAttitudeParams = self.params  # type: ignore[assignment]
         self.frame = plate_frame(math.radians(p.hull_inclination_deg))
+        self._frame = tuple(tuple(float(c) for c in v) for v in self.frame)  # (n, up, right) as floats
         self.theta: float | None = None
         self.last_t: float | None = None
         self.sonar_theta: float | None = None
@@ -162,8 +163,19 @@ class HullAttitude(PerceptionAgent):
             return
         if self.last_t is not None and s.t <= self.last_t:
             return
-        r = rotation_zyx(phi, th, psi)
-        theta_imu, heading, roll = surface_angles(r, self.frame)
+        # surface_angles(rotation_zyx(phi, th, psi), frame) and R^T n, in scalars: the body axes x_b, y_b,
+        # z_b in NED are the columns of R_zyx (Fossen 2021, Section 2.2.1)
+        cf, sf = math.cos(phi), math.sin(phi)
+        ct, st = math.cos(th), math.sin(th)
+        cp, sp = math.cos(psi), math.sin(psi)
+        (n0, n1, n2), (u0, u1, u2), (e0, e1, e2) = self._frame
+        x0, x1, x2 = cp * ct, sp * ct, -st
+        y0, y1, y2 = -sp * cf + cp * st * sf, cp * cf + sf * st * sp, ct * sf
+        z0, z1, z2 = sp * sf + cp * cf * st, -cp * sf + st * sp * cf, ct * cf
+        xn = x0 * n0 + x1 * n1 + x2 * n2
+        roll = y0 * n0 + y1 * n1 + y2 * n2
+        theta_imu = math.asin(min(1.0, max(-1.0, xn)))
+        heading = math.atan2(x0 * e0 + x1 * e1 + x2 * e2, x0 * u0 + x1 * u1 + x2 * u2)
         if self.theta is None or self.last_t is None:
             self.theta = theta_imu
         else:
@@ -171,8 +183,9 @@ class HullAttitude(PerceptionAgent):
             a = math.exp(-dt / p.fusion_tau_s)
             self.theta = a * (self.theta + q_rate * dt) + (1.0 - a) * theta_imu
         self.last_t = s.t
-        n_body = r.T @ self.frame[0]
-        heading_rate = float(-(np.asarray(s.angular_rate) @ n_body))  # about the inward normal: right turn > 0
+        zn = z0 * n0 + z1 * n1 + z2 * n2  # n_body = R^T n = (x_b.n, y_b.n, z_b.n)
+        p_rate = s.angular_rate[0]
+        heading_rate = -(p_rate * xn + q_rate * roll + r_rate * zn)  # about the inward normal: right turn > 0
         value: dict[str, Any] = {"theta_surface": self.theta, "theta_surface_rate": q_rate,
                                  "theta_surface_imu": theta_imu, "heading": heading, "heading_rate": heading_rate}
         age = s.t - self.sonar_t
