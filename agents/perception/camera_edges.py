@@ -91,6 +91,7 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 import numpy as np
+from numba import njit
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
 from eaauvs import AcquisitionContext
@@ -193,11 +194,60 @@ class EdgeResult:
     segments: int = 0
 
 
-def _median_u8(a: np.ndarray) -> float:
-    """The median of a uint8 image, from its histogram."""
-    cv2 = _cv2()
-    hist = cv2.calcHist([a], [0], None, [256], [0, 256]).ravel()
-    return float(np.searchsorted(np.cumsum(hist), 0.5 * a.size))
+@njit(cache=True)
+def _gradient_level(dx: np.ndarray, dy: np.ndarray, work: np.ndarray) -> float:
+    """The median of ``cv2.add(cv2.convertScaleAbs(dx), cv2.convertScaleAbs(dy))`` (each |.| saturated to 255,
+    the sum too) from its histogram: the first DN at which the running count reaches half the pixels.
+    ``work``: room for the uint8 sums (as many as pixels); the histogram is counted four ways, so that
+    repeated values do not wait on each other."""
+    n = dx.size
+    a = dx.reshape(n)
+    b = dy.reshape(n)
+    for k in range(n):
+        x = np.int32(a[k])
+        y = np.int32(b[k])
+        x = -x if x < 0 else x
+        y = -y if y < 0 else y
+        x = 255 if x > 255 else x
+        y = 255 if y > 255 else y
+        z = x + y
+        work[k] = 255 if z > 255 else z
+    hist = np.zeros((4, 256), np.int64)
+    m = n - n % 4
+    for k in range(0, m, 4):
+        hist[0, work[k]] += 1
+        hist[1, work[k + 1]] += 1
+        hist[2, work[k + 2]] += 1
+        hist[3, work[k + 3]] += 1
+    for k in range(m, n):
+        hist[0, work[k]] += 1
+    half = 0.5 * n
+    acc = 0
+    for k in range(256):
+        acc += hist[0, k] + hist[1, k] + hist[2, k] + hist[3, k]
+        if acc >= half:
+            return float(k)
+    return 256.0
+
+
+@njit(cache=True)
+def _edge_contrasts(edges: np.ndarray, blur: np.ndarray, eps: np.float32, out: np.ndarray) -> int:
+    """|grad B| / (2 (B + eps)) at every edge pixel off the border, row by row (``cv2.findNonZero``'s order),
+    in float32 as numpy computes it (hypot of small integers: the float32 of the float64 root); into ``out``,
+    returns how many."""
+    rows, cols = edges.shape
+    half = np.float32(0.5)
+    n = 0
+    for i in range(1, rows - 1):
+        for j in range(1, cols - 1):
+            if edges[i, j] == 0:
+                continue
+            gx = float(blur[i, j + 1]) - float(blur[i, j - 1])
+            gy = float(blur[i + 1, j]) - float(blur[i - 1, j])
+            g = np.float32(math.sqrt(gx * gx + gy * gy))
+            out[n] = (half * g) / (np.float32(blur[i, j]) + eps)
+            n += 1
+    return n
 
 
 def _ramp(x: float, lo: float, hi: float) -> float:
@@ -227,12 +277,14 @@ def merge_segments(segments: np.ndarray, cx: float, cy: float, angle_tol: float,
     dx, dy = seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1]
     length = np.hypot(dx, dy)
     order = np.argsort(-length)
+    # Python floats from here on (the same values and operations as on numpy's float64 scalars, faster)
+    ends_all, dxs, dys, lengths = seg.tolist(), dx.tolist(), dy.tolist(), length.tolist()
     # clusters: [sum of w*cos 2a, sum of w*sin 2a, a, offset (w-averaged), weight, endpoints list]
     clusters: list[list[Any]] = []
-    for i in order:
-        x1, y1, x2, y2 = seg[i]
-        a = _fold(math.atan2(dy[i], dx[i]))
-        w = float(length[i])
+    for i in order.tolist():
+        x1, y1, x2, y2 = ends_all[i]
+        a = _fold(math.atan2(dys[i], dxs[i]))
+        w = lengths[i]
         mx, my = 0.5 * (x1 + x2) - cx, 0.5 * (y1 + y2) - cy
         for c in clusters:
             da = abs(_fold(a - c[2]))
@@ -275,6 +327,8 @@ class EdgePipeline:
         self.previous: tuple[float, list[tuple[float, float]]] | None = None
         self._lut_for: float | None = None
         self._lut_table = np.arange(256, dtype=np.uint8)
+        self._sums = np.empty(0, np.uint8)  # |dx| + |dy| per pixel
+        self._contrasts = np.empty(0, np.float32)  # the edge pixels' contrasts
 
     def reset(self) -> None:
         self.previous = None
@@ -298,18 +352,16 @@ class EdgePipeline:
         stable = cv2.LUT(blur, self._lut())
         dx = cv2.Sobel(stable, cv2.CV_16S, 1, 0, ksize=3)
         dy = cv2.Sobel(stable, cv2.CV_16S, 0, 1, ksize=3)
-        level = _median_u8(cv2.add(cv2.convertScaleAbs(dx), cv2.convertScaleAbs(dy)))  # 8x DN/px: the noise
+        if self._sums.size < h * w:  # work arrays, reused
+            self._sums = np.empty(h * w, np.uint8)
+            self._contrasts = np.empty(h * w, np.float32)
+        level = _gradient_level(dx, dy, self._sums)  # the median of |dx| + |dy|, 8x DN/px: the noise
         high = max(p.canny_k * level, 8.0 * p.canny_floor)
         edges = cv2.Canny(dx, dy, p.canny_low_ratio * high, high, L2gradient=True)
         contrast = 0.0
-        pts = cv2.findNonZero(edges[1:-1, 1:-1])
-        if pts is not None:
-            pts = pts.reshape(-1, 2) + 1
-            xs, ys = pts[:, 0], pts[:, 1]
-            b = blur
-            gx = b[ys, xs + 1].astype(np.float32) - b[ys, xs - 1]
-            gy = b[ys + 1, xs].astype(np.float32) - b[ys - 1, xs]
-            contrast = float(np.mean(0.5 * np.hypot(gx, gy) / (b[ys, xs] + np.float32(EPS_DN))))
+        n = _edge_contrasts(edges, blur, np.float32(EPS_DN), self._contrasts)
+        if n:
+            contrast = float(np.mean(self._contrasts[:n]))  # numpy's float32 mean, as over the gathered pixels
         short = min(w, h)
         segs = cv2.HoughLinesP(edges, 1.0, math.pi / 180.0, threshold=max(2, int(p.hough_threshold_frac * short)),
                                minLineLength=p.min_line_frac * short, maxLineGap=p.max_gap_frac * w)
@@ -377,7 +429,10 @@ class EdgePipeline:
     def evaluate(self, img: np.ndarray, t: float, cx: float, cy: float, lights_level: float = 1.0) -> EdgeResult:
         p = self.params
         h, w = img.shape
-        brightness = float(img.mean())
+        if img.dtype == np.uint8 and img.size:  # img.mean(): its float64 sum of integers is exact, as this one
+            brightness = _cv2().sumElems(img)[0] / img.size
+        else:
+            brightness = float(img.mean())
         lighting = self.lighting(brightness, lights_level)
         if lighting <= 0.0:
             reason = "too bright" if brightness >= p.saturated_dn else "too dark"

@@ -276,9 +276,12 @@ def encode_image(img: np.ndarray, encoding: Literal["png", "jpeg"], jpeg_quality
 
 # -- the per-pixel passes (float32, the same operations as numpy's in-place sequence, fused) -------------
 # Every scalar comes in as float32, as numpy takes a Python float against a float32 array; exp stays numpy's.
+# error_model="numpy": a float division is IEEE's, as numpy's (numba's default checks every divisor for zero
+# to raise ZeroDivisionError, and that branch keeps the loop from being vectorised; the divisors here are
+# positive anyway): the same values, about 5x faster.
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _ranges(x: np.ndarray, y: np.ndarray, norm: np.ndarray, a: np.float32, b: np.float32, d0: np.float32,
             eps: np.float32, height: np.float32, max_range: np.float32, far: np.float32, m2c: np.float32,
             r: np.ndarray, two_way: np.ndarray) -> None:
@@ -299,7 +302,7 @@ def _ranges(x: np.ndarray, y: np.ndarray, norm: np.ndarray, a: np.float32, b: np
             two_way[i, j] = ri * m2c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lit(albedo: np.ndarray, r: np.ndarray, two_way: np.ndarray, h255: np.float32, neg_b: np.float32,
          back: np.float32, spot: np.ndarray, lamp: np.float32, light: np.ndarray) -> None:
     """light = L s [albedo (h / 255) / r^3 e + B (1 - e)] with e = exp(-2 c r), per pixel."""
@@ -320,7 +323,7 @@ def _lit(albedo: np.ndarray, r: np.ndarray, two_way: np.ndarray, h255: np.float3
             light[i, j] = v * lamp
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _expose(signal: np.ndarray, gain: np.float32, shot: np.float32, floor2: np.float32, noise: np.ndarray,
             add: np.float32, out: np.ndarray) -> None:
     """DN = signal g + sqrt(k_shot signal g + read^2) n + black + 1/2, clipped to [0, 255], truncated."""
