@@ -86,23 +86,31 @@ class AttitudeFromImu(Agent):
             self.last = (t, att, rates)
             self.history.append((t, att, (0.0, 0.0, 0.0)))
             return None
-        if t <= last[0] or not all(math.isfinite(x) for x in rates):
+        if t <= last[0] or not (math.isfinite(rates[0]) and math.isfinite(rates[1]) and math.isfinite(rates[2])):
             if t > last[0]:  # singular: restart the comparison from here
                 self.last = (t, att, rates)
                 self.history.clear()
                 self.history.append((t, att, (0.0, 0.0, 0.0)))
             return None
         dt = t - last[0]
-        _, unwrapped, integral = self.history[-1]
-        unwrapped = tuple(u + math.remainder(a - b, math.tau) for u, a, b in zip(unwrapped, att, last[1]))
-        integral = tuple(i + 0.5 * (a + b) * dt for i, a, b in zip(integral, rates, last[2]))
+        # element by element (what the tuple expressions over zip() computed, in the same order)
+        _, (u0, u1, u2), (i0, i1, i2) = self.history[-1]
+        (a0, a1, a2), (b0, b1, b2) = att, last[1]
+        tau, rem = math.tau, math.remainder
+        unwrapped = (u0 + rem(a0 - b0, tau), u1 + rem(a1 - b1, tau), u2 + rem(a2 - b2, tau))
+        (r0, r1, r2), (l0, l1, l2) = rates, last[2]
+        integral = (i0 + 0.5 * (r0 + l0) * dt, i1 + 0.5 * (r1 + l1) * dt, i2 + 0.5 * (r2 + l2) * dt)
         self.last = (t, att, rates)
-        self.history.append((t, unwrapped, integral))  # type: ignore[arg-type]
-        while len(self.history) > 2 and self.history[1][0] <= t - p.window:
-            self.history.popleft()  # keep the newest entry at least one window old as the baseline
-        t0, a0, g0 = self.history[0]
+        history = self.history
+        history.append((t, unwrapped, integral))
+        while len(history) > 2 and history[1][0] <= t - p.window:
+            history.popleft()  # keep the newest entry at least one window old as the baseline
+        t0, (w0, w1, w2), (g0, g1, g2) = history[0]
         span = t - t0
-        mismatch = math.sqrt(sum(((a - b) - (g - h)) ** 2 for a, b, g, h in zip(unwrapped, a0, integral, g0))) / span
+        d0 = (unwrapped[0] - w0) - (integral[0] - g0)
+        d1 = (unwrapped[1] - w1) - (integral[1] - g1)
+        d2 = (unwrapped[2] - w2) - (integral[2] - g2)
+        mismatch = math.sqrt(d0 ** 2 + d1 ** 2 + d2 ** 2) / span
         pitch_deg = math.degrees(abs(att[1]))
         singular = min(1.0, max(0.0, (90.0 - pitch_deg) / (90.0 - p.max_pitch_deg)))
         return singular / (1.0 + mismatch / p.consistency)
