@@ -33,6 +33,12 @@ Corrections, each a Joseph-form update of dx, then reset into q and b:
 The confidence is computed from the innovations and the covariance (see the
 class). Values: ``attitude`` {phi, theta, psi (rad, ZYX), p, q, r (rad/s,
 the gyro less the estimated bias)} and ``heading`` {heading (rad)}.
+
+The arithmetic is in numba kernels (:mod:`.filter_kernels`): one call per
+sample does the propagation, both corrections, the restart and the
+confidences. An innovation covariance S that is not positive definite (a
+covariance gone wrong; never with these R) rejects its correction with
+NIS = inf, so a run of them ends in the restart.
 """
 
 from __future__ import annotations
@@ -47,7 +53,8 @@ from eaauvs.perception import PerceptionAgent, PerceptionParams
 from eaauvs.sensor_messages import ImuSample
 from vehicles.environment import G
 
-from .navigation import _inv, acquisition_context, chi_square_gate
+from . import filter_kernels as fk
+from .navigation import acquisition_context, chi_square_gate
 
 __all__ = ["Ahrs", "AhrsParams", "AttitudeFilter", "quat_from_euler", "euler_from_quat", "quat_multiply"]
 
@@ -55,9 +62,6 @@ Quat = tuple[float, float, float, float]
 Vec3 = tuple[float, float, float]
 MEASUREMENT_DOF = 3
 NIS_CLIP_FACTOR = 10.0  # a rejected NIS enters the average capped at this many gates
-_I3 = np.eye(3)
-_I6 = np.eye(6)
-_H_REFERENCE = np.hstack((_I3, np.zeros((3, 3))))
 
 
 def quat_multiply(a: Quat, b: Quat) -> Quat:
@@ -84,37 +88,6 @@ def euler_from_quat(q: Quat) -> Vec3:
     return phi, theta, psi
 
 
-def _normalise(q: Quat) -> Quat:
-    n = math.sqrt(sum(c * c for c in q))
-    s = 1.0 / n if q[0] >= 0.0 else -1.0 / n
-    return (q[0] * s, q[1] * s, q[2] * s, q[3] * s)
-
-
-def _rotvec_quat(v: np.ndarray) -> Quat:
-    angle = math.sqrt(float(v @ v))
-    if angle < 1e-12:
-        return (1.0, 0.5 * float(v[0]), 0.5 * float(v[1]), 0.5 * float(v[2]))
-    s = math.sin(angle / 2) / angle
-    return (math.cos(angle / 2), s * float(v[0]), s * float(v[1]), s * float(v[2]))
-
-
-def _down_in_body(q: Quat) -> np.ndarray:
-    """R(q)^T e_z: the NED down axis seen in the body frame (the third row of R)."""
-    q0, q1, q2, q3 = q
-    return np.array((2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), 1.0 - 2.0 * (q1 * q1 + q2 * q2)))
-
-
-def _skew(v: np.ndarray) -> np.ndarray:
-    return np.array(((0.0, -v[2], v[1]), (v[2], 0.0, -v[0]), (-v[1], v[0], 0.0)))
-
-
-def _euler_to_body(phi: float, theta: float) -> np.ndarray:
-    """T^-1(phi, theta): small Euler-angle errors to the body rotation they make."""
-    sf, cf = math.sin(phi), math.cos(phi)
-    st, ct = math.sin(theta), math.cos(theta)
-    return np.array(((1.0, 0.0, -st), (0.0, cf, ct * sf), (0.0, -sf, ct * cf)))
-
-
 class AhrsParams(PerceptionParams):
     roll_pitch_sigma_deg: PositiveFloat = Field(0.2, description="deg (1 sigma) of the IMU's phi and theta")
     heading_sigma_deg: PositiveFloat = Field(0.5, description="deg (1 sigma) of the IMU's psi")
@@ -139,98 +112,61 @@ class AhrsParams(PerceptionParams):
 
 
 class AttitudeFilter:
-    """The MEKF of the module doc: pure arithmetic, no I/O."""
+    """The MEKF of the module doc: pure arithmetic, no I/O, in the kernels of :mod:`.filter_kernels`.
+
+    The state (q, b, the last gyro sample, P, the last reference NIS) is one float64 vector, ``state``;
+    ``b``, ``gyro`` and ``P`` are views of it, ``q`` and ``nis`` copies.
+    """
 
     def __init__(self, p: AhrsParams) -> None:
         self.p = p
         self.t: float | None = None
-        self.q: Quat = (1.0, 0.0, 0.0, 0.0)
-        self.b = np.zeros(3)
-        self.P = np.eye(6)
-        self.gyro = np.zeros(3)
         self.euler_sigma2 = np.radians((p.roll_pitch_sigma_deg, p.roll_pitch_sigma_deg, p.heading_sigma_deg)) ** 2
         self.floor2 = math.radians(p.reference_floor_deg) ** 2
-        self._floor2_i3 = self.floor2 * _I3  # the same array every sample
         self.gate = chi_square_gate(p.gate_sigma, MEASUREMENT_DOF)
-        self.nis = 0.0  # the last reference NIS
+        self.config = fk.ahrs_config(self.euler_sigma2, self.floor2, self.gate, p.gyro_noise_rad_s, p.gyro_bias_walk,
+                                     p.gyro_bias_sigma, p.accel_sigma, p.accel_gate, p.g, p.nis_window_s,
+                                     p.nis_softness, p.attitude_sigma_scale_deg, p.max_pitch_deg, p.max_rejections,
+                                     NIS_CLIP_FACTOR * self.gate)
+        self.state = np.zeros(fk.AHRS_STATE)
+        self.state[fk.A_Q] = 1.0
+        self.state[fk.A_P:fk.A_P + 36] = np.eye(6).reshape(36)
+        self.work = np.zeros(fk.WORK)
+        self.b = self.state[fk.A_B:fk.A_B + 3]
+        self.gyro = self.state[fk.A_GYRO:fk.A_GYRO + 3]
+        self.P = self.state[fk.A_P:fk.A_P + 36].reshape(6, 6)
+
+    @property
+    def q(self) -> Quat:
+        q0, q1, q2, q3 = self.state[fk.A_Q:fk.A_Q + 4].tolist()
+        return q0, q1, q2, q3
+
+    @property
+    def nis(self) -> float:
+        """The last reference's NIS (inf when its S was not positive definite)."""
+        return float(self.state[fk.A_NIS])
 
     def reference_noise(self, phi: float, theta: float) -> np.ndarray:
-        tinv = _euler_to_body(phi, theta)
-        return (tinv * self.euler_sigma2) @ tinv.T + self._floor2_i3
+        out = np.empty((3, 3))
+        fk.reference_noise(self.config, phi, theta, out)
+        return out
 
     def start(self, t: float, attitude: Vec3, gyro: np.ndarray) -> None:
-        p = self.p
-        self.t, self.q, self.b, self.gyro = t, quat_from_euler(*attitude), np.zeros(3), gyro
-        self.P = np.zeros((6, 6))
-        self.P[0:3, 0:3] = self.reference_noise(attitude[0], attitude[1])
-        self.P[3:6, 3:6] = p.gyro_bias_sigma ** 2 * np.eye(3)
-        self.nis = float(MEASUREMENT_DOF)
+        self.t = t
+        fk.ahrs_start(self.state, self.config, *map(float, attitude), *map(float, gyro))
 
     def propagate(self, t: float, gyro: np.ndarray) -> None:
         assert self.t is not None
-        dt = t - self.t
-        p = self.p
-        omega = 0.5 * (self.gyro + gyro) - self.b
-        self.q = _normalise(quat_multiply(self.q, _rotvec_quat(omega * dt)))
-        # Phi = [[I - [omega]x dt, -I dt], [0, I]], entry by entry as the array expression made it
-        # (0.0 - w dt off the diagonal, 1.0 - 0.0 on it; -dt * 0.0 = -0.0 beside -dt)
-        o0, o1, o2 = float(omega[0]), float(omega[1]), float(omega[2])
-        nd, z = -dt * 1.0, -dt * 0.0
-        phi = np.array(((1.0 - 0.0 * dt, 0.0 - (-o2) * dt, 0.0 - o1 * dt, nd, z, z),
-                        (0.0 - o2 * dt, 1.0 - 0.0 * dt, 0.0 - (-o0) * dt, z, nd, z),
-                        (0.0 - (-o1) * dt, 0.0 - o0 * dt, 1.0 - 0.0 * dt, z, z, nd),
-                        (0.0, 0.0, 0.0, 1.0, 0.0, 0.0),
-                        (0.0, 0.0, 0.0, 0.0, 1.0, 0.0),
-                        (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
-        P = phi @ self.P @ phi.T
-        diag = P.reshape(36)[::7]  # a view of the diagonal: the same in-place additions, without fancy indexing
-        diag[0:3] += (p.gyro_noise_rad_s * dt) ** 2
-        diag[3:6] += p.gyro_bias_walk ** 2 * dt
-        self.P = P
-        self.t, self.gyro = t, gyro
-
-    def _update(self, y: np.ndarray, H: np.ndarray, R: np.ndarray, gate: float) -> tuple[bool, float]:
-        PHt = self.P @ H.T
-        S = H @ PHt + R
-        S_inv = _inv(S)
-        nis = float(y @ S_inv @ y)
-        if not math.isfinite(nis):  # a singular S raises as np.linalg.inv does; otherwise the same values
-            S_inv = np.linalg.inv(S)
-            nis = float(y @ S_inv @ y)
-        if nis > gate:
-            return False, nis
-        K = PHt @ S_inv
-        dx = K @ y
-        I_KH = _I6 - K @ H
-        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T
-        self.q = _normalise(quat_multiply(self.q, _rotvec_quat(dx[0:3])))
-        self.b = self.b + dx[3:6]
-        return True, nis
+        fk.ahrs_propagate(self.state, self.config, self.work, t - self.t, *map(float, gyro))
+        self.t = t
 
     def reference(self, attitude: Vec3) -> bool:
         """Correct with the IMU's attitude; False when the gate rejects it."""
-        q_ref = quat_from_euler(*attitude)
-        e = quat_multiply((self.q[0], -self.q[1], -self.q[2], -self.q[3]), q_ref)
-        sign = 2.0 if e[0] >= 0.0 else -2.0
-        y = np.array((sign * e[1], sign * e[2], sign * e[3]))
-        ok, self.nis = self._update(y, _H_REFERENCE, self.reference_noise(attitude[0], attitude[1]), self.gate)
-        return ok
+        return fk.ahrs_reference(self.state, self.config, self.work, *map(float, attitude))
 
     def gravity(self, specific_force: np.ndarray) -> bool:
         """Correct roll and pitch with the gravity direction when |f| is near g; True when used."""
-        p = self.p
-        norm = float(np.linalg.norm(specific_force))
-        excess = abs(norm - p.g)
-        if norm <= 0.0 or excess >= p.accel_gate:
-            return False
-        d_pred = _down_in_body(self.q)
-        y = -specific_force / norm - d_pred
-        d0, d1, d2 = float(d_pred[0]), float(d_pred[1]), float(d_pred[2])
-        H = np.array(((0.0, -d2, d1, 0.0, 0.0, 0.0), (d2, 0.0, -d0, 0.0, 0.0, 0.0),
-                      (-d1, d0, 0.0, 0.0, 0.0, 0.0)))  # [[d_pred]x, 0]
-        sigma = (p.accel_sigma + excess) / p.g
-        ok, _ = self._update(y, H, sigma * sigma * _I3, self.gate)
-        return ok
+        return fk.ahrs_gravity(self.state, self.config, self.work, *map(float, specific_force))
 
     @property
     def sigma_theta(self) -> float:
@@ -259,7 +195,7 @@ class Ahrs(PerceptionAgent):
     kinds = ("attitude", "heading")
     sensor = "imu"
     sample_model = ImuSample
-    cost_s: ClassVar[float] = 2e-4  # measured in a mission, two publications included: 200 us (filter: 70)
+    cost_s: ClassVar[float] = 4e-5  # measured in torpedo-survey, two publications included: 35-45 us (kernel: 3-5)
 
     async def prepare(self) -> None:
         self.filter = AttitudeFilter(self.params)  # type: ignore[arg-type]
@@ -283,37 +219,32 @@ class Ahrs(PerceptionAgent):
                 return
         f = self.filter
         t = sample.t
-        gyro = np.array(rate)
-        if f.t is not None and t <= f.t:
+        last = f.t
+        if last is not None and t <= last:
             return
-        if f.t is None or t - f.t > p.restart_gap_s:
-            f.start(t, att, gyro)
+        restart = last is None or t - last > p.restart_gap_s
+        if restart:
             self.nis_mean = float(MEASUREMENT_DOF)
             dt = 0.0
         else:
-            dt = t - f.t
-            f.propagate(t, gyro)
-            f.gravity(np.array(force))
-            if f.reference(att):
+            dt = t - last
+        # one kernel: propagate, gravity, the reference (and the restart after max_rejections), the confidences
+        phi, theta, psi, wp, wq, wr, c_attitude, c_heading, self.nis_mean, status = fk.ahrs_sample(
+            f.state, f.config, f.work, restart, dt, self.consecutive, att[0], att[1], att[2],
+            rate[0], rate[1], rate[2], force[0], force[1], force[2], self.nis_mean)
+        f.t = t
+        if not restart:
+            if status == 0:
                 self.consecutive = 0
             else:
                 self.rejected += 1
                 self.consecutive += 1
-                if self.consecutive >= p.max_rejections:
+                if status == 2:
                     ctx.event("perception.restarted", f"{ctx.name}: {self.consecutive} IMU attitudes in a row off "
                               f"the gyro's; restarting on the IMU attitude", "info", agent=ctx.name)
-                    f.start(t, att, gyro)
                     self.consecutive = 0
-        alpha = min(1.0, dt / p.nis_window_s)
-        self.nis_mean += alpha * (min(f.nis, NIS_CLIP_FACTOR * f.gate) - self.nis_mean)
-        m = MEASUREMENT_DOF
-        c_nis = math.exp(-max(0.0, self.nis_mean - m) / (2.0 * p.nis_softness * m))
-        c_cov = 1.0 / (1.0 + math.degrees(f.sigma_theta) / p.attitude_sigma_scale_deg)
-        phi, theta, psi = euler_from_quat(f.q)
-        c_pitch = min(1.0, max(0.0, (90.0 - math.degrees(abs(theta))) / (90.0 - p.max_pitch_deg)))
-        b = f.b
         attitude = (phi, theta, psi)
         context = acquisition_context(ctx.reps, t, attitude=attitude)
-        ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi, "p": rate[0] - float(b[0]),
-                                   "q": rate[1] - float(b[1]), "r": rate[2] - float(b[2])}, c_nis * c_cov, context)
-        ctx.represent("heading", {"heading": psi}, c_nis * c_cov * c_pitch, context)
+        ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi, "p": wp, "q": wq, "r": wr},
+                      c_attitude, context)
+        ctx.represent("heading", {"heading": psi}, c_heading, context)

@@ -33,6 +33,11 @@ dimension, 31.8 for three):
 
 The confidence comes from the covariance (see the class).
 
+The arithmetic is in numba kernels (:mod:`.filter_kernels`): one call per
+tick does the prediction, the updates and the confidence. A measurement whose
+innovation covariance S is not positive definite (a covariance gone wrong) is
+rejected and counted, like one beyond the gate.
+
 The value is {x, y, z, psi, u, v, w, sigma_x, sigma_y, sigma_z}.
 
 :func:`acquisition_context` is the helper every perception agent here uses to
@@ -51,6 +56,8 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat
 from eaauvs import AcquisitionContext, Representation
 from eaauvs.perception import PerceptionAgent, PerceptionParams
 
+from . import filter_kernels as fk
+
 if TYPE_CHECKING:
     from eaauvs.representations import RepresentationDB
 
@@ -61,10 +68,9 @@ Vec3 = tuple[float, float, float]
 CONTEXT_MAX_AGE_S = 1.0
 
 # np.linalg.inv / solve without their Python wrappers (array checks, type promotion, errstate): the same
-# LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py). The
-# matrices here are innovation covariances H P H^T + R with R positive definite, never singular. The
-# callers check the NIS they compute from the result: a non-finite one (a singular S, or a NaN that got in)
-# sends them through np.linalg again, which raises its LinAlgError where it did before.
+# LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py), for
+# small numpy callers. The filters themselves no longer use them: their 1x1 and 3x3 innovation covariances
+# are inverted inside the kernels of filter_kernels.py.
 try:
     from numpy.linalg import _umath_linalg as _gufuncs
 
@@ -149,69 +155,62 @@ class NavigationParams(PerceptionParams):
 
 
 class NavigationFilter:
-    """The EKF of the module doc: pure arithmetic, no I/O."""
+    """The EKF of the module doc: pure arithmetic, no I/O, in the kernels of :mod:`.filter_kernels`.
+
+    X and P live in one float64 vector, ``state``; ``x`` and ``P`` are views of it.
+    """
 
     def __init__(self, p: NavigationParams, z0: float) -> None:
         self.p = p
-        self.x = np.array((*p.initial_position[:2], z0, 0.0, 0.0, 0.0))
-        s0, sv = p.initial_sigma_m, p.initial_speed_sigma
-        self.P = np.diag((s0 * s0, s0 * s0, s0 * s0, sv * sv, sv * sv, sv * sv))
-        self.rejected = 0
         self.gate2 = {m: chi_square_gate(p.gate_sigma, m) for m in (1, 3)}
+        n = p.hull_normal
+        normal = None if n is None else np.asarray(n, dtype=float) / max(1e-12, math.hypot(*n))
+        self.config = fk.nav_config(p.accel_std, math.radians(p.heading_sigma_deg), self.gate2[1], self.gate2[3],
+                                    p.dvl_sigma, p.odometry_sigma, p.constraint_sigma, p.depth_sigma,
+                                    p.sigma_scale_m, normal)
+        self.state = np.zeros(fk.NAV_STATE)
+        self.work = np.zeros(fk.WORK)
+        self._x = self.state[fk.N_X:fk.N_X + 6]
+        self._P = self.state[fk.N_P:fk.N_P + 36].reshape(6, 6)
+        self._x[:] = (*p.initial_position[:2], z0, 0.0, 0.0, 0.0)
+        s0, sv = p.initial_sigma_m, p.initial_speed_sigma
+        self._P[:] = np.diag((s0 * s0, s0 * s0, s0 * s0, sv * sv, sv * sv, sv * sv))
+        self.rejected = 0
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x
+
+    @x.setter
+    def x(self, value: np.ndarray) -> None:
+        self._x[:] = value
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._P
+
+    @P.setter
+    def P(self, value: np.ndarray) -> None:
+        self._P[:] = value
 
     def predict(self, dt: float, attitude: Vec3) -> None:
-        if dt <= 0.0:
-            return
-        p = self.p
-        r = rotation_zyx(*attitude)
-        x, P = self.x, self.P
-        x[0:3] += r @ x[3:6] * dt
-        # F, Q entry by entry, each the same float operation as the block expressions they replace
-        # (F = eye with R dt; Q = qa dt^3/3 I + j j^T, qa dt^2/2 R and its transpose, qa dt I)
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = r.tolist()
-        f01 = [[r00 * dt, r01 * dt, r02 * dt], [r10 * dt, r11 * dt, r12 * dt], [r20 * dt, r21 * dt, r22 * dt]]
-        F = np.array(((1.0, 0.0, 0.0, *f01[0]), (0.0, 1.0, 0.0, *f01[1]), (0.0, 0.0, 1.0, *f01[2]),
-                      (0.0, 0.0, 0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 0.0, 0.0, 1.0)))
-        qa = p.accel_std * p.accel_std
-        c3, c2, c1 = qa * dt ** 3 / 3.0, qa * dt * dt / 2.0, qa * dt
-        dr = np.array(((-r10, -r11, -r12), (r00, r01, r02), (0.0, 0.0, 0.0)))  # dR/dpsi = S(e_z) R
-        j0, j1, j2 = (dr @ x[3:6] * (math.radians(p.heading_sigma_deg) * dt)).tolist()
-        q01 = [[c2 * r00, c2 * r01, c2 * r02], [c2 * r10, c2 * r11, c2 * r12], [c2 * r20, c2 * r21, c2 * r22]]
-        d0, d1 = c3 * 1.0, c3 * 0.0  # c3 I, then + j j^T
-        Q = np.array(((d0 + j0 * j0, d1 + j0 * j1, d1 + j0 * j2, *q01[0]),
-                      (d1 + j1 * j0, d0 + j1 * j1, d1 + j1 * j2, *q01[1]),
-                      (d1 + j2 * j0, d1 + j2 * j1, d0 + j2 * j2, *q01[2]),
-                      (q01[0][0], q01[1][0], q01[2][0], c1 * 1.0, c1 * 0.0, c1 * 0.0),
-                      (q01[0][1], q01[1][1], q01[2][1], c1 * 0.0, c1 * 1.0, c1 * 0.0),
-                      (q01[0][2], q01[1][2], q01[2][2], c1 * 0.0, c1 * 0.0, c1 * 1.0)))
-        self.P = F @ P @ F.T + Q
+        fk.nav_predict(self.state, self.config, self.work, float(dt), *map(float, attitude))
 
     def update(self, z: np.ndarray, H: np.ndarray, R: np.ndarray) -> bool:
-        """A measurement z = H X + noise(R); False (and counted) when the gate rejects it."""
-        y = z - H @ self.x
-        HP = H @ self.P
-        S = HP @ H.T + R
-        nis = float(y @ _solve(S, y))
-        if not math.isfinite(nis):  # a singular S raises as np.linalg does; otherwise the same values
-            nis = float(y @ np.linalg.solve(S, y))
+        """A measurement z = H X + noise(R), of 1 to 3 dimensions; False (and counted) when the gate rejects it
+        (or when S = H P H^T + R is not positive definite)."""
+        z = np.ascontiguousarray(z, dtype=float).reshape(-1)
         m = len(z)
+        if not 1 <= m <= 3:
+            raise ValueError(f"the navigation filter takes measurements of 1 to 3 dimensions, not {m}")
         gate = self.gate2.get(m)
         if gate is None:
             gate = self.gate2[m] = chi_square_gate(self.p.gate_sigma, m)
-        if nis > gate:
+        ok = fk.nav_update(self.state, self.work, z, np.ascontiguousarray(H, dtype=float).reshape(m, 6),
+                        np.ascontiguousarray(R, dtype=float).reshape(m, m), gate)
+        if not ok:
             self.rejected += 1
-            return False
-        K = _solve(S, HP).T
-        self.x = self.x + K @ y
-        I_KH = _I6 - K @ H
-        self.P = I_KH @ self.P @ I_KH.T + K @ R @ K.T  # Joseph form: stays symmetric, positive
-        return True
-
-
-_I3 = np.eye(3)
-_I6 = np.eye(6)
-_H_VELOCITY = np.hstack((np.zeros((3, 3)), np.eye(3)))
-_H_DEPTH = np.array(((0.0, 0.0, 1.0, 0.0, 0.0, 0.0),))
+        return ok
 
 
 def odometry_direction(attitude: Vec3, hull_normal: np.ndarray | None) -> np.ndarray:
@@ -245,15 +244,13 @@ class Navigation(PerceptionAgent):
     Params = NavigationParams
     loop = "fast"
     kinds = ("navigation",)
-    cost_s: ClassVar[float] = 1.2e-4  # measured in a mission, publishing included: 110-130 us a tick
+    cost_s: ClassVar[float] = 6e-5  # measured in torpedo-survey, publishing included: 50-60 us a tick (kernel: 3-6)
 
     async def prepare(self) -> None:
         self.filter: NavigationFilter | None = None
         self.t_last: float | None = None
-        self.used: dict[str, tuple[float, int]] = {}
+        self.used: dict[tuple[str, str], tuple[float, int]] = {}
         self.attitude: Vec3 | None = None
-        n = self.params.hull_normal  # type: ignore[attr-defined]
-        self.hull_normal = None if n is None else np.asarray(n, dtype=float) / max(1e-12, math.hypot(*n))
 
     def step(self) -> None:
         self.process(None)
@@ -265,10 +262,11 @@ class Navigation(PerceptionAgent):
         if rep is None or rep.confidence < p.min_confidence:
             return None
         mark = (rep.stamp, rep.seq)
-        last = self.used.get(f"{kind}/{rep.source}")
+        key = (kind, rep.source)
+        last = self.used.get(key)
         if last is not None and mark <= last:
             return None
-        self.used[f"{kind}/{rep.source}"] = mark
+        self.used[key] = mark
         return rep
 
     def _attitude(self) -> Vec3 | None:
@@ -290,37 +288,40 @@ class Navigation(PerceptionAgent):
         if attitude is None:
             return  # nothing to rotate a velocity with yet
         self.attitude = attitude
-        if self.filter is None:
+        f = self.filter
+        if f is None:
             depth = ctx.reps.best("depth", max_age=p.max_age)
             z0 = float(depth.value["depth"]) if depth is not None else p.initial_position[2]  # type: ignore[arg-type]
-            self.filter = NavigationFilter(p, z0)
+            f = self.filter = NavigationFilter(p, z0)
+            dt = 0.0
         else:
-            self.filter.predict(now - (self.t_last if self.t_last is not None else now), attitude)
+            dt = now - (self.t_last if self.t_last is not None else now)
         self.t_last = now
-        f = self.filter
         vel = self._new("velocity")
         if vel is not None and vel.valid:
             v = vel.value
-            z = np.array((float(v["u"]), float(v["v"]), float(v["w"])))  # type: ignore[arg-type]
-            f.update(z, _H_VELOCITY, _I3 * (p.dvl_sigma ** 2 / vel.confidence))
+            mu, mv, mw = float(v["u"]), float(v["v"]), float(v["w"])  # type: ignore[arg-type]
+            has_vel, c_vel = True, vel.confidence
+        else:
+            has_vel, mu, mv, mw, c_vel = False, 0.0, 0.0, 0.0, 1.0
         odo = self._new("odometry")
         if odo is not None:
-            t_b = odometry_direction(attitude, self.hull_normal)
-            along = np.outer(t_b, t_b)
-            R = along * (p.odometry_sigma ** 2 / odo.confidence) + (np.eye(3) - along) * p.constraint_sigma ** 2
-            f.update(float(odo.value["speed"]) * t_b, _H_VELOCITY, R)  # type: ignore[arg-type]
+            has_odo, speed, c_odo = True, float(odo.value["speed"]), odo.confidence  # type: ignore[arg-type]
+        else:
+            has_odo, speed, c_odo = False, 0.0, 1.0
         depth = self._new("depth")
-        if depth is not None:
-            # the sample is older than now by its latency: move it along the predicted vertical speed
-            z_dot = float(rotation_zyx(*attitude)[2] @ f.x[3:6])
-            z = float(depth.value["depth"]) + max(0.0, now - depth.context.stamp) * z_dot  # type: ignore[arg-type]
-            f.update(np.array((z,)), _H_DEPTH, np.array(((p.depth_sigma ** 2 / depth.confidence,),)))
-        x, P = f.x, f.P
-        sx, sy, sz = (math.sqrt(max(0.0, float(P[i, i]))) for i in range(3))
-        sigma_xy = math.hypot(sx, sy)
-        confidence = 1.0 / (1.0 + sigma_xy / p.sigma_scale_m)
-        position = (float(x[0]), float(x[1]), float(x[2]))
+        if depth is not None:  # the sample is older than now by its latency: moved along the predicted z_dot
+            has_depth, mz, latency, c_depth = (True, float(depth.value["depth"]),  # type: ignore[arg-type]
+                                               now - depth.context.stamp, depth.confidence)
+        else:
+            has_depth, mz, latency, c_depth = False, 0.0, 0.0, 1.0
+        # one kernel: predict, the velocity, odometry and depth updates, the covariance's sigmas and confidence
+        x, y, z, u, v, w, sx, sy, sz, confidence, rejected = fk.nav_tick(
+            f.state, f.config, f.work, dt, attitude[0], attitude[1], attitude[2], has_vel, mu, mv, mw, c_vel,
+            has_odo, speed, c_odo, has_depth, mz, latency, c_depth)
+        f.rejected += rejected
+        position = (x, y, z)
         ctx.represent("navigation", {
-            "x": position[0], "y": position[1], "z": position[2], "psi": attitude[2],
-            "u": float(x[3]), "v": float(x[4]), "w": float(x[5]), "sigma_x": sx, "sigma_y": sy, "sigma_z": sz,
+            "x": x, "y": y, "z": z, "psi": attitude[2],
+            "u": u, "v": v, "w": w, "sigma_x": sx, "sigma_y": sy, "sigma_z": sz,
         }, confidence, acquisition_context(ctx.reps, now, position=position, attitude=attitude))
