@@ -25,6 +25,7 @@ from pydantic import BaseModel, Field, PositiveFloat
 from eaauvs import ActuatorCommand, Params, Truth, Vehicle
 
 from .environment import Environment
+from .kinematics import quat_to_euler
 from .rigid_body import ForceContributor, PlantState, RigidBody, initial_state
 from .sensors.base import Sensor, build_sensors
 
@@ -197,11 +198,11 @@ class Plant(Vehicle):
             internal.update(c.internal())
 
     def publish_truth(self, state: PlantState) -> None:
-        eta = state.eta()
+        x = state.x
+        eta = (*x[0:3].tolist(), *quat_to_euler(x[3:7]).tolist())  # PlantState.eta(), as floats
         extra = {f"{k}": float(v) for k, v in self.internal.items()}
         extra.update({f"{name}_cmd": float(v) for name, v in self.inputs.items()})
-        self.ctx.publish("truth", Truth(t=self.t, eta=tuple(float(v) for v in eta),  # type: ignore[arg-type]
-                                        nu=tuple(float(v) for v in state.nu), state=extra))  # type: ignore[arg-type]
+        self.ctx.publish("truth", Truth(t=self.t, eta=eta, nu=tuple(x[7:13].tolist()), state=extra))  # type: ignore[arg-type]
 
     def safe(self) -> None:
         self.inputs = {a.name: a.safe for a in self.specs.values()} if hasattr(self, "specs") else {}
