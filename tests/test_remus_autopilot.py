@@ -219,6 +219,9 @@ class FakeCtx:
     def subscribe(self, suffix, model, **options):
         return None
 
+    def handle(self, suffix, model, handler, **options):
+        return None
+
     def put(self, kind, stamp, **value) -> None:
         self.reps.latest[kind] = SimpleNamespace(stamp=stamp, value=value)
 
