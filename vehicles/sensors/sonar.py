@@ -143,12 +143,23 @@ class Sonar(Sensor):
 
     def measure(self, state: Any, env: Any) -> SonarSample:
         p: SonarParams = self.params  # type: ignore[assignment]
-        origin = state.position + state.R @ np.asarray(p.position_body_m, dtype=float)
+        r = state.R
+        origin = state.position + r @ np.asarray(p.position_body_m, dtype=float)
+        dirs = self.rays() @ r.T  # each ray in NED, one per row
         rng_m = None
-        for ray in self.rays():
-            s = ray_range(origin, state.R @ ray, env)
-            if s is not None and (rng_m is None or s < rng_m):
-                rng_m = s
+        if env.hull is None and not env.obstacles:
+            # only the bottom to hit: every ray at once, as ray_range does it ray by ray
+            if env.bottom_depth is not None:
+                alt = env.bottom_depth - float(origin[2])
+                down = dirs[:, 2]
+                down = down[down > PARALLEL_EPS]
+                if alt > 0.0 and down.size:
+                    rng_m = float((alt / down).min())
+        else:
+            for d in dirs:
+                s = ray_range(origin, d, env)
+                if s is not None and (rng_m is None or s < rng_m):
+                    rng_m = s
         lost = p.dropout_probability > 0.0 and self.rng.random() < p.dropout_probability
         if rng_m is None or lost or not (p.min_range_m <= rng_m <= p.max_range_m):
             return SonarSample(t=state.t, range=None)
