@@ -25,6 +25,7 @@ __all__ = [
     "AcquisitionContext",
     "Representation",
     "make_representation",
+    "make_context",
     "Validity",
     "Health",
     "ActuatorCommand",
@@ -103,6 +104,39 @@ class Representation(Message):
     context: AcquisitionContext
     valid: bool = True
     reason: str = ""
+
+
+def _finite3(v: object) -> bool:
+    """None, or a tuple of three finite floats (what a Vec3 | None field keeps as it is)."""
+    if v is None:
+        return True
+    if type(v) is not tuple or len(v) != 3:  # type: ignore[arg-type]
+        return False
+    a, b, c = v  # type: ignore[misc]
+    return type(a) is float and type(b) is float and type(c) is float and a - a == 0.0 and b - b == 0.0 \
+        and c - c == 0.0
+
+
+_CONTEXT_FIELDS = frozenset(("stamp", "position", "depth", "attitude", "altitude"))
+
+
+def make_context(stamp: float, position: tuple[float, float, float] | None = None, depth: float | None = None,
+                 attitude: tuple[float, float, float] | None = None,
+                 altitude: float | None = None) -> AcquisitionContext:
+    """``AcquisitionContext(...)``, the plain case (finite floats, 3-tuples of them or None) built without
+    pydantic's pass, as :func:`make_representation` does; anything else through pydantic."""
+    if (type(stamp) is float and stamp - stamp == 0.0
+            and (depth is None or (type(depth) is float and depth - depth == 0.0))
+            and (altitude is None or (type(altitude) is float and altitude - altitude == 0.0))
+            and _finite3(position) and _finite3(attitude)):
+        ctx = AcquisitionContext.__new__(AcquisitionContext)
+        object.__setattr__(ctx, "__dict__", {"stamp": stamp, "position": position, "depth": depth,
+                                             "attitude": attitude, "altitude": altitude})
+        object.__setattr__(ctx, "__pydantic_fields_set__", set(_CONTEXT_FIELDS))
+        object.__setattr__(ctx, "__pydantic_extra__", None)
+        object.__setattr__(ctx, "__pydantic_private__", None)
+        return ctx
+    return AcquisitionContext(stamp=stamp, position=position, depth=depth, attitude=attitude, altitude=altitude)
 
 
 _REPRESENTATION_FIELDS = frozenset(("kind", "source", "stamp", "seq", "value", "confidence", "context", "valid",

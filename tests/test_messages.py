@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from eaauvs.messages import AcquisitionContext, Representation, make_representation
+from eaauvs.messages import AcquisitionContext, Representation, make_context, make_representation
 
 CTX = AcquisitionContext(stamp=1.5, position=(1.0, 2.0, 3.0), attitude=(0.1, 0.2, 0.3))
 
@@ -59,3 +59,26 @@ def test_the_value_is_copied_so_the_producer_cannot_change_a_published_represent
 def test_what_pydantic_refuses_is_refused(why: str, args: tuple) -> None:
     with pytest.raises(ValidationError):
         make_representation(*args)
+
+
+CONTEXTS = [
+    dict(stamp=1.0),
+    dict(stamp=2.5, position=(1.0, -2.0, 3.0), depth=3.0, attitude=(0.1, 0.2, -3.1), altitude=12.0),
+    dict(stamp=0.0, position=(1, 2, 3)),  # ints: pydantic converts them
+    dict(stamp=0.0, attitude=[0.1, 0.2, 0.3]),  # a list: pydantic converts it
+    dict(stamp=0.0, depth=np.float64(2.0)),
+]
+
+
+@pytest.mark.parametrize("kw", CONTEXTS)
+def test_fast_and_validated_contexts_are_the_same(kw: dict) -> None:
+    fast, slow = make_context(**kw), AcquisitionContext(**kw)
+    assert fast == slow and fast.model_dump_json() == slow.model_dump_json()
+    assert fast.model_fields_set == slow.model_fields_set | set(AcquisitionContext.model_fields)
+
+
+@pytest.mark.parametrize("kw", [dict(stamp=math.nan), dict(stamp=0.0, depth=math.inf),
+                                dict(stamp=0.0, position=(0.0, math.nan, 0.0)), dict(stamp=0.0, attitude=(0.0, 1.0))])
+def test_contexts_pydantic_refuses_are_refused(kw: dict) -> None:
+    with pytest.raises(ValidationError):
+        make_context(**kw)

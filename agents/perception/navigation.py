@@ -54,6 +54,7 @@ import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from eaauvs import AcquisitionContext, Representation
+from eaauvs.messages import make_context
 from eaauvs.perception import PerceptionAgent, PerceptionParams
 
 from . import filter_kernels as fk
@@ -106,7 +107,7 @@ def acquisition_context(reps: "RepresentationDB", stamp: float, *, position: Vec
         rep = reps.best("altitude", max_age=max_age)
         if rep is not None:
             altitude = float(rep.value["altitude"])  # type: ignore[arg-type]
-    return AcquisitionContext(stamp=stamp, position=position, depth=depth, attitude=attitude, altitude=altitude)
+    return make_context(stamp, position, depth, attitude, altitude)
 
 
 def chi_square_gate(sigma: float, dof: int) -> float:
