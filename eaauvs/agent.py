@@ -22,7 +22,7 @@ from pydantic import BaseModel, ConfigDict, JsonValue
 from .clock import Clock
 from .keys import check_name
 from .mailbox import Mailbox
-from .messages import AcquisitionContext, Event, Message, Representation, Severity, make_representation
+from .messages import AcquisitionContext, Event, Message, Representation, Severity, make_context, make_representation
 
 if TYPE_CHECKING:
     from .bus import Bus, Subscription
@@ -171,7 +171,7 @@ class AgentContext:
         """Publish a representation on ``rep/<kind>/<this agent>`` and return it."""
         now = self.clock.now()
         rep = make_representation(kind, self.name, now, self._seq, value, confidence,
-                                  context or AcquisitionContext(stamp=now), valid, reason)
+                                  context or make_context(now), valid, reason)
         self._seq += 1
         self.bus.publish(f"{self.root}/rep/{kind}/{self.name}", rep)
         return rep

@@ -34,7 +34,8 @@ from collections import deque
 
 from pydantic import Field, PositiveFloat
 
-from eaauvs import AcquisitionContext, Agent, Params
+from eaauvs import Agent, Params
+from eaauvs.messages import make_context
 from eaauvs.sensor_messages import ImuSample
 
 __all__ = ["AttitudeFromImu", "AttitudeParams", "euler_rates"]
@@ -126,4 +127,4 @@ class AttitudeFromImu(Agent):
         p_rate, q_rate, r_rate = sample.angular_rate
         self.ctx.represent("attitude", {"phi": phi, "theta": theta, "psi": psi,
                                         "p": p_rate, "q": q_rate, "r": r_rate}, confidence,
-                           AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))
+                           make_context(sample.t, attitude=(phi, theta, psi)))

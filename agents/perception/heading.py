@@ -6,7 +6,8 @@ import math
 
 from pydantic import Field, PositiveFloat
 
-from eaauvs import AcquisitionContext, Agent, Params
+from eaauvs import Agent, Params
+from eaauvs.messages import make_context
 from eaauvs.sensor_messages import ImuSample
 
 
@@ -39,4 +40,4 @@ class HeadingFromImu(Agent):
             confidence = max(0.0, min(1.0, 1.5 - abs(rate) / p.max_turn_rate)) / (1.0 + mismatch / p.consistency)
         self.last = (sample.t, psi)
         self.ctx.represent("heading", {"heading": psi}, confidence,
-                           AcquisitionContext(stamp=sample.t, attitude=(phi, theta, psi)))
+                           make_context(sample.t, attitude=(phi, theta, psi)))
