@@ -16,7 +16,6 @@ Usage::
 
 from __future__ import annotations
 
-import asyncio
 import sys
 import time
 from pathlib import Path
@@ -24,6 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
+from eaauvs.loop import run as run_loop  # noqa: E402
 from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
 
 from eaauvs import Registry, load_mission  # noqa: E402
@@ -38,7 +38,7 @@ def run_once(path: Path, n: int, until: float, registry: Registry) -> tuple[floa
     fleet = [renamed(base, f"auv{i + 1}") for i in range(n)]
     network = NetworkSpec(listen=[f"tcp/127.0.0.1:{free_port()}"])
     w0 = time.perf_counter()
-    results = asyncio.run(run_fleet(fleet, registry, network=network, until=until))
+    results = run_loop(run_fleet(fleet, registry, network=network, until=until))
     wall = time.perf_counter() - w0
     bad = [r for r in results if r.status == "failed" and any("crashed" in x for x in r.reasons)]
     if bad:

@@ -40,6 +40,7 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from eaauvs.loop import run as run_loop  # noqa: E402
 from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
 
 GOALS = {"hull-inspection": 30.0, "torpedo-survey": 100.0}
@@ -56,7 +57,7 @@ def run_mission(path: Path, registry: Any, until: float | None = None) -> dict[s
                       handle_signals=False)
     gc.collect()
     c0 = time.process_time()
-    result = asyncio.run(runtime.run())
+    result = run_loop(runtime.run())
     cpu = time.process_time() - c0
     return {"status": result.status, "sim_s": result.sim_time, "wall_s": result.wall_time,
             "rtf": result.real_time_factor, "cpu_s": cpu, "rtf_cpu": result.sim_time / cpu if cpu > 0 else 0.0}
@@ -141,7 +142,7 @@ def breakdown(path: Path, registry: Any) -> dict[str, Any]:
         mission = load_mission(path, registry)
         runtime = Runtime(mission, registry, record=None, listen=[f"tcp/127.0.0.1:{free_port()}"],
                           handle_signals=False)
-        result = asyncio.run(runtime.run())
+        result = run_loop(runtime.run())
     finally:
         timers.undo()
     parts = dict(timers.total)

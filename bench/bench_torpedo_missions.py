@@ -46,6 +46,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
+from eaauvs.loop import run as run_loop  # noqa: E402
 from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
 GOALS = {"torpedo-survey": 100.0, "alpha-equivalent": 600.0}
@@ -146,7 +147,7 @@ def breakdown(path: Path, registry: Any, rtf_wall: float | None) -> dict[str, An
     gc.collect()
     prof = cProfile.Profile()
     prof.enable()
-    result = asyncio.run(runtime.run())
+    result = run_loop(runtime.run())
     prof.disable()
     st = pstats.Stats(prof)
     parts: dict[str, float] = defaultdict(float)

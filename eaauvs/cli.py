@@ -9,7 +9,6 @@ a traceback.
 from __future__ import annotations
 
 import argparse
-import asyncio
 import json
 import logging
 import sys
@@ -242,6 +241,7 @@ def _run(registry: Registry, args: argparse.Namespace) -> int:
     mission = load_mission(args.mission, registry)
     if args.record is not None and args.record.is_dir():
         return _fail(f"--record {args.record} is a directory; give a file path such as {args.record}/run.mcap")
+    from .loop import run as run_loop
     from .runtime import Runtime
 
     display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name)
@@ -253,7 +253,7 @@ def _run(registry: Registry, args: argparse.Namespace) -> int:
                                                   file=sys.stderr, flush=True))
     try:
         with display:
-            result = asyncio.run(runtime.run())
+            result = run_loop(runtime.run())
     except OSError as exc:
         return _fail(f"cannot run the mission: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), EXIT_FAILED)
     if args.json:

@@ -81,7 +81,8 @@ def test_alpha_equivalent_visits_alphas_waypoints_and_is_deterministic(shipped_r
     # s1_alpha's points (x east, y north): (60,-40) (60,-160) (150,-160) (180,-100) (150,-40), then (0,-20)
     assert reached == [(-40, 60), (-160, 60), (-160, 150), (-100, 180), (-40, 150), (-20, 0)]
     again = tmp_path / "again.mcap"
+    # again on asyncio's own loop (the first run was on uvloop's, the CLI's default where it is installed)
     proc = run_cli("run", str(MISSIONS / "alpha-equivalent.yaml"), "--listen", endpoint(), "--record", str(again),
-                   "--no-progress")
+                   "--no-progress", env={"EAAUVS_LOOP": "asyncio"})
     assert proc.returncode == 0, proc.stderr
     assert again.read_bytes() == record.read_bytes()  # the same mission, the same recording, byte for byte
