@@ -127,7 +127,7 @@ class VectoredThruster(Contributor):
             self.cmd = self._clip(cmd)
 
     def servo(self, dt: float) -> np.ndarray:
-        """The servo as :func:`servo_steps` takes it for steps of ``dt``: (limited, alpha, cmd, rate step,
+        """The servo as :func:`servo_step` takes it for steps of ``dt``: (limited, alpha, cmd, rate step,
         lag factor, 1 with the lag / 0 without); ``take_command`` first."""
         lag = self.time_constant > 0.0
         return np.array((self.limited, self.alpha, self.cmd, self.max_rate * dt,
