@@ -201,7 +201,8 @@ class Alarm:
     def update(self, t: float, condition: bool) -> bool:
         persistence = self.persistence
         if not condition and not persistence.active and self._first_true is None:
-            return persistence.update(t, False)  # the common case: nothing pending, nothing raised
+            persistence._since = None  # the common case, nothing pending, nothing raised: what update(t, False) does
+            return False
         if condition and self._first_true is None:
             self._first_true = t
         elif not condition and not self.active:
@@ -251,6 +252,7 @@ class StreamMonitor:
             "spike": make_alarm("sensor.spike", name, 0.0, p.restore_after, targets=targets),
             "delayed": make_alarm("sensor.delayed", name, p.latency_persist, p.restore_after, targets=targets),
         }
+        self._delayed, self._spike = self.alarms["delayed"], self.alarms["spike"]  # fed at every sample
 
     # -- samples ------------------------------------------------------------
 
@@ -273,7 +275,7 @@ class StreamMonitor:
         self.samples += 1
         if self.period is None and len(self._intervals) >= MIN_INTERVALS:
             self._learn()
-        self.alarms["delayed"].update(arrival, arrival - t > p.max_latency)
+        self._delayed.update(arrival, arrival - t > p.max_latency)
         if value is None:
             return
         if self.history and t - self.history[-1][0] > self.timeout.timeout:
@@ -342,7 +344,7 @@ class StreamMonitor:
                     self._consecutive.clear()
         while self.rejections and t - self.rejections[0] > p.spike_window:
             self.rejections.popleft()
-        self.alarms["spike"].update(t, len(self.rejections) >= p.spike_repeat)
+        self._spike.update(t, len(self.rejections) >= p.spike_repeat)
 
     def _accept(self, t: float, value: float) -> None:
         self.history.append((t, value))
