@@ -20,8 +20,10 @@ vehicle:
   # Rates (issue 6's benchmark), as a REMUS-class vehicle runs them: the plant ticks at 50 Hz (the torpedo's
   # default is 100 Hz) with the IMU/AHRS at 50 Hz, the rate MEMS attitude sensors of this class are run at for
   # navigation and for a 20 Hz autopilot (the default is 100 Hz). Pressure, altimeter and obstacle sonar stay
-  # at 10 Hz, the DVL at 5 Hz. The RK4 step is 10 ms (default 5 ms): within 1 cm and 0.1 deg of the 5 ms
-  # trajectory over a 60 s rudder and stern-plane manoeuvre (tests/test_performance_invariants.py).
+  # at 10 Hz, the DVL at 5 Hz; the navigation filter runs at 10 Hz, the rate of its fastest aiding sensor
+  # (its position serves the 2 Hz helm, and its depth the autopilot only once the pressure depth is lost).
+  # The RK4 step is 10 ms (default 5 ms): within 1 cm and 0.1 deg of the 5 ms trajectory over a 60 s rudder
+  # and stern-plane manoeuvre (tests/test_performance_invariants.py).
   rate_hz: 50
   params:
     integration_step: 0.01
@@ -39,6 +41,7 @@ agents:
   - type: ahrs
   - type: velocity-from-dvl
   - type: navigation
+    rate_hz: 10
   - type: diagnostic
   - type: torpedo-autopilot
 plan:
