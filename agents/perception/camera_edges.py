@@ -490,7 +490,7 @@ class CameraEdges(PerceptionAgent):
     kinds: ClassVar[tuple[str, ...]] = (KIND,)
     sensor: ClassVar[str] = "camera"
     sample_model = CameraFrame
-    cost_s: ClassVar[float] = 1.6e-3  # s per 320x240 frame on one core: the median of bench/bench_perception.py
+    cost_s: ClassVar[float] = 1.25e-3  # s per 320x240 frame on one core: the median of bench/bench_perception.py
 
     async def prepare(self) -> None:
         self.pipeline = EdgePipeline(self.params)  # type: ignore[arg-type]
