@@ -103,7 +103,8 @@ from eaauvs.diagnostics import Persistence
 
 from .diagnostic_checks import (REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
                                 CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor,
-                                Target, VerticalCheck, YawRateCheck, extract, interpolate, rotation_from_quaternion)
+                                Target, VerticalCheck, YawRateCheck, extract, getter,
+                                interpolate_between, rotation_from_quaternion)
 from .diagnostic_params import DiagnosticParams, merge_policy
 
 __all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES", "ANGLE_FIELDS"]
@@ -571,11 +572,10 @@ class Diagnostic(Agent):
                 keep.append(pred)
                 continue
             policy = merge_policy(REP_POLICIES.get(pred.kind), p.streams.get(pred.kind))
-            reps = self.ctx.reps.window(pred.kind, pred.t_for - 1.0, now)
-            samples = [(r.stamp, v) for r in reps if r.valid
-                       for v in (extract(r.value, pred.field),) if v is not None]
+            # the perception at t_for: interpolated between the valid samples around it (of the last second)
+            before, after = self.ctx.reps.bracket(pred.kind, pred.t_for, pred.t_for - 1.0, now, getter(pred.field))
             angular = policy.angular or pred.field in ANGLE_FIELDS
-            value = interpolate(samples, pred.t_for, angular)
+            value = interpolate_between(before, after, pred.t_for, angular)
             coupling = self.couplings.get(pred.behaviour)
             if coupling is None:
                 coupling = self.couplings[pred.behaviour] = Coupling(pred.behaviour, self._alarm(

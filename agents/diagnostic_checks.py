@@ -496,6 +496,18 @@ def interpolate(samples: list[tuple[float, float]], t: float, angular: bool = Fa
     return before[1] if before is not None and abs(before[0] - t) < 1e-9 else None
 
 
+def interpolate_between(before: tuple[float, float] | None, after: tuple[float, float] | None, t: float,
+                        angular: bool = False) -> float | None:
+    """:func:`interpolate` from the two samples that bracket t (as ``RepresentationDB.bracket`` gives them)."""
+    if after is None:
+        return before[1] if before is not None and abs(before[0] - t) < 1e-9 else None
+    if before is None:
+        return after[1]
+    (t0, v0), (ts, v) = before, after
+    dv = math.remainder(v - v0, math.tau) if angular else v - v0
+    return v0 + dv * (t - t0) / (ts - t0)
+
+
 REPORT_FRESH_S = 3.0  # a process report older than this no longer counts (reports come once a second)
 CONTROL_REPEAT_S = 2.0  # a control message is repeated if the process has not acted on it by then
 

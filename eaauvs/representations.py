@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections import OrderedDict, deque
 from dataclasses import dataclass
-from typing import Iterable
+from typing import Any, Callable, Iterable
 
 from .bus import Bus, Subscription
 from .clock import Clock
@@ -196,6 +196,39 @@ class RepresentationDB:
             out += part
         out.sort(key=lambda r: (r.stamp, r.source, r.seq))
         return out
+
+    def bracket(self, kind: str, t: float, t0: float, t1: float, read: Callable[[Any], float | None]
+                ) -> tuple[tuple[float, float] | None, tuple[float, float] | None]:
+        """The (stamp, value) of the valid representations of ``kind`` just before and just after ``t``.
+
+        Among those with t0 <= stamp <= t1 whose ``read(value)`` is a number: the last with stamp <= t and
+        the first with stamp > t, in the order of :meth:`window` (stamp, source, seq). The same two
+        :meth:`window` would give, found by walking each stream back from its newest only as far as t.
+        """
+        before: tuple[tuple[float, str, int], float] | None = None
+        after: tuple[tuple[float, str, int], float] | None = None
+        rules = self._rules
+        for source, stream in self._by_kind.get(kind, {}).items():
+            for r in reversed(stream.history):
+                stamp = r.stamp
+                if stamp > t1:
+                    continue
+                if stamp < t0:
+                    break
+                if not r.valid or (rules and self.rule_for(r.kind, r.source) is not None):
+                    continue
+                v = read(r.value)
+                if v is None:
+                    continue
+                key = (stamp, source, r.seq)
+                if stamp <= t:
+                    if before is None or key > before[0]:
+                        before = (key, v)
+                    break  # older ones of this stream come before it
+                if after is None or key < after[0]:
+                    after = (key, v)
+        return (None if before is None else (before[0][0], before[1]),
+                None if after is None else (after[0][0], after[1]))
 
     def _latest_each(self, kind: str, source: str | None) -> Iterable[Representation]:
         streams = self._by_kind.get(kind)

@@ -136,3 +136,42 @@ def test_confidence_is_checked():
     with pytest.raises(ValueError):
         rep("depth", "a", float("nan"), 0)
     assert json.loads(rep("depth", "a", 1.0, 0).model_dump_json())["context"]["depth"] == 1.0
+
+
+def test_bracket_gives_what_window_and_interpolate_give():
+    """The diagnostic's internal-coupling check reads the perception at t_for from RepresentationDB.bracket; over
+    three sources at different rates, with invalid samples, a missing field and an invalidation rule, it gives
+    the value interpolate() gives on the whole window, for every t_for."""
+    import math
+    import random
+
+    from agents.diagnostic_checks import getter, interpolate, interpolate_between
+
+    def body(bus, clock, db):
+        rnd = random.Random(4)
+        seqs = {"a": 0, "b": 0, "c": 0}
+        for k in range(400):
+            t = round(k * 0.01, 6)
+            for source, every in (("a", 1), ("b", 3), ("c", 7)):
+                if k % every:
+                    continue
+                value = {"x": math.sin(t) + rnd.gauss(0.0, 0.01)} if rnd.random() > 0.1 else {"y": 1.0}
+                r = rep("depth", source, t, seqs[source], **value)
+                if rnd.random() < 0.05:
+                    r = r.model_copy(update={"valid": False, "reason": "test"})
+                put(bus, r)
+                seqs[source] += 1
+        db.invalidate(reason="test", by="test", kind="depth", source="c")
+        read = getter("x")
+        found = 0
+        for k in range(200):
+            t_for = rnd.uniform(0.0, 4.2)
+            now = min(4.0, t_for + rnd.uniform(0.0, 0.5))
+            reps = db.window("depth", t_for - 1.0, now)
+            samples = [(r.stamp, v) for r in reps if r.valid for v in (read(r.value),) if v is not None]
+            before, after = db.bracket("depth", t_for, t_for - 1.0, now, read)
+            value = interpolate_between(before, after, t_for)
+            assert value == interpolate(samples, t_for), (t_for, now)
+            found += value is not None
+        assert found > 150  # most instants have a perception to compare with
+    with_db(body)
