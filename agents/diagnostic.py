@@ -433,7 +433,7 @@ class Diagnostic(Agent):
     def _cross_checks(self, now: float) -> None:
         p: DiagnosticParams = self.params  # type: ignore[assignment]
         t0 = now - p.drift_window
-        heave = [(t, v) for t, v in self.heave if t >= t0]
+        heave = _since(self.heave, t0)
         for (kind, source), mon in self.reps.items():
             if kind != "depth":
                 continue
@@ -453,7 +453,7 @@ class Diagnostic(Agent):
         if not self.yaw:
             return  # no odometer reports a yaw rate: nothing to hold the gyro against
         t1 = now - p.yaw_window
-        gyro = [(t, v) for t, v in self.gyro_r if t >= t1]
+        gyro = _since(self.gyro_r, t1)
         for source, series in self.yaw.items():
             yentry = self.yaw_checks.get(source)
             if yentry is None:
@@ -670,6 +670,18 @@ class Diagnostic(Agent):
 
 
 _SENSOR_OF: dict[type, str] = {model: name for name, model in SENSOR_MODELS.items()}
+
+
+def _since(samples: deque[tuple[float, float]], t0: float) -> list[tuple[float, float]]:
+    """The (t, v) samples with t >= t0, oldest first, of a deque kept in time order (samples are appended as
+    they are acquired): walked from the newest end, so a long history costs only the window."""
+    out = []
+    for s in reversed(samples):
+        if s[0] < t0:
+            break
+        out.append(s)
+    out.reverse()
+    return out
 
 
 def _unit(v: Vec3) -> Vec3:
