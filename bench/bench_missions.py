@@ -13,7 +13,8 @@ beside it: on a shared machine it moves less than the wall-clock one.
 
 ``--breakdown`` adds one more run of each mission with timers around the
 parts (the plant's integration, each sensor's measurement, each agent's steps
-and samples); what is left is the runtime, the bus and asyncio. ``--camera``
+and samples), each part's time exclusive of the parts it calls; what is left
+is the runtime, the bus and asyncio. ``--camera``
 times the camera's render alone: the frames of one run (state, environment,
 active faults) rendered again by a fresh camera, ``--repeats`` passes.
 
@@ -67,37 +68,42 @@ def run_mission(path: Path, registry: Any, until: float | None = None) -> dict[s
 
 
 class Timers:
-    """Wall time per part, summed over the calls; parts nest (the plant's tick contains its sensors)."""
+    """Wall time per part, exclusive: a part's time leaves out the parts it calls (the plant's tick leaves out
+    its sensors' measurements and the perception its samples reach, which are timed as parts of their own).
+    A part includes whatever its publications reach synchronously that is not itself a part (the
+    representation database, the diagnostic's inbox, the safety envelope's checks)."""
 
     def __init__(self) -> None:
         self.total: dict[str, float] = defaultdict(float)
         self.calls: dict[str, int] = defaultdict(int)
         self._undo: list[Callable[[], None]] = []
-        self._inside: set[str] = set()
+        self._stack: list[list[Any]] = []  # [part, time of the parts it called so far]
 
     def wrap(self, owner: Any, attr: str, part: str | Callable[[Any], str]) -> None:
         """Time ``owner.attr`` (a method) as ``part`` (or ``part(self)``, the instance's part name)."""
         original = owner.__dict__[attr]
-        total, calls, perf = self.total, self.calls, time.perf_counter
+        total, calls, perf, stack = self.total, self.calls, time.perf_counter, self._stack
 
         if asyncio.iscoroutinefunction(original):
             raise TypeError(f"{owner.__name__}.{attr} is a coroutine function: time its synchronous parts")
 
-        inside = self._inside  # a part that calls itself (a subclass's rk4 through super()) counts once
-
         @functools.wraps(original)
         def timed(obj, *args, **kwargs):
             name = part if isinstance(part, str) else part(obj)
-            if name in inside:
+            if stack and stack[-1][0] == name:  # a part that calls itself (a subclass's rk4 through super())
                 return original(obj, *args, **kwargs)
-            inside.add(name)
+            entry = [name, 0.0]
+            stack.append(entry)
             w0 = perf()
             try:
                 return original(obj, *args, **kwargs)
             finally:
-                total[name] += perf() - w0
+                elapsed = perf() - w0
+                stack.pop()
+                total[name] += elapsed - entry[1]
                 calls[name] += 1
-                inside.discard(name)
+                if stack:
+                    stack[-1][1] += elapsed
 
         setattr(owner, attr, timed)
         self._undo.append(lambda: setattr(owner, attr, original))
@@ -109,30 +115,36 @@ class Timers:
 
 
 def instrument(timers: Timers) -> None:
-    """Timers on the plant's integration, every sensor's measure, perception samples, periodic agent steps."""
+    """Timers on the plant's tick and integration, every sensor's measure, perception samples, agent steps."""
+    import eaauvs.agent as agent
     import eaauvs.perception as perception
     import vehicles.plant as plant
     import vehicles.rigid_body as rigid_body
     from vehicles.sensors.base import Sensor
 
-    timers.wrap(plant.Plant, "step", "plant tick (all)")
+    timers.wrap(plant.Plant, "step", "plant tick: the rest (truth, publishing, inputs)")
     seen: set[type] = set()
-    for mod_name in [m for m in sys.modules if m.startswith("vehicles.")]:
-        for obj in vars(sys.modules[mod_name]).values():
+    for mod_name in [m for m in sys.modules if m.startswith(("vehicles.", "agents.", "eaauvs."))]:
+        for obj in list(vars(sys.modules[mod_name]).values()):
             if not isinstance(obj, type) or obj in seen:
                 continue
             seen.add(obj)
-            if issubclass(obj, rigid_body.RigidBody) and "rk4" in obj.__dict__:
-                timers.wrap(obj, "rk4", "plant: rk4")
+            if issubclass(obj, rigid_body.RigidBody):
+                for attr in ("rk4", "integrate_tick"):
+                    if attr in obj.__dict__:
+                        timers.wrap(obj, attr, "plant: integration")
             elif issubclass(obj, Sensor) and obj is not Sensor and "measure" in obj.__dict__:
                 timers.wrap(obj, "measure", lambda s: f"sensor: {s.name}")
             elif mod_name.startswith("vehicles.forces.") and "advance" in obj.__dict__:
-                timers.wrap(obj, "advance", "plant: advance")
+                timers.wrap(obj, "advance", "plant: integration")
+            elif (issubclass(obj, agent.Agent) and not issubclass(obj, agent.Vehicle) and "step" in obj.__dict__
+                  and not asyncio.iscoroutinefunction(obj.__dict__["step"])):
+                timers.wrap(obj, "step", lambda a: f"agent: {a.ctx.name}")
     timers.wrap(perception.PerceptionAgent, "process", lambda a: f"perception: {a.ctx.name}")
 
 
 def breakdown(path: Path, registry: Any) -> dict[str, Any]:
-    """One instrumented run: the wall time of each part, and the periodic agents' own step times."""
+    """One instrumented run: the exclusive wall time of each part."""
     from eaauvs.mission import load_mission
     from eaauvs.runtime import Runtime
 
@@ -145,11 +157,8 @@ def breakdown(path: Path, registry: Any) -> dict[str, Any]:
         result = run_loop(runtime.run())
     finally:
         timers.undo()
-    parts = dict(timers.total)
-    for slot in runtime._slots:  # periodic agents: the runtime times their steps itself
-        if slot.stats.step_wall_total_s > 0.0 and slot.name != mission.vehicle.name:
-            parts[f"agent: {slot.name}"] = slot.stats.step_wall_total_s
-    return {"sim_s": result.sim_time, "wall_s": result.wall_time, "parts_s": parts, "calls": dict(timers.calls)}
+    return {"sim_s": result.sim_time, "wall_s": result.wall_time, "parts_s": dict(timers.total),
+            "calls": dict(timers.calls)}
 
 
 def camera_frames(path: Path, registry: Any, repeats: int) -> dict[str, Any] | None:
@@ -226,14 +235,8 @@ def main() -> int:
             b = breakdown(p, registry)
             figures[p.stem]["breakdown"] = b
             sim, wall = b["sim_s"], b["wall_s"]
-            parts = b["parts_s"]
-            tick = parts.get("plant tick (all)", 0.0)
-            inside = sum(v for k, v in parts.items() if k.startswith(("plant:", "sensor:")))
-            shown = dict(parts)
-            shown["plant tick: the rest (truth, publishing, inputs)"] = tick - inside
-            shown.pop("plant tick (all)", None)
-            outside = sum(v for k, v in shown.items() if not k.startswith(("plant", "sensor")))
-            shown["runtime, bus, asyncio (the rest)"] = wall - tick - outside
+            shown = dict(b["parts_s"])
+            shown["runtime, bus, asyncio (the rest)"] = wall - sum(shown.values())
             print(f"\nbreakdown of {p.stem} ({sim:.1f} s simulated in {wall:.2f} s wall, x{sim / wall:.1f}):\n")
             rows = [(k, v * 1e3 / sim, 100.0 * v / wall) for k, v in sorted(shown.items(), key=lambda kv: -kv[1])]
             print(table(("part", "ms per simulated s", "% of wall"), rows))

@@ -161,11 +161,12 @@ class Plant(Vehicle):
         now = ctx.now()
         steps = max(0, round((now - self.t) / self.h))
         t, x, h = self.t, self.x, self.h
+        fused = False
         if steps:
             y = self._tick(t, x, h, steps, self.inputs, self.env, self.contributors, self.internal) \
                 if self._tick is not None else None
             if y is not None:
-                x = y
+                x, fused = y, True
             else:
                 integrate, body, env, inputs, internal = self.integrate, self.body, self.env, self.inputs, self.internal
                 contributors = self.contributors
@@ -176,17 +177,27 @@ class Plant(Vehicle):
                     for c in contributors:
                         c.advance(h, s, inputs, env)
         self.x, self.t = x, now
-        self.collect_internal()
+        # The contributors' states (state.internal), collected when something reads them: after the generic
+        # loop always (its contributors may read them in the next tick's steps), after a body's own tick
+        # (which reads none) only for a due sensor that reads them, or for the truth.
+        collected = not fused
+        if collected:
+            self.collect_internal()
         state = self.state()
         publish = self.bus_publish
         for sensor, key in self.sensor_keys:
             if now + 1e-9 < sensor._next_t:  # not due (what Sensor.due says first, without the call)
                 continue
             if sensor.due(now):
+                if not collected and sensor.reads_internal:
+                    self.collect_internal()
+                    collected = True
                 msg = sensor.sample(state, self.env)
                 if msg is not None:
                     publish(key, msg)
         if self.k % self.truth_every == 0:
+            if not collected:
+                self.collect_internal()
             self.publish_truth(state)
         self.k += 1
         self.read_inputs()

@@ -61,6 +61,9 @@ class Sensor:
     name: ClassVar[str] = "sensor"
     Params: ClassVar[type[SensorParams]] = SensorParams
     fields: ClassVar[tuple[str, ...]] = ("value",)
+    #: whether ``measure`` reads ``state.internal`` (the contributors' states): the plant collects them for
+    #: a tick only when such a sensor is due (or the truth is); a sensor that never does says False
+    reads_internal: ClassVar[bool] = True
 
     def __init__(self, params: SensorParams | None = None, name: str | None = None) -> None:
         self.params = params if params is not None else self.Params()

@@ -419,6 +419,7 @@ class _Grid:
 
 class Camera(Sensor):
     name: ClassVar[str] = "camera"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = CameraParams
     fields: ClassVar[tuple[str, ...]] = ()  # the camera applies the numeric faults to the image itself
 

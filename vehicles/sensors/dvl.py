@@ -40,6 +40,7 @@ class DvlParams(SensorParams):
 
 class Dvl(Sensor):
     name: ClassVar[str] = "dvl"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = DvlParams
     fields: ClassVar[tuple[str, ...]] = ("velocity",)
 

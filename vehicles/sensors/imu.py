@@ -46,6 +46,7 @@ def _tuple(a: np.ndarray) -> tuple[float, float, float]:
 
 class Imu(Sensor):
     name: ClassVar[str] = "imu"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = ImuParams
     fields: ClassVar[tuple[str, ...]] = ("attitude", "angular_rate", "specific_force")
 

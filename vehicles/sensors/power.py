@@ -84,6 +84,7 @@ class BatteryParams(SensorParams):
 
 class Battery(Sensor):
     name: ClassVar[str] = "battery"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = BatteryParams
     fields: ClassVar[tuple[str, ...]] = ("voltage",)
 
@@ -118,6 +119,7 @@ class LeakParams(SensorParams):
 
 class LeakDetector(Sensor):
     name: ClassVar[str] = "leak"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = LeakParams
     fields: ClassVar[tuple[str, ...]] = ()  # the numeric faults act on the probe before the threshold
 
@@ -161,6 +163,7 @@ class InternalPressureParams(SensorParams):
 
 class InternalPressure(Sensor):
     name: ClassVar[str] = "internal_pressure"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = InternalPressureParams
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
 

@@ -62,6 +62,7 @@ class PressureParams(SensorParams):
 
 class PressureSensor(Sensor):
     name: ClassVar[str] = "pressure"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = PressureParams
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
 

@@ -127,6 +127,7 @@ class SonarParams(SensorParams):
 
 class Sonar(Sensor):
     name: ClassVar[str] = "sonar"
+    reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = SonarParams
     fields: ClassVar[tuple[str, ...]] = ("range",)
 
