@@ -54,6 +54,7 @@ class PerceptionAgent(Agent):
         self._window_processed = 0
         self._window_discarded = 0
         self._wall: list[float] = []
+        self._timed = not ctx.clock.simulated  # wall times per sample, reported on the wall clock only
         self._last_report = ctx.now()
         self._last_warning = -math.inf
         self.control = ctx.subscribe(f"control/{ctx.name}", Control, callback=self._on_control)
@@ -84,9 +85,12 @@ class PerceptionAgent(Agent):
         """Time one sample through :meth:`on_sample`, if active; report periodically."""
         now = self.ctx.now()
         if self.active:
-            w0 = time.perf_counter()
-            self.on_sample(sample)
-            self._wall.append(time.perf_counter() - w0)
+            if self._timed:
+                w0 = time.perf_counter()
+                self.on_sample(sample)
+                self._wall.append(time.perf_counter() - w0)
+            else:  # the simulated clock: the report leaves wall times out, so they are not taken
+                self.on_sample(sample)
             self.processed += 1
             self._window_processed += 1
         if now - self._last_report >= self.report_period:
