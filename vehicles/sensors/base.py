@@ -98,6 +98,11 @@ class Sensor:
 
     def sample(self, state: Any, env: Any) -> Message | None:
         t = state.t
+        if not self.faults and not self._delayed:  # no fault injected: the measurement as it is
+            msg = self.measure(state, env)
+            if msg is not None:
+                self._last_good = msg
+            return msg
         active = [f for f in self.faults if f.active(t)]
         for f in self.faults:
             self.on_fault(f, f in active)
