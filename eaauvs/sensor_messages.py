@@ -11,9 +11,9 @@ inherited from ``Message``).
 from __future__ import annotations
 
 import base64
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt, model_validator
+from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt, PrivateAttr, field_serializer, model_validator
 
 from .messages import Message
 
@@ -115,6 +115,15 @@ class CameraFrame(Message):
     ``mount_position`` (body frame, m) and ``mount_quaternion`` (camera to
     body, scalar first); the vehicle's pose at ``t`` comes from navigation.
     ``lights_level`` is the commanded lamp level (0-1), not what the lamps did.
+
+    A lossless (``png``) frame made in this process by :meth:`with_pixels`
+    carries its pixels and is encoded only on its way out: its JSON (to a
+    remote peer, to a recording) holds the PNG, and :meth:`decode` in this
+    process returns the pixels without a round trip through the codec. Both
+    give the same image, pixel for pixel, because PNG is lossless; a JPEG frame
+    is always encoded at once, so that every subscriber sees the same lossy
+    image. In this process ``data`` of such a frame is empty: read
+    :meth:`encoded` for the base64 text.
     """
 
     t: float
@@ -131,8 +140,43 @@ class CameraFrame(Message):
     lights_level: float = Field(1.0, ge=0.0, le=1.0)
     seq: NonNegativeInt = 0
 
+    _pixels: Any = PrivateAttr(default=None)  # (height, width) uint8, read-only, of a frame made here
+
+    @classmethod
+    def with_pixels(cls, pixels: "np.ndarray", **fields: Any) -> "CameraFrame":
+        """A ``png`` frame of these pixels, encoded only when it is serialised (see the class)."""
+        if fields.get("encoding") != "png":
+            raise ValueError("only a lossless (png) frame may carry its pixels; a jpeg one is encoded at once")
+        frame = cls(data="", **fields)
+        if pixels.shape != (frame.height, frame.width) or pixels.dtype.name != "uint8":
+            raise ValueError(f"pixels of shape {pixels.shape} ({pixels.dtype}) for a {frame.width}x{frame.height} "
+                             "uint8 frame")
+        pixels = pixels.copy()
+        pixels.setflags(write=False)
+        frame._pixels = pixels
+        return frame
+
+    @field_serializer("data")
+    def _data_out(self, data: str) -> str:
+        return self.encoded() if not data and self._pixels is not None else data
+
+    def encoded(self) -> str:
+        """``data``, the base64 of the encoded image (a frame carrying its pixels is encoded now)."""
+        if self.data or self._pixels is None:
+            return self.data
+        try:
+            import cv2
+        except ImportError as exc:  # pragma: no cover - depends on the install
+            raise ImportError("encoding camera frames needs OpenCV: pip install opencv-python-headless") from exc
+        ok, buf = cv2.imencode(".png", self._pixels, [cv2.IMWRITE_PNG_COMPRESSION, 1])
+        if not ok:  # pragma: no cover - OpenCV refuses only malformed input
+            raise ValueError(f"OpenCV could not encode camera frame {self.seq} as png")
+        return base64.b64encode(buf.tobytes()).decode("ascii")
+
     def decode(self) -> "np.ndarray":
-        """The image as a (height, width) uint8 array."""
+        """The image as a (height, width) uint8 array (read-only when the frame carries its pixels)."""
+        if self._pixels is not None:
+            return self._pixels
         try:
             import cv2
         except ImportError as exc:  # pragma: no cover - depends on the install

@@ -22,6 +22,8 @@ vehicle:
     thrust: 6.0
     ballast_n: 5.5
     r_b: [0.163, 0.0, 0.0]
+    sensors:
+      camera: {encoding: png}  # lossless: in this process camera-edges reads the frame's pixels, uncoded
   faults:
     - {sensor: camera, type: dark, start: 12, end: 20}
 environment:

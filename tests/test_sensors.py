@@ -510,7 +510,12 @@ def test_camera_floor_water_and_encoding():
     img = a.render(s, floor)
     frame = b.sample(s, floor)
     assert np.array_equal(frame.decode(), img)  # png is lossless, same seed same noise
-    assert CameraFrame.model_validate_json(frame.model_dump_json()) == frame
+    # in this process the png frame carries its pixels; on the wire it is the PNG, which decodes to them
+    assert frame.data == "" and not frame.decode().flags.writeable
+    wire = CameraFrame.model_validate_json(frame.model_dump_json())
+    assert wire.data == frame.encoded() != "" and np.array_equal(wire.decode(), img)
+    assert wire.model_dump(exclude={"data"}) == frame.model_dump(exclude={"data"})
+    assert wire.model_dump_json() == frame.model_dump_json()
     r_bc = quat_to_rotation(np.array(frame.mount_quaternion))
     assert np.allclose(r_bc, camera_rotation((0.0, 0.0, 1.0))) and np.allclose(r_bc[:, 2], (0, 0, 1))
     assert img.mean() > 30 and img.std() > 5  # the sea floor, textured
@@ -518,7 +523,9 @@ def test_camera_floor_water_and_encoding():
     water = seeded(Camera(fixed)).render(s, Environment())
     assert water.mean() < 20 and water.std() < 6  # only the lamps' veil in open water
     jpeg = seeded(Camera()).sample(s, floor)
-    assert jpeg.encoding == "jpeg" and len(jpeg.data) < len(frame.data)
+    assert jpeg.encoding == "jpeg" and jpeg.data and len(jpeg.data) < len(frame.encoded())
+    with pytest.raises(ValueError, match="lossless"):
+        CameraFrame.with_pixels(img, **{**jpeg.model_dump(exclude={"data"}), "encoding": "jpeg"})
 
 
 def test_weld_is_a_bright_dark_double_line():

@@ -554,8 +554,9 @@ class Camera(Sensor):
         img = self.render(state, env)
         g = self.grid()
         self._seq += 1
-        return CameraFrame(t=state.t, width=p.width, height=p.height, encoding=p.encoding,
-                           data=encode_image(img, p.encoding, p.jpeg_quality), fx=g.fx, fy=g.fy, cx=g.cx, cy=g.cy,
-                           mount_position=g.mount_position,  # type: ignore[arg-type]
-                           mount_quaternion=g.mount_quaternion,
-                           lights_level=p.lights, seq=self._seq)
+        fields = dict(t=state.t, width=p.width, height=p.height, encoding=p.encoding, fx=g.fx, fy=g.fy, cx=g.cx,
+                      cy=g.cy, mount_position=g.mount_position, mount_quaternion=g.mount_quaternion,
+                      lights_level=p.lights, seq=self._seq)
+        if p.encoding == "png":  # lossless: encoded only on its way out of the process (CameraFrame.with_pixels)
+            return CameraFrame.with_pixels(img, **fields)
+        return CameraFrame(data=encode_image(img, p.encoding, p.jpeg_quality), **fields)  # type: ignore[arg-type]
