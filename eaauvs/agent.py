@@ -11,9 +11,9 @@ other.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from dataclasses import dataclass
-import asyncio
 from typing import TYPE_CHECKING, Any, Awaitable, Callable, ClassVar, Literal, TypeVar
 
 import numpy as np
@@ -22,7 +22,8 @@ from pydantic import BaseModel, ConfigDict, JsonValue
 from .clock import Clock
 from .keys import check_name
 from .mailbox import Mailbox
-from .messages import AcquisitionContext, Event, Message, Representation, Severity, make_context, make_representation
+from .messages import (AcquisitionContext, Event, Message, Representation, Severity, make_context,
+                       make_representation)
 
 if TYPE_CHECKING:
     from .bus import Bus, Subscription
@@ -142,16 +143,19 @@ class AgentContext:
             if self._failures is None:
                 self._failures = Mailbox(self.clock.activity, 1, lossless=True)
             raise await self._failures.get()
+
         async def pump(sub: "Subscription[Any]", handler: Callable[[Any], None]) -> None:
             async for _key, msg in sub:
                 handler(msg)
-        if len(self._handled) == 1:
+
+        if not self._handled:
+            await asyncio.Event().wait()  # nothing to handle: wait to be cancelled
+        elif len(self._handled) == 1:
             await pump(*self._handled[0])
-            return
-        async with asyncio.TaskGroup() as tg:
-            for sub, handler in self._handled:
-                tg.create_task(pump(sub, handler))
-        await asyncio.Event().wait()  # no handler at all: wait to be cancelled
+        else:
+            async with asyncio.TaskGroup() as tg:
+                for sub, handler in self._handled:
+                    tg.create_task(pump(sub, handler))
 
     def event(self, kind: str, text: str, severity: Severity = "info", **data: JsonValue) -> None:
         """Publish an event on ``event/<first part of kind>``."""
