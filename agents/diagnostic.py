@@ -103,7 +103,7 @@ from eaauvs.diagnostics import Persistence
 
 from .diagnostic_checks import (REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
                                 CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor,
-                                Target, VerticalCheck, YawRateCheck, extract, getter,
+                                Target, VerticalCheck, YawRateCheck, extract, field_value, getter,
                                 interpolate_between, rotation_from_quaternion)
 from .diagnostic_params import DiagnosticParams, merge_policy
 
@@ -297,13 +297,13 @@ class Diagnostic(Agent):
         self._spike_note(mon)
         self.seen_rep[rep.kind] = arrival
         kind, value = rep.kind, rep.value
-        if kind == "attitude":
-            phi, theta, r = extract(value, "phi"), extract(value, "theta"), extract(value, "r")
+        if kind == "attitude":  # 50-100 Hz: the fields read directly, as extract() reads them
+            phi, theta, r = field_value(value, "phi"), field_value(value, "theta"), field_value(value, "r")
             if phi is not None and theta is not None:
                 self.attitude = (t, phi, theta)
             if r is not None:
                 self.gyro_r.append((t, r))
-                p_, q_ = extract(value, "p"), extract(value, "q")
+                p_, q_ = field_value(value, "p"), field_value(value, "q")
                 if p_ is not None and q_ is not None:
                     self.omega = (t, (p_, q_, r))
         elif kind == "velocity":

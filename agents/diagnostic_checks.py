@@ -41,7 +41,7 @@ from eaauvs.messages import ActiveBehaviours, ProcessReport
 from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample,
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample)
 
-__all__ = ["Alarm", "StreamPolicy", "StreamMonitor", "VerticalCheck", "YawRateCheck", "CameraCheck", "Coupling",
+__all__ = ["field_value", "Alarm", "StreamPolicy", "StreamMonitor", "VerticalCheck", "YawRateCheck", "CameraCheck", "Coupling",
            "CameraMotionCheck", "ObstacleCheck", "rotation_from_quaternion", "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
            "interpolate", "Target"]
 
@@ -148,6 +148,13 @@ def getter(path: str) -> Callable[[Any], float | None]:
                 cur = getattr(cur, part, None)
         return _number(cur)
     return walk
+
+
+def field_value(value: dict[str, Any], name: str) -> float | None:
+    """``extract(value, name)`` for a representation's value dict and a plain name, without the getter's lookup
+    (the diagnostic reads its attitude fields at every sample)."""
+    v = value.get(name)
+    return v if type(v) is float and v - v == 0.0 else _number(v)
 
 
 def extract(obj: Any, path: str) -> float | None:
