@@ -183,8 +183,11 @@ class CameraFrame(Message):
             raise ImportError("decoding camera frames needs OpenCV: pip install opencv-python-headless") from exc
         import numpy as np
 
-        buf = np.frombuffer(base64.b64decode(self.data), dtype=np.uint8)
-        img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE)
+        buf = np.frombuffer(base64.b64decode(self.data), dtype=np.uint8)  # bad base64: binascii.Error, a ValueError
+        try:
+            img = cv2.imdecode(buf, cv2.IMREAD_GRAYSCALE) if buf.size else None
+        except cv2.error:  # OpenCV refuses the bytes outright
+            img = None
         if img is None or img.shape != (self.height, self.width):
             raise ValueError(f"camera frame {self.seq} at t={self.t:g} s does not decode to a "
                              f"{self.width}x{self.height} {self.encoding} image")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import base64
 import math
 import time
 from dataclasses import dataclass
@@ -555,3 +556,12 @@ def test_camera_render_time():
     frame_ms = (time.perf_counter() - t0) / n * 1e3
     print(f"camera 320x240: render {render_ms:.2f} ms, render + jpeg + message {frame_ms:.2f} ms")
     assert render_ms < 10.0
+
+
+@pytest.mark.parametrize("data", ["", "not base64!!", base64.b64encode(b"not an image").decode()])
+def test_a_frame_that_does_not_decode_says_so_in_one_sentence(data: str) -> None:
+    """A remote frame with no image, bad base64 or bytes no codec reads: a ValueError naming the frame."""
+    frame = CameraFrame(t=1.0, width=320, height=240, encoding="jpeg", data=data, fx=300.0, fy=300.0, cx=160.0,
+                        cy=120.0, seq=7)
+    with pytest.raises(ValueError, match="frame 7|base64|Incorrect padding|characters"):
+        frame.decode()
