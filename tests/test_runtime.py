@@ -109,16 +109,31 @@ class Handler(Agent):
         await self.ctx.serve()
 
 
+class TwoHandlers(Agent):
+    """Handles Counters on bench/x and on bench/y (two handled subscriptions, one agent)."""
+
+    loop = "event"
+    got: ClassVar[list[tuple[str, int]]] = []
+
+    async def setup(self) -> None:
+        self.ctx.handle("bench/x", Counter, lambda msg: TwoHandlers.got.append(("x", msg.n)))
+        self.ctx.handle("bench/y", Counter, lambda msg: TwoHandlers.got.append(("y", msg.n)))
+
+    async def run(self) -> None:
+        await self.ctx.serve()
+
+
 @pytest.fixture
 def reg() -> Registry:
     r = Registry.from_entry_points()
     for name, cls in [("recorder", Recorder), ("crasher", Crasher), ("slow", SlowStep), ("catchup", CatchUp),
-                      ("listener", Listener), ("handler", Handler)]:
+                      ("listener", Listener), ("handler", Handler), ("two-handlers", TwoHandlers)]:
         r.register("agents", name, cls)
     LOG.clear()
     CRASHES.clear()
     Listener.got = []
     Handler.got = []
+    TwoHandlers.got = []
     return r
 
 
@@ -225,6 +240,18 @@ def test_handled_messages_on_the_wall_clock_go_through_the_agents_own_task(reg):
     assert result.status == "succeeded"
     ns = [n for n, _ in Handler.got]
     assert len(ns) >= 10 and ns == list(range(len(ns)))
+
+
+@pytest.mark.parametrize("realtime", [False, True], ids=["simulated", "wall"])
+def test_an_agent_handles_two_streams_on_either_clock(reg, realtime):
+    m = mission([{"type": "counter", "name": "p", "params": {"publish": "x"}},
+                 {"type": "counter", "name": "q", "params": {"publish": "y"}},
+                 {"type": "two-handlers", "name": "h"}], until=0.5)
+    _, result = run(m, reg, realtime=realtime)
+    assert result.status == "succeeded"
+    for stream in "xy":
+        ns = [n for s, n in TwoHandlers.got if s == stream]
+        assert len(ns) >= 10 and ns == list(range(len(ns))), stream  # each stream whole and in order
 
 
 def test_stop_request_ends_at_once_with_safe_state(reg):
