@@ -492,15 +492,10 @@ def interpolate(samples: list[tuple[float, float]], t: float, angular: bool = Fa
     """The value at t from time-ordered (t, v) samples bracketing it (or the nearest after it)."""
     before = None
     for ts, v in samples:
-        if ts <= t:
-            before = (ts, v)
-            continue
-        if before is None:
-            return v
-        t0, v0 = before
-        dv = math.remainder(v - v0, math.tau) if angular else v - v0
-        return v0 + dv * (t - t0) / (ts - t0)
-    return before[1] if before is not None and abs(before[0] - t) < 1e-9 else None
+        if ts > t:
+            return interpolate_between(before, (ts, v), t, angular)
+        before = (ts, v)
+    return interpolate_between(before, None, t, angular)
 
 
 def interpolate_between(before: tuple[float, float] | None, after: tuple[float, float] | None, t: float,

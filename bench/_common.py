@@ -48,6 +48,18 @@ def pin(core: int | None) -> int | None:
     return chosen
 
 
+def run_loop(main: Any) -> Any:
+    """Run a mission's coroutine as ``eaauvs run`` does: on ``eaauvs.loop``'s event loop, or on asyncio's in a
+    checkout from before that module (``bench_torpedo_missions.py --tree`` runs such trees too)."""
+    try:
+        from eaauvs.loop import run
+    except ImportError:
+        import asyncio
+
+        run = asyncio.run
+    return run(main)
+
+
 def free_port() -> int:
     """A TCP port on 127.0.0.1 that was free a moment ago."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:

@@ -23,8 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from eaauvs.loop import run as run_loop  # noqa: E402
-from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, free_port, machine, median, pin, run_loop, table, write_json  # noqa: E402
 
 from eaauvs import Registry, load_mission  # noqa: E402
 from eaauvs.fleet import renamed, run_fleet  # noqa: E402

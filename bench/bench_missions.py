@@ -41,8 +41,7 @@ from typing import Any, Callable
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from eaauvs.loop import run as run_loop  # noqa: E402
-from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, free_port, machine, median, pin, run_loop, table, write_json  # noqa: E402
 
 GOALS = {"hull-inspection": 30.0, "torpedo-survey": 100.0}
 DEFAULT = ["missions/hull-inspection.yaml"]

@@ -46,8 +46,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from eaauvs.loop import run as run_loop  # noqa: E402
-from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
+from _common import bench_parser, machine, median, pin, run_loop, table, write_json  # noqa: E402
 
 GOALS = {"torpedo-survey": 100.0, "alpha-equivalent": 600.0}
 DEFAULT = ["missions/torpedo-survey.yaml", "missions/alpha-equivalent.yaml"]

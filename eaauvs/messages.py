@@ -106,6 +106,17 @@ class Representation(Message):
     reason: str = ""
 
 
+def _checked(cls: type[Message], fields: dict[str, Any], names: frozenset[str]) -> Any:
+    """An instance of ``cls`` holding ``fields`` (every field, already checked by the caller), without
+    pydantic's validation pass: what pydantic's own constructor leaves in the instance."""
+    msg = cls.__new__(cls)
+    object.__setattr__(msg, "__dict__", fields)
+    object.__setattr__(msg, "__pydantic_fields_set__", set(names))
+    object.__setattr__(msg, "__pydantic_extra__", None)
+    object.__setattr__(msg, "__pydantic_private__", None)
+    return msg
+
+
 def _finite3(v: object) -> bool:
     """None, or a tuple of three finite floats (what a Vec3 | None field keeps as it is)."""
     if v is None:
@@ -129,13 +140,8 @@ def make_context(stamp: float, position: tuple[float, float, float] | None = Non
             and (depth is None or (type(depth) is float and depth - depth == 0.0))
             and (altitude is None or (type(altitude) is float and altitude - altitude == 0.0))
             and _finite3(position) and _finite3(attitude)):
-        ctx = AcquisitionContext.__new__(AcquisitionContext)
-        object.__setattr__(ctx, "__dict__", {"stamp": stamp, "position": position, "depth": depth,
-                                             "attitude": attitude, "altitude": altitude})
-        object.__setattr__(ctx, "__pydantic_fields_set__", set(_CONTEXT_FIELDS))
-        object.__setattr__(ctx, "__pydantic_extra__", None)
-        object.__setattr__(ctx, "__pydantic_private__", None)
-        return ctx
+        return _checked(AcquisitionContext, {"stamp": stamp, "position": position, "depth": depth,
+                                             "attitude": attitude, "altitude": altitude}, _CONTEXT_FIELDS)
     return AcquisitionContext(stamp=stamp, position=position, depth=depth, attitude=attitude, altitude=altitude)
 
 
@@ -166,14 +172,9 @@ def make_representation(kind: str, source: str, stamp: float, seq: int, value: d
                 plain = False
                 break
     if plain:
-        rep = Representation.__new__(Representation)
-        object.__setattr__(rep, "__dict__", {"kind": kind, "source": source, "stamp": stamp, "seq": seq,
-                                             "value": dict(value), "confidence": confidence, "context": context,
-                                             "valid": valid, "reason": reason})
-        object.__setattr__(rep, "__pydantic_fields_set__", set(_REPRESENTATION_FIELDS))
-        object.__setattr__(rep, "__pydantic_extra__", None)
-        object.__setattr__(rep, "__pydantic_private__", None)
-        return rep
+        return _checked(Representation, {"kind": kind, "source": source, "stamp": stamp, "seq": seq,
+                                         "value": dict(value), "confidence": confidence, "context": context,
+                                         "valid": valid, "reason": reason}, _REPRESENTATION_FIELDS)
     return Representation(kind=kind, source=source, stamp=stamp, seq=seq, value=value, confidence=confidence,
                           context=context, valid=valid, reason=reason)
 
