@@ -47,8 +47,10 @@ without it: a value hovering at a threshold does not flap.
 itself with hysteresis. ``hold``, ``surface`` and ``all_stop`` are latched,
 as ArduSub's failsafes and DUNE's supervisors latch: the level stays until
 the condition has cleared *and* an :class:`~eaauvs.messages.Acknowledge` on
-``operator/ack`` names the limit (``limits: []`` names every latched limit
-whose condition has cleared). An acknowledgement while a condition holds is
+``command/ack`` names the limit (``limits: []`` names every latched limit
+whose condition has cleared). ``command/ack`` is written only by the
+interface agent, after it has verified the operator's signed ``operator/ack``
+(:mod:`agents.interface`); ``by`` is then the authenticated signer. An acknowledgement while a condition holds is
 refused with a ``safety.ack_refused`` event that says why.
 
 **Overrides.** On entering ``hold``: ``depth`` = the current depth (never
@@ -462,7 +464,7 @@ class SafetyEnvelope(Agent):
             ctx.subscribe("sensor/battery", BatterySample, callback=self._on_battery)
         if any(lim.events for lim in self.limits.values()):
             ctx.subscribe("event/danger", Event, callback=self._on_danger)
-        ctx.subscribe("operator/ack", Acknowledge, callback=self._on_ack)
+        ctx.subscribe("command/ack", Acknowledge, callback=self._on_ack)
         ctx.log.info("safety envelope: %s", ", ".join(self.limits) or "no limits")
 
     # -- building the limits ----------------------------------------------------------------------
@@ -705,7 +707,7 @@ class SafetyEnvelope(Agent):
             elif level != "nominal" and limit.latched_stages() and not limit.clear_reported:
                 limit.clear_reported = True
                 ctx.event("safety.cleared", f"{limit.name}: condition cleared ({limit.describe()}); "
-                          f"{level} stays until acknowledged on operator/ack", "info",
+                          f"{level} stays until acknowledged (operator/ack)", "info",
                           limit=limit.name, level=level, awaiting_ack=True)
             limit.reported = level
         level: SafetyLevel = "nominal"

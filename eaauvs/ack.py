@@ -1,11 +1,16 @@
 """``eaauvs ack``: acknowledge a vehicle's latched safety responses from the command line, and say the answer.
 
 The operator's side of the safety envelope's acknowledgement (``agents/safety.py``). It connects to a
-running mission over Zenoh, waits until the mission's envelope subscribes to ``eaauvs/<vehicle>/operator/ack``
-(Zenoh's matching status: no sleep, no guess), publishes one :class:`~eaauvs.messages.Acknowledge`, and waits
-for the envelope's answer on ``eaauvs/<vehicle>/event/safety``: ``safety.acknowledged`` (exit 0) or
-``safety.ack_refused`` with its reasons (exit 1). No answer within the timeout is exit 1 with a sentence,
-never a hang. The acknowledgement carries no authentication (see the README's security notes).
+running mission over Zenoh (TLS with this operator's certificate when the endpoint is ``tls/``), waits
+until the mission's interface agent subscribes to ``eaauvs/<vehicle>/operator/ack`` (Zenoh's matching
+status: no sleep, no guess), publishes one :class:`~eaauvs.messages.Acknowledge` signed with the
+operator's Ed25519 key (:mod:`eaauvs.commands`), and waits for the answers: the interface agent's
+``operator/reply`` (a refusal, such as an unknown signer, is exit 1 with its reason), then the
+envelope's ``safety.acknowledged`` (exit 0) or ``safety.ack_refused`` with its reasons (exit 1). No
+answer within the timeout is exit 1 with a sentence, never a hang.
+
+The keys are those ``eaauvs keys init DIR`` makes: ``DIR/<role>.sign.key`` signs; ``DIR/ca.pem``,
+``DIR/<role>.pem`` and ``DIR/<role>.key`` secure the link.
 """
 
 from __future__ import annotations
@@ -15,16 +20,19 @@ import re
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 
 import zenoh
 from pydantic import ValidationError
 
+from .commands import Signer
 from .errors import NetworkError
-from .messages import Acknowledge, Event
-from .mission import NAME_PATTERN, NetworkSpec
-from .network import open_session
+from .messages import Acknowledge, Event, OperatorReply
+from .mission import NAME_PATTERN, NetworkSpec, TlsSpec
+from .network import SECURE_PROTOCOLS, endpoint_host, open_session
+from .pki import load_signing_key
 
-__all__ = ["AckResult", "acknowledge"]
+__all__ = ["AckResult", "acknowledge", "operator_network"]
 
 ANSWERS = ("safety.acknowledged", "safety.ack_refused")
 
@@ -35,29 +43,56 @@ class AckResult:
     text: str
 
 
-def acknowledge(vehicle: str, connect: list[str], by: str, limits: list[str], text: str = "",
-                timeout: float = 10.0) -> AckResult:
-    """Send one acknowledgement to ``vehicle`` through the peers at ``connect``; the envelope's answer."""
+def operator_network(connect: list[str], keys: Path, role: str) -> NetworkSpec:
+    """A client-side network section: connect only, with ``keys``' certificates for ``tls/`` endpoints."""
+    tls = None
+    if any(endpoint_host(ep)[0] in SECURE_PROTOCOLS for ep in connect):
+        tls = TlsSpec(ca=keys / "ca.pem", certificate=keys / f"{role}.pem", key=keys / f"{role}.key")
+        for path in (tls.ca, tls.certificate, tls.key):
+            if not path.is_file():
+                raise NetworkError(f"{path} does not exist: a tls/ endpoint needs the CA and the {role}'s "
+                                   f"certificate and key in {keys} (eaauvs keys init {keys})")
+    return NetworkSpec(listen=[], connect=connect, tls=tls)
+
+
+def acknowledge(vehicle: str, connect: list[str], keys: Path, limits: list[str], text: str = "",
+                timeout: float = 10.0, *, signer_name: str | None = None, role: str = "operator") -> AckResult:
+    """Send one signed acknowledgement to ``vehicle`` through the peers at ``connect``; the answer."""
     if not re.match(NAME_PATTERN, vehicle):
         raise NetworkError(f"{vehicle!r} is not a vehicle name (letters, digits, '_', '.', '-')")
+    name = signer_name or role
+    if not re.match(NAME_PATTERN, name):
+        raise NetworkError(f"{name!r} is not a signer name (letters, digits, '_', '.', '-')")
+    if not re.match(NAME_PATTERN, role):
+        raise NetworkError(f"{role!r} is not a role name (letters, digits, '_', '.', '-')")
+    signer = Signer(name, load_signing_key(keys / f"{role}.sign.key"))
     try:
-        ack = Acknowledge(t=0.0, by=by, limits=limits, text=text)
+        ack = Acknowledge(t=0.0, by=name, limits=limits, text=text)
     except ValidationError as exc:
         raise NetworkError(f"not a valid acknowledgement: {exc.errors()[0]['msg']}") from None
     root = f"eaauvs/{vehicle}"
-    answers: queue.Queue[Event] = queue.Queue()
+    answers: queue.Queue[Event | OperatorReply] = queue.Queue()
 
     def on_event(sample: zenoh.Sample) -> None:  # a Zenoh thread
         try:
             ev = Event.model_validate_json(sample.payload.to_bytes())
         except ValidationError:
             return
-        if ev.kind in ANSWERS and ev.data.get("by") == by:
+        if ev.kind in ANSWERS and ev.data.get("by") == name:
             answers.put(ev)
 
-    session = open_session(NetworkSpec(listen=[], connect=connect))
+    def on_reply(sample: zenoh.Sample) -> None:  # a Zenoh thread
+        try:
+            reply = OperatorReply.model_validate_json(sample.payload.to_bytes())
+        except ValidationError:
+            return
+        if reply.command == "ack" and reply.signer == name and not reply.accepted:
+            answers.put(reply)
+
+    session = open_session(operator_network(connect, keys, role))
     try:
         session.declare_subscriber(f"{root}/event/safety", on_event)
+        session.declare_subscriber(f"{root}/operator/reply", on_reply)
         publisher = session.declare_publisher(f"{root}/operator/ack",
                                               congestion_control=zenoh.CongestionControl.BLOCK)
         matched = threading.Event()
@@ -71,21 +106,23 @@ def acknowledge(vehicle: str, connect: list[str], by: str, limits: list[str], te
             matched.set()
         deadline = time.monotonic() + timeout
         if not matched.wait(timeout):
-            return AckResult(False, f"no safety envelope of vehicle {vehicle!r} subscribes to {root}/operator/ack "
+            return AckResult(False, f"no interface agent of vehicle {vehicle!r} subscribes to {root}/operator/ack "
                                     f"through {', '.join(connect)} within {timeout:g} s (is its mission running, "
-                                    f"with a 'safety' section?)")
-        payload = ack.model_dump_json()
-        # The envelope's answer reaches this session once the mission's bus has seen its subscriber; should the
-        # first answer have left before that news arrived, the answer to a second acknowledgement does not (a
-        # repeated one is harmless: what the first released is no longer latched).
+                                    f"with a 'safety' section? do the certificates match?)")
+        # The answer reaches this session once the mission's bus has seen its subscribers; should the first
+        # answer have left before that news arrived, the answer to a second acknowledgement does not (a
+        # repeated one is harmless: what the first released is no longer latched). Each is signed anew,
+        # with its own sequence number, so the second is not a replay.
         for attempt in range(2):
-            publisher.put(payload)
+            publisher.put(signer.sign(vehicle, "ack", ack).model_dump_json())
             left = max(0.0, deadline - time.monotonic())
             try:
-                ev = answers.get(timeout=left if attempt else min(2.0, left))
+                answer = answers.get(timeout=left if attempt else min(2.0, left))
             except queue.Empty:
                 continue
-            return AckResult(ev.kind == "safety.acknowledged", ev.text)
+            if isinstance(answer, OperatorReply):
+                return AckResult(False, f"the vehicle refused the acknowledgement: {answer.reason}")
+            return AckResult(answer.kind == "safety.acknowledged", answer.text)
         return AckResult(False, f"the safety envelope of {vehicle!r} did not answer within {timeout:g} s")
     finally:
         session.close()

@@ -8,20 +8,24 @@ remote participants: each key gets a publisher restricted to
 session listens, so the JSON is produced only when someone (a remote peer or
 the recorder) needs it.
 
-Remote samples arrive on Zenoh's threads. The callback only appends the raw
-bytes to a bounded buffer (drop-oldest for streams, blocking FIFO for
-lossless categories) and schedules a drain on the loop with
+Remote samples arrive on Zenoh's threads. The callback first applies the
+checks of :mod:`eaauvs.inbound` (no wildcard in the key, the payload within its
+size limit, and in a vehicle's process the category one a remote participant
+may write, within its rate), then appends the raw bytes to a bounded buffer
+(drop-oldest for streams; for lossless categories, refuse-newest with an
+overflow report) and schedules a drain on the loop with
 ``call_soon_threadsafe``. Decoding happens on the loop, in the bus, never in
-an agent: a malformed payload is dropped, counted per key and reported as a
-``bus.malformed_payload`` event.
+an agent, and it is strict: no string or boolean becomes a number, and a
+model's ``unit`` and ``source`` must be given. A malformed payload is dropped,
+counted per key and reported as a ``bus.malformed_payload`` event.
 """
 
 from __future__ import annotations
 
 import asyncio
 import logging
-import queue
 import threading
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Callable, Generic, Protocol, TypeVar
@@ -31,6 +35,7 @@ import zenoh
 
 from .clock import Clock
 from .errors import BusError
+from .inbound import REJECTION_EVENTS, InboundLimits, RemotePolicy, Rejections, origin_of
 from .keys import LOSSLESS_CATEGORIES, category_of
 from .mailbox import Mailbox
 from .messages import Event, Message
@@ -43,7 +48,7 @@ M = TypeVar("M", bound=Message)
 
 
 class RecorderLike(Protocol):
-    def write(self, topic: str, model: type[Any], data: bytes, log_time_ns: int) -> None: ...
+    def write(self, topic: str, model: type[Any], data: bytes, log_time_ns: int, origin: str = "") -> None: ...
 
 
 @dataclass
@@ -53,6 +58,7 @@ class BusStats:
     remote_sent: int = 0
     remote_received: int = 0
     malformed: dict[str, int] = field(default_factory=dict)
+    rejected: dict[tuple[str, str], int] = field(default_factory=dict)  # (reason, category) -> count
     type_mismatch: int = 0
     callback_errors: int = 0
 
@@ -167,11 +173,14 @@ class _Inlet:
         self.pattern = pattern
         self.model = model
         self.lossless = category_of(pattern) in LOSSLESS_CATEGORIES
-        self.buffer: deque[tuple[str, bytes]] | queue.Queue[tuple[str, bytes]]
-        if self.lossless:
-            self.buffer = queue.Queue(maxsize=capacity)  # blocks Zenoh's thread when full
-        else:
-            self.buffer = deque(maxlen=capacity)  # drop-oldest, thread-safe appends
+        self.limit = bus.limits.payload_limit(model)
+        self.policy = bus.policy
+        self.rejections = bus.rejections
+        # Both bounded, both thread-safe for one appender and one popper. A stream drops its oldest;
+        # a lossless category refuses the newcomer and reports it, rather than blocking Zenoh's thread
+        # (which would stall every other sample on the link).
+        self.buffer: deque[tuple[str, bytes, str]] = deque(maxlen=None if self.lossless else capacity)
+        self.capacity = capacity
         self.dropped = 0
         self.subscriptions: list[Subscription[Any]] = []  # the local subscriptions it feeds
         self._scheduled = False
@@ -181,14 +190,33 @@ class _Inlet:
         )
 
     def _on_sample(self, sample: zenoh.Sample) -> None:  # runs on a Zenoh thread
-        item = (str(sample.key_expr), sample.payload.to_bytes())
+        key = str(sample.key_expr)
+        policy = self.policy
+        if "*" in key or "$" in key:
+            # with a policy, the first guarding sentinel counts a wildcard that spans categories
+            if policy is None or "*" not in category_of(key):
+                self.rejections.count("wildcard", origin_of(sample), category_of(key))
+            return
+        payload = sample.payload
+        if len(payload) > self.limit:
+            self.rejections.count("oversize", origin_of(sample), category_of(key))
+            return
+        if policy is not None:
+            if not policy.allows(key):
+                return  # a sentinel of the policy counts it
+            category = category_of(key)
+            if not policy.rate_ok(category, origin_of(sample)):
+                self.rejections.count("rate_limited", origin_of(sample), category)
+                return
+        item = (key, payload.to_bytes(), origin_of(sample) if self.bus.recorder is not None else "")
+        buf = self.buffer
         if self.lossless:
-            self.buffer.put(item)  # type: ignore[union-attr]
-        else:
-            buf = self.buffer
-            if len(buf) == buf.maxlen:  # type: ignore[union-attr]
-                self.dropped += 1
-            buf.append(item)  # type: ignore[union-attr]
+            if len(buf) >= self.capacity:
+                self.rejections.count("overflow", origin_of(sample), category_of(key))
+                return
+        elif len(buf) == buf.maxlen:
+            self.dropped += 1
+        buf.append(item)
         with self._lock:
             if self._scheduled:
                 return
@@ -198,16 +226,9 @@ class _Inlet:
         except RuntimeError:  # the loop has closed: the process is stopping
             pass
 
-    def _pop_all(self) -> list[tuple[str, bytes]]:
-        items: list[tuple[str, bytes]] = []
-        if self.lossless:
-            q: queue.Queue[tuple[str, bytes]] = self.buffer  # type: ignore[assignment]
-            while True:
-                try:
-                    items.append(q.get_nowait())
-                except queue.Empty:
-                    return items
-        buf: deque[tuple[str, bytes]] = self.buffer  # type: ignore[assignment]
+    def _pop_all(self) -> list[tuple[str, bytes, str]]:
+        buf = self.buffer
+        items = []
         while buf:
             items.append(buf.popleft())
         return items
@@ -215,8 +236,8 @@ class _Inlet:
     def _drain(self) -> None:  # on the loop
         with self._lock:
             self._scheduled = False
-        for key, data in self._pop_all():
-            self.bus._receive_remote(self, key, data)
+        for key, data, origin in self._pop_all():
+            self.bus._receive_remote(self, key, data, origin)
 
     def close(self) -> None:
         try:
@@ -225,11 +246,55 @@ class _Inlet:
             pass
 
 
+class _Sentinel:
+    """Counts remote samples on a category the vehicle's process keeps for itself; delivers nothing."""
+
+    def __init__(self, bus: "Bus", pattern: str, first: bool) -> None:
+        self.category = category_of(pattern)
+        self.first = first  # counts a wildcard key that spans categories, once
+        self.policy = bus.policy
+        self.rejections = bus.rejections
+        self.subscriber = bus.session.declare_subscriber(pattern, self._on_sample,
+                                                         allowed_origin=zenoh.Locality.REMOTE)
+
+    def _on_sample(self, sample: zenoh.Sample) -> None:  # runs on a Zenoh thread
+        key = str(sample.key_expr)
+        category = category_of(key)
+        if "*" in key or "$" in key:
+            if category == self.category or (self.first and "*" in category):
+                self.rejections.count("wildcard", origin_of(sample), category)
+            return
+        assert self.policy is not None
+        if category == self.category and not self.policy.allows(key):
+            self.rejections.count("denied", origin_of(sample), category)
+
+    def close(self) -> None:
+        try:
+            self.subscriber.undeclare()
+        except zenoh.ZError:
+            pass
+
+
+_REQUIRED_IF_DECLARED = ("unit", "source")
+_required_cache: dict[type[Message], tuple[str, ...]] = {}
+
+
+def _required(model: type[Message]) -> tuple[str, ...]:
+    """The fields a remote payload of ``model`` must give even where the model has a default."""
+    req = _required_cache.get(model)
+    if req is None:
+        req = _required_cache[model] = tuple(f for f in _REQUIRED_IF_DECLARED if f in model.model_fields)
+    return req
+
+
 class Bus:
     """Typed publish/subscribe, local on the loop and remote over Zenoh.
 
     ``event_key`` is where the bus reports its own problems (malformed
-    payloads, overflowing lossless mailboxes).
+    payloads, overflowing lossless mailboxes, refused remote samples).
+    ``policy``: in a vehicle's process, what remote participants may write
+    (:class:`~eaauvs.inbound.RemotePolicy`); None takes every category (a
+    console, a replica). ``limits`` bound remote payloads and commands.
     """
 
     def __init__(
@@ -240,6 +305,8 @@ class Bus:
         event_key: str,
         recorder: RecorderLike | None = None,
         remote_capacity: int = 256,
+        policy: RemotePolicy | None = None,
+        limits: InboundLimits | None = None,
     ) -> None:
         self.session = session
         self.clock = clock
@@ -255,6 +322,14 @@ class Bus:
         self._keyexprs: dict[str, zenoh.KeyExpr] = {}
         self._malformed_reported: dict[str, float] = {}
         self._closed = False
+        self.policy = policy
+        self.limits = limits or (policy.limits if policy is not None else InboundLimits())
+        self.rejections = Rejections(self.loop, self._report_rejection)
+        self.stats.rejected = self.rejections.totals
+        self._sentinels: list[_Sentinel] = []
+        if policy is not None and session is not None:
+            patterns = policy.denied_patterns()
+            self._sentinels = [_Sentinel(self, p, i == 0) for i, p in enumerate(patterns)]
 
     def remote_pending(self) -> bool:
         """True while a remote sample has been received on a Zenoh thread and not yet delivered on the loop."""
@@ -370,7 +445,7 @@ class Bus:
         sub = Subscription(self, pattern, model, mailbox, callback, owner)
         self._subs.append(sub)
         self._routes.clear()
-        if remote and self.session is not None:
+        if remote and self.session is not None and self._remote_inlet_allowed(pattern, model):
             ident = (pattern, model)
             inlet = self._inlets.get(ident)
             if inlet is None:
@@ -378,6 +453,19 @@ class Bus:
             inlet.subscriptions.append(sub)
             sub._inlet_ident = ident  # type: ignore[attr-defined]
         return sub
+
+    def _remote_inlet_allowed(self, pattern: str, model: type[Message]) -> bool:
+        """Under a policy, remote samples reach a subscription only where a remote participant may write,
+        and operator commands only as signed commands, for the interface agent to verify."""
+        policy = self.policy
+        if policy is None:
+            return True
+        if not policy.allows_pattern(pattern):
+            return False
+        if category_of(pattern) == "operator" and pattern.startswith(policy.root + "/"):
+            from .messages import SignedCommand
+            return issubclass(model, SignedCommand)
+        return True
 
     def _unsubscribe(self, sub: Subscription[Any]) -> None:
         if sub in self._subs:
@@ -415,35 +503,52 @@ class Bus:
 
     # -- remote input -----------------------------------------------------
 
-    def _receive_remote(self, inlet: _Inlet, key: str, data: bytes) -> None:
+    def _receive_remote(self, inlet: _Inlet, key: str, data: bytes, origin: str = "") -> None:
         self.stats.remote_received += 1
+        model = inlet.model
         try:
-            msg = inlet.model.model_validate_json(data)
+            msg = model.model_validate_json(data, strict=True)
         except pydantic.ValidationError as exc:
-            self._malformed(key, inlet.model, exc)
+            first = exc.errors()[0]
+            self._malformed(key, model, ".".join(str(p) for p in first.get("loc", ())) or "payload", first["msg"])
+            return
+        missing = [f for f in _required(model) if f not in msg.model_fields_set]
+        if missing:
+            self._malformed(key, model, missing[0], "Field required (a remote payload names it)")
             return
         for sub in inlet.subscriptions:
             sub._deliver(key, msg)
         if self.recorder is not None:
-            self.recorder.write(key, inlet.model, data, self.clock.now_ns())
+            self.recorder.write(key, model, data, self.clock.now_ns(), origin=f"remote:{origin or 'unidentified'}")
 
-    def _malformed(self, key: str, model: type[Message], exc: pydantic.ValidationError) -> None:
+    def _malformed(self, key: str, model: type[Message], where: str, what: str) -> None:
         stats = self.stats
         stats.malformed[key] = stats.malformed.get(key, 0) + 1
-        first = exc.errors()[0]
-        where = ".".join(str(p) for p in first.get("loc", ())) or "payload"
-        text = f"dropped a malformed {model.__name__} from a remote peer on {key}: {where}: {first['msg']}"
+        text = f"dropped a malformed {model.__name__} from a remote peer on {key}: {where}: {what}"
         now = self.clock.now()
+        wall = time.monotonic()  # a remote peer's rate is a wall-clock matter, whatever clock the mission runs on
         last = self._malformed_reported.get(key)
-        if last is not None and now - last < 1.0:
+        if last is not None and wall - last < 1.0:
             return  # counted; at most one event per key per second
-        self._malformed_reported[key] = now
+        self._malformed_reported[key] = wall
         log.warning("%s", text)
         self.publish(
             self.event_key,
             Event(t=now, kind="bus.malformed_payload", severity="warning", source="bus",
                   text=text, data={"key": key, "count": stats.malformed[key]}),
         )
+
+    def _report_rejection(self, reason: str, origin: str, category: str, count: int, total: int) -> None:
+        if self._closed:
+            return
+        kind, severity, meaning = REJECTION_EVENTS[reason]
+        where = f"{category!r} keys" if category and "*" not in category else "a wildcard key"
+        text = (f"dropped {count} remote sample{'s' if count != 1 else ''} on {where} from {origin} "
+                f"({total} in all): {meaning}")
+        log.warning("%s", text)
+        self.publish(self.event_key, Event(t=self.clock.now(), kind=kind, severity=severity, source="bus", text=text,  # type: ignore[arg-type]
+                                           data={"reason": reason, "origin": origin, "category": category,
+                                                 "count": count, "total": total}))
 
     def _overflow(self, sub: Subscription[Any], key: str) -> None:
         text = (f"mailbox of {sub.owner or 'a subscriber'} on {sub.pattern} is full;"
@@ -456,12 +561,16 @@ class Bus:
     # -- lifecycle --------------------------------------------------------
 
     def close(self) -> None:
-        """Undeclare every Zenoh entity (the session itself belongs to the caller)."""
+        """Undeclare every Zenoh entity (the session itself belongs to the caller), after reporting what
+        was refused since the last report."""
         if self._closed:
             return
-        self._closed = True
+        for sentinel in self._sentinels:
+            sentinel.close()
         for inlet in self._inlets.values():
             inlet.close()
+        self.rejections.flush()  # what was refused since the last report: nothing refused goes unreported
+        self._closed = True
         for outlet in self._outlets.values():
             if outlet is not None:
                 outlet.close()

@@ -91,10 +91,28 @@ def build_parser() -> argparse.ArgumentParser:
     ak.add_argument("--limit", action="append", metavar="NAME", default=[],
                     help="a latched limit to acknowledge, e.g. max_depth (repeatable; default: every latched "
                          "limit whose condition has cleared)")
-    ak.add_argument("--by", default="operator", help="who acknowledges (default: operator)")
+    ak.add_argument("--keys", type=Path, required=True, metavar="DIR",
+                    help="the keys from 'eaauvs keys init': DIR/<role>.sign.key signs the command; DIR/ca.pem, "
+                         "DIR/<role>.pem and DIR/<role>.key secure a tls/ endpoint")
+    ak.add_argument("--role", default="operator", help="whose keys in DIR to use (default: operator)")
+    ak.add_argument("--as", dest="signer", metavar="NAME",
+                    help="the signer's name, as the mission's network.commanders gives it (default: the role)")
     ak.add_argument("--text", default="", help="a note kept with the acknowledgement")
     ak.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="SECONDS",
                     help="how long to wait for the mission, then for its answer (default 10)")
+
+    ks = sub.add_parser("keys", help="make and read the certificates and signing keys of a secure deployment")
+    ksub = ks.add_subparsers(dest="keys_command", required=True, metavar="ACTION")
+    ki = ksub.add_parser("init", help="create a certificate authority, the vehicle's, operator's and viewer's "
+                                      "TLS certificates and keys, and their command-signing keys, in DIR")
+    ki.add_argument("directory", type=Path, metavar="DIR")
+    ki.add_argument("--days", type=int, default=365, help="how long the certificates are valid (default 365)")
+    ki.add_argument("--host", action="append", metavar="NAME", dest="hosts",
+                    help="a host name or IP address the vehicle is reached at, for its certificate "
+                         "(repeatable; default: localhost and 127.0.0.1; give the vehicle's own too)")
+    ki.add_argument("--force", action="store_true", help="overwrite files that exist")
+    kw = ksub.add_parser("show", help="what a PEM file holds, and when a certificate expires")
+    kw.add_argument("files", type=Path, nargs="+", metavar="FILE")
 
     pl = sub.add_parser("plot", help="write PNG figures from a recording (presets: the Searazor paper's figures)")
     pl.add_argument("recording", type=Path)
@@ -136,9 +154,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _plot(args)
     if args.command == "ack":
         from .ack import acknowledge
-        result = acknowledge(args.vehicle, args.connect, args.by, args.limit, args.text, args.timeout)
+        result = acknowledge(args.vehicle, args.connect, args.keys, args.limit, args.text, args.timeout,
+                             signer_name=args.signer, role=args.role)
         print(result.text, file=sys.stdout if result.ok else sys.stderr)
         return EXIT_OK if result.ok else EXIT_FAILED
+    if args.command == "keys":
+        return _keys(args)
     if args.command == "log":
         from .missionlog import print_log
         summarize(args.recording)  # a clear sentence for a missing or broken file
@@ -179,6 +200,24 @@ def _inspect(args: argparse.Namespace) -> int:
                                        for c in s.channels]}, indent=2))
     else:
         print(format_summary(s))
+    return EXIT_OK
+
+
+def _keys(args: argparse.Namespace) -> int:
+    from . import pki
+
+    if args.keys_command == "init":
+        hosts = tuple(args.hosts) if args.hosts else ("localhost", "127.0.0.1")
+        files = pki.init_keys(args.directory, days=args.days, hosts=hosts, force=args.force)
+        for f in files:
+            print(f)
+        print(f"copy ca.pem, vehicle.* and the commanders' *.sign.pub to the vehicle; ca.pem, operator.* (or "
+              f"viewer.*) to the console's computer; keep ca.key offline", file=sys.stderr)
+        return EXIT_OK
+    for i, path in enumerate(args.files):
+        if i:
+            print()
+        print(pki.describe(path))
     return EXIT_OK
 
 

@@ -15,6 +15,7 @@ __all__ = [
     "NetworkError",
     "BusError",
     "ClockError",
+    "PkiError",
 ]
 
 
@@ -45,3 +46,7 @@ class BusError(EaauvsError):
 
 class ClockError(EaauvsError):
     """The clock was used wrongly (for example, waiting on a stopped clock)."""
+
+
+class PkiError(EaauvsError):
+    """A key or certificate cannot be made, read or used."""

@@ -9,17 +9,22 @@ import re
 
 from .errors import BusError
 
-__all__ = ["ROOT", "CATEGORIES", "LOSSLESS_CATEGORIES", "vehicle_root", "check_name", "category_of"]
+__all__ = ["ROOT", "CATEGORIES", "LOSSLESS_CATEGORIES", "REMOTE_WRITABLE_CATEGORIES", "vehicle_root", "check_name", "category_of"]
 
 ROOT = "eaauvs"
 
 CATEGORIES = frozenset(
     {"sensor", "actuator", "rep", "validity", "event", "behaviour", "operator",
-     "control", "telemetry", "health", "alive", "truth", "bench", "process", "setpoint", "safety"}
+     "control", "telemetry", "health", "alive", "truth", "bench", "process", "setpoint", "safety",
+     "command"}
 )
 # Streams where every message matters: commands and reports. Everything else
 # (samples, setpoints, telemetry, representations) keeps the newest.
-LOSSLESS_CATEGORIES = frozenset({"operator", "control", "validity", "event"})
+LOSSLESS_CATEGORIES = frozenset({"operator", "control", "validity", "event", "command"})
+# What a vehicle's process takes from remote participants by default: operator commands, which the
+# interface agent verifies (signature, signer's role, sequence number, age) before republishing them,
+# in this process only, on ``command/<name>``. Every other category is the vehicle's own.
+REMOTE_WRITABLE_CATEGORIES = frozenset({"operator"})
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 

@@ -45,6 +45,8 @@ __all__ = [
     "SAFETY_LEVELS",
     "SafetyState",
     "Acknowledge",
+    "SignedCommand",
+    "OperatorReply",
     "CandidateScore",
     "Decision",
 ]
@@ -455,6 +457,37 @@ class Acknowledge(Message):
     by: str = Field(min_length=1)
     limits: list[str] = Field(default_factory=list)
     text: str = ""
+
+
+class SignedCommand(Message):
+    """An operator command as it travels (``operator/<command>``): the command's JSON, signed end to end.
+
+    Transport security ends at each Zenoh hop; this does not. ``signature`` is the base64 Ed25519
+    signature of :func:`eaauvs.commands.signed_bytes` over every other field, so the vehicle, the
+    command, the signer, the sequence number and the time are all covered: a command cannot be
+    redirected to another vehicle or command, replayed, or dated anew without the signer's key.
+    ``sent_ns`` is the sender's UNIX time in ns (a wall clock, whatever clock the mission runs on);
+    ``seq`` increases strictly per signer.
+    """
+
+    vehicle: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+    command: str = Field(pattern=r"^[a-z][a-z0-9_-]*$", max_length=64)
+    signer: str = Field(pattern=r"^[A-Za-z0-9][A-Za-z0-9_.-]*$", max_length=64)
+    seq: int = Field(ge=0)
+    sent_ns: int = Field(ge=0)
+    body: str = Field(max_length=16384, description="the command model's JSON")
+    signature: str = Field(min_length=86, max_length=88, description="base64 Ed25519 signature (64 bytes)")
+
+
+class OperatorReply(Message):
+    """The vehicle's answer to one operator command (``operator/reply``): accepted, or refused and why."""
+
+    t: float
+    command: str
+    signer: str
+    seq: int
+    accepted: bool
+    reason: str = ""
 
 
 class CandidateScore(Message):

@@ -20,7 +20,8 @@ from .yamlsource import MissionSourceError, SourceMap, format_validation_errors,
 
 __all__ = [
     "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "AgentSpec",
-    "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "load_mission",
+    "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "TlsSpec", "UserAuthSpec", "AccessSpec",
+    "CommanderSpec", "LimitsSpec", "load_mission", "INTERFACE_AGENT",
     "DEFAULT_LISTEN", "SAFETY_AGENT", "DECISION_AGENT",
 ]
 
@@ -28,6 +29,7 @@ NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 SAFETY_AGENT = "safety-envelope"  # the agent that enforces the mission's 'safety' section
 DECISION_AGENT = "decision"  # the agent that executes the mission's 'plan'
+INTERFACE_AGENT = "interface"  # the agent that verifies operator commands
 TRUTH_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 
 
@@ -320,11 +322,88 @@ class RecordSpec(Strict):
         False, description="put wall-clock costs in health messages (recordings are then not reproducible)")
 
 
+class TlsSpec(Strict):
+    """TLS on the Zenoh links: this process's certificate and key, and the authority it trusts.
+
+    ``eaauvs keys init DIR`` makes every file: ``ca.pem``; ``vehicle.pem``/``vehicle.key`` for the vehicle,
+    ``operator.pem``/``operator.key`` and ``viewer.pem``/``viewer.key`` for consoles.
+    """
+
+    ca: Path = Field(description="the certificate authority's certificate (PEM) that signed the peers' certificates")
+    certificate: Path = Field(description="this process's certificate (PEM)")
+    key: Path = Field(description="this process's private key (PEM)")
+    mutual: bool = Field(True, description="every peer must present a certificate from 'ca' (mutual TLS)")
+
+
+class UserAuthSpec(Strict):
+    """Zenoh's user-password authentication, beside or instead of client certificates."""
+
+    user: str | None = Field(None, description="the user this process authenticates as when it connects")
+    password_file: Path | None = Field(None, description="a file holding that user's password (one line)")
+    dictionary: Path | None = Field(None, description="the users a listener accepts: one 'user:password' a line")
+
+    @model_validator(mode="after")
+    def _complete(self) -> "UserAuthSpec":
+        if (self.user is None) != (self.password_file is None):
+            raise ValueError("give 'user' and 'password_file' together")
+        if self.user is None and self.dictionary is None:
+            raise ValueError("give 'user' and 'password_file', 'dictionary', or both")
+        return self
+
+
+class AccessSpec(Strict):
+    """Zenoh access control on this process's session: who is which role, by certificate common name
+    or user name. A vehicle may publish and subscribe anywhere; an operator may also put operator
+    commands; a viewer may only subscribe. Anyone else is denied everything."""
+
+    vehicle: list[str] = Field(default_factory=lambda: ["vehicle"], description="common names or users of vehicles")
+    operator: list[str] = Field(default_factory=lambda: ["operator"], description="common names or users of operators")
+    viewer: list[str] = Field(default_factory=lambda: ["viewer"], description="common names or users of viewers")
+
+
+class CommanderSpec(Strict):
+    """One signer of operator commands the vehicle accepts (end-to-end, whatever the transport)."""
+
+    name: str = Field(pattern=NAME_PATTERN, description="the signer's name, as its commands give it")
+    role: Literal["operator", "viewer"] = Field(description="operator: may send every command; viewer: none")
+    public_key: Path = Field(description="its Ed25519 public key (PEM), e.g. operator.sign.pub from eaauvs keys init")
+
+
+class LimitsSpec(Strict):
+    """Bounds on what remote participants send."""
+
+    payload_bytes: int = Field(64 * 1024, ge=1024, le=64 * 1024 * 1024,
+                               description="bytes; a larger remote payload is dropped before decoding")
+    camera_bytes: int = Field(4 * 1024 * 1024, ge=1024, le=256 * 1024 * 1024,
+                              description="bytes; the limit for camera frames")
+    commands_per_s: PositiveFloat = Field(20.0, description="operator commands a second per origin, sustained")
+    command_burst: int = Field(40, ge=1, description="operator commands per origin in a burst")
+
+
 class NetworkSpec(Strict):
     mode: Literal["peer", "client", "router"] = "peer"
     listen: list[str] = Field(default_factory=lambda: [DEFAULT_LISTEN])
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
+    tls: TlsSpec | None = Field(None, description="TLS (and by default mutual TLS) on tls/ endpoints")
+    auth: UserAuthSpec | None = Field(None, description="user-password authentication")
+    access: AccessSpec | None = Field(None, description="access control by role; on by default with 'tls' or 'auth'")
+    commanders: list[CommanderSpec] = Field(default_factory=list, description="who may sign operator commands")
+    command_window_s: PositiveFloat = Field(5.0, description="s; a command sent longer ago or further ahead is refused")
+    limits: LimitsSpec = LimitsSpec()
+    accept_remote: list[str] = Field(default_factory=list, description="keys under the vehicle (e.g. sensor/**) that "
+                                     "other processes of this mission publish; remote writes elsewhere are dropped")
+    insecure: bool = Field(False, description="allow listening beyond loopback without TLS and authentication "
+                           "(a warning event at start)")
+
+    @property
+    def access_control(self) -> AccessSpec | None:
+        """The access rules in force: as given, or the default roles when the links are authenticated."""
+        if self.access is not None:
+            return self.access
+        if self.tls is not None or self.auth is not None:
+            return AccessSpec()
+        return None
 
 
 class Mission(Strict):
@@ -396,6 +475,15 @@ def load_mission(path: Path | str, registry: Registry) -> Mission:
         problems += format_validation_errors(shown, exc, source, allowed=lambda loc: _allowed_fields(Mission, loc))
     # Plug-in checks read the raw tree, so that they report even when the rest is broken.
     problems += _check_plugins(shown, data, source, registry)
+    if mission is not None:
+        from .network import network_problems  # network imports this module
+
+        problems += [_at(shown, source, ("network",) + loc, text)
+                     for loc, text in network_problems(mission.network, mission.clock.until)]
+        if (mission.safety is not None or mission.network.commanders) and registry.get("agents", INTERFACE_AGENT) is None:
+            problems.append(_at(shown, source, ("network",) if mission.network.commanders else ("safety",),
+                                f"operator commands need the {INTERFACE_AGENT!r} agent to verify them, and none "
+                                "is installed"))
     if problems:
         problems.sort(key=lambda line: _line_of(line))
         raise MissionError(problems)

@@ -90,8 +90,10 @@ class Recorder:
             self._file.close()
             raise
         self._add_message = self._writer.add_message
-        # topic -> [channel_id, next_sequence, model]
+        # topic -> [channel_id, next_sequence, model]: this process's own messages
         self._channels: dict[str, list[Any]] = {}
+        # (topic, origin) -> the same, for what came from a remote participant
+        self._remote_channels: dict[tuple[str, str], list[Any]] = {}
         self._schemas: dict[type[pydantic.BaseModel], int] = {}
         self._count = 0
         self._closed = False
@@ -112,26 +114,38 @@ class Recorder:
         return self._closed
 
     def write(
-        self, topic: str, model: type[pydantic.BaseModel], data: bytes, log_time_ns: int
+        self, topic: str, model: type[pydantic.BaseModel], data: bytes, log_time_ns: int,
+        origin: str = "",
     ) -> None:
         """Append one message (``data`` = JSON bytes) on ``topic``.
+
+        ``origin`` is empty for this process's own messages; for a remote
+        participant's, ``remote:<its declared Zenoh id>`` (or
+        ``remote:unidentified``). Remote messages go to channels of their own
+        whose metadata holds ``origin``, so a replay tells them from the
+        vehicle's own even when the topic and payload are the same.
 
         Raises :class:`RecordingClosed` after :meth:`close`, and ``ValueError``
         if ``topic`` was first recorded with a different model class.
         """
-        ch = self._channels.get(topic)
-        if ch is None or ch[2] is not model:
-            ch = self._channel(topic, model)
+        if origin:
+            ch = self._remote_channels.get((topic, origin))
+            if ch is None or ch[2] is not model:
+                ch = self._channel(topic, model, origin)
+        else:
+            ch = self._channels.get(topic)
+            if ch is None or ch[2] is not model:
+                ch = self._channel(topic, model)
         seq = ch[1]
         ch[1] = seq + 1
         self._add_message(ch[0], log_time_ns, data, log_time_ns, seq)
         self._count += 1
 
-    def _channel(self, topic: str, model: type[pydantic.BaseModel]) -> list[Any]:
+    def _channel(self, topic: str, model: type[pydantic.BaseModel], origin: str = "") -> list[Any]:
         """Slow path of :meth:`write`: register the schema and channel."""
         if self._closed:
             raise RecordingClosed(f"recording {self._path} is closed")
-        existing = self._channels.get(topic)
+        existing = self._remote_channels.get((topic, origin)) if origin else self._channels.get(topic)
         if existing is not None:
             raise ValueError(
                 f"topic {topic!r} is recorded with {_schema_name(existing[2])}, "
@@ -145,10 +159,14 @@ class Recorder:
             )
             self._schemas[model] = schema_id
         channel_id = self._writer.register_channel(
-            topic=topic, message_encoding="json", schema_id=schema_id, metadata={}
+            topic=topic, message_encoding="json", schema_id=schema_id,
+            metadata={"origin": origin} if origin else {},
         )
         ch: list[Any] = [channel_id, 0, model]
-        self._channels[topic] = ch
+        if origin:
+            self._remote_channels[(topic, origin)] = ch
+        else:
+            self._channels[topic] = ch
         return ch
 
     def close(self) -> int:
@@ -156,6 +174,7 @@ class Recorder:
         if not self._closed:
             self._closed = True
             self._channels.clear()  # makes every later write take the slow path
+            self._remote_channels.clear()
             try:
                 self._writer.finish()
             finally:
@@ -186,6 +205,7 @@ class ChannelSummary:
     schema_name: str
     message_encoding: str
     count: int
+    origin: str = ""  # "" for the recording process's own messages, else "remote:<id>"
 
 
 @dataclass(frozen=True)
@@ -219,6 +239,7 @@ class RecordedMessage:
     sequence: int
     data: bytes
     schema_name: str
+    origin: str = ""  # "" for the recording process's own messages, else "remote:<id>"
 
 
 def _open(path: Path) -> IO[bytes]:
@@ -301,6 +322,7 @@ def summarize(path: StrPath) -> RecordingSummary:
                     schema_name=_name_of(summary.schemas.get(ch.schema_id)),
                     message_encoding=ch.message_encoding,
                     count=stats.channel_message_counts.get(ch.id, 0),
+                    origin=ch.metadata.get("origin", ""),
                 )
                 for ch in sorted(summary.channels.values(), key=lambda c: (c.topic, c.id))
             ]
@@ -321,7 +343,7 @@ def summarize(path: StrPath) -> RecordingSummary:
             counts[channel.id] = counts.get(channel.id, 0) + 1
             seen.setdefault(channel.id, (channel, schema))
     channels = [
-        ChannelSummary(ch.topic, _name_of(sc), ch.message_encoding, counts[ch.id])
+        ChannelSummary(ch.topic, _name_of(sc), ch.message_encoding, counts[ch.id], ch.metadata.get("origin", ""))
         for ch, sc in sorted(seen.values(), key=lambda cs: (cs[0].topic, cs[0].id))
     ]
     return RecordingSummary(p, total, start, end, channels, complete=False)
@@ -353,7 +375,8 @@ def _iter_messages(p: Path, wanted: frozenset[str] | None) -> Iterator[RecordedM
             for channel, schema, msg in _scan(f):
                 if wanted is None or channel.topic in wanted:
                     yield RecordedMessage(
-                        channel.topic, msg.log_time, msg.sequence, msg.data, _name_of(schema)
+                        channel.topic, msg.log_time, msg.sequence, msg.data, _name_of(schema),
+                        channel.metadata.get("origin", ""),
                     )
             return
         it = reader.iter_messages(topics=wanted, log_time_order=True)
@@ -365,7 +388,8 @@ def _iter_messages(p: Path, wanted: frozenset[str] | None) -> Iterator[RecordedM
             except Exception as exc:
                 raise RecordingError(f"{p} is corrupt: {exc}") from exc
             yield RecordedMessage(
-                channel.topic, msg.log_time, msg.sequence, msg.data, _name_of(schema)
+                channel.topic, msg.log_time, msg.sequence, msg.data, _name_of(schema),
+                channel.metadata.get("origin", ""),
             )
 
 
@@ -398,5 +422,6 @@ def format_summary(s: RecordingSummary) -> str:
         cw = max(len("count"), *(len(str(c.count)) for c in rows))
         lines.append("")
         lines.append(f"{'topic':<{tw}}  {'count':>{cw}}  schema")
-        lines.extend(f"{c.topic:<{tw}}  {c.count:>{cw}}  {c.schema_name}" for c in rows)
+        lines.extend(f"{c.topic:<{tw}}  {c.count:>{cw}}  {c.schema_name}"
+                     + (f"  [from {c.origin}]" if c.origin else "") for c in rows)
     return "\n".join(lines)

@@ -32,8 +32,9 @@ from .criteria import CriteriaEvaluator, CriterionResult
 from .errors import EaauvsError
 from .keys import vehicle_root
 from .messages import Event, Health
-from .mission import DECISION_AGENT, SAFETY_AGENT, AgentSpec, Mission, NetworkSpec
-from .network import open_session
+from .inbound import InboundLimits, RemotePolicy
+from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, AgentSpec, Mission
+from .network import check_listening, insecure_endpoints, open_session
 from .recording import Recorder
 from .registry import Registry
 from .representations import RepresentationDB
@@ -146,11 +147,10 @@ class Runtime:
         self.record_path = record if record is not None else (mission.record.path if mission.record else None)
         self.wall_stats = self.realtime or bool(mission.record and mission.record.include_wall_stats)
         net = mission.network
-        self.network = NetworkSpec(
-            mode=net.mode, multicast_scouting=net.multicast_scouting,
-            listen=list(listen) if listen is not None else net.listen,
-            connect=list(connect) if connect is not None else net.connect,
-        )
+        self.network = net.model_copy(update={
+            "listen": list(listen) if listen is not None else net.listen,
+            "connect": list(connect) if connect is not None else net.connect,
+        })
         self.on_progress = on_progress
         self.on_started = on_started
         self.root = vehicle_root(mission.vehicle.name)
@@ -215,6 +215,7 @@ class Runtime:
                 pass
         try:
             if self.session is None:
+                check_listening(self.network)  # the CLI's --listen may differ from the checked file
                 self.session = open_session(self.network)
             try:
                 await self._run_in_session()
@@ -230,7 +231,14 @@ class Runtime:
         if self.record_path is not None:
             self.recorder = Recorder(Path(self.record_path), profile="eaauvs",
                                      metadata={"mission": self.mission.name, "seed": str(self.seed)})
-        self.bus = Bus(self.session, self.clock, event_key=f"{self.root}/event/runtime", recorder=self.recorder)
+        net = self.network
+        limits = InboundLimits(payload_bytes=net.limits.payload_bytes, camera_bytes=net.limits.camera_bytes,
+                               commands_per_s=net.limits.commands_per_s, command_burst=net.limits.command_burst)
+        # A vehicle's process takes from remote participants only operator commands and what the mission
+        # declares other processes publish (eaauvs.inbound); the interface agent verifies the commands.
+        policy = RemotePolicy(self.root, net.accept_remote, limits)
+        self.bus = Bus(self.session, self.clock, event_key=f"{self.root}/event/runtime", recorder=self.recorder,
+                       policy=policy, limits=limits)
         self.reps = RepresentationDB(self.bus, self.clock, self.root)
         self.bus.subscribe(f"{self.root}/event/**", Event, owner="runtime", callback=self._on_event)
         self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
@@ -292,6 +300,15 @@ class Runtime:
                 drate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(dcls.loop, dcls.loop)
                 specs.append((DECISION_AGENT, dcls, dcls.Params.model_validate({"plan": plan}),
                               AgentSpec(type=DECISION_AGENT, on_crash="restart"), float(drate), dcls.overrun, None))
+        listed = {sp[0] for sp in specs}
+        if (m.safety is not None or m.network.commanders) and INTERFACE_AGENT not in listed:
+            iplug = self.registry.get("agents", INTERFACE_AGENT)
+            assert iplug is not None, "load_mission checks that the interface agent is installed"
+            icls = iplug.obj
+            iparams = {"commanders": [c.model_dump() for c in m.network.commanders],
+                       "window_s": m.network.command_window_s}
+            specs.append((INTERFACE_AGENT, icls, icls.Params.model_validate(iparams),
+                          AgentSpec(type=INTERFACE_AGENT, on_crash="restart"), None, icls.overrun, None))
         if m.safety is not None:
             splug = self.registry.get("agents", SAFETY_AGENT)
             assert splug is not None, "load_mission checks that the safety envelope is installed"
@@ -402,9 +419,22 @@ class Runtime:
         self._set_up += 1
         if self._set_up == len(self._slots):
             self._all_set_up.set()
+            self._warn_if_insecure()
             if self.on_started is not None:
                 self.on_started(self)
         await self._all_set_up.wait()
+
+    def _warn_if_insecure(self) -> None:
+        """``network.insecure: true`` with a listener beyond loopback: say so, where everyone sees it."""
+        exposed = insecure_endpoints(self.network)
+        if exposed and self.bus is not None:
+            text = (f"listening on {', '.join(exposed)} beyond loopback without TLS and authentication "
+                    "(network.insecure: true): anyone who reaches the port sees the vehicle's traffic; only "
+                    "signed operator commands are obeyed")
+            log.warning("%s", text)
+            self.bus.publish(f"{self.root}/event/network", Event(
+                t=self.clock.now(), kind="network.insecure", severity="warning", source="runtime", text=text,
+                data={"endpoints": list(exposed)}))
 
     async def _periodic(self, slot: _Slot, agent: Agent) -> None:
         """Steps at t0 + k*dt on the clock; overruns are skipped or caught up, and counted."""

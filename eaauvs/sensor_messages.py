@@ -23,7 +23,7 @@ as if each had been given.
 from __future__ import annotations
 
 import base64
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt, PrivateAttr, field_serializer, model_validator
 
@@ -274,6 +274,8 @@ class CameraFrame(Message):
     image. In this process ``data`` of such a frame is empty: read
     :meth:`encoded` for the base64 text.
     """
+
+    wire_size: ClassVar[str] = "camera"  # remote frames are bounded by network.limits.camera_bytes
 
     t: float
     width: PositiveInt

@@ -72,6 +72,17 @@ def registry() -> Registry:
     return Registry.from_entry_points()
 
 
+@pytest.fixture(scope="session")
+def keys(tmp_path_factory) -> Path:
+    """A directory of keys as ``eaauvs keys init`` makes them: a CA, the vehicle's, operator's and viewer's
+    TLS certificates and keys, and their Ed25519 command-signing keys."""
+    from eaauvs.pki import init_keys
+
+    directory = tmp_path_factory.mktemp("keys")
+    init_keys(directory)
+    return directory
+
+
 @pytest.fixture
 def write_mission(tmp_path: Path):
     def write(text: str, name: str = "mission.yaml") -> Path:

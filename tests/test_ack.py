@@ -1,8 +1,9 @@
 """``eaauvs ack``: a real CLI process acknowledges a running mission's latched response over Zenoh.
 
 The mission runs here on the wall clock (real runtime, real Zenoh on loopback); the acknowledgements come
-from ``eaauvs ack`` processes. Everything waits on events: the envelope's own events, and a depth that rises
-only once the envelope has refused the first acknowledgement.
+from ``eaauvs ack`` processes, signed with keys made by ``eaauvs keys init``. Everything waits on events:
+the envelope's own events, and a depth that rises only once the envelope has refused the first
+acknowledgement.
 """
 
 from __future__ import annotations
@@ -34,7 +35,7 @@ class RisesAfterRefusal(Agent):
         self.ctx.represent("depth", {"depth": self.depth, "rate": 0.0}, 0.9)
 
 
-def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_after(tmp_path):
+def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_after(tmp_path, keys):
     registry = Registry.from_entry_points()
     registry.register("agents", "test-rises-after-refusal", RisesAfterRefusal)
     listen = endpoint()
@@ -42,7 +43,9 @@ def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_
         "name": "ack", "vehicle": {"type": "idle", "name": "rov1"}, "clock": {"until": 60},
         "agents": [{"type": "test-rises-after-refusal"}],
         "safety": {"max_depth": {"limit_m": 3.0, "persist_s": 0.0, "lost_s": None}},
-        "network": {"listen": [listen]}, "record": str(tmp_path / "ack.mcap")})
+        "network": {"listen": [listen], "commanders": [
+            {"name": "tester", "role": "operator", "public_key": str(keys / "operator.sign.pub")}]},
+        "record": str(tmp_path / "ack.mcap")})
     seen: dict[str, threading.Event] = {k: threading.Event() for k in ("safety.max_depth", "safety.cleared")}
     events: list[Event] = []
 
@@ -66,14 +69,14 @@ def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_
     thread.start()
     try:
         assert seen["safety.max_depth"].wait(30), "no hold"
-        refused = run_cli("ack", "rov1", "--connect", listen, "--limit", "max_depth", "--by", "tester",
-                          "--timeout", "20")
+        refused = run_cli("ack", "rov1", "--connect", listen, "--limit", "max_depth", "--keys", str(keys),
+                          "--as", "tester", "--timeout", "20")
         assert refused.returncode == 1, refused.stdout + refused.stderr
         assert "acknowledgement by tester refused: max_depth: the condition still holds" in refused.stderr
         assert "Traceback" not in refused.stderr
         assert seen["safety.cleared"].wait(30), "the condition never cleared"
-        done = run_cli("ack", "rov1", "--connect", listen, "--by", "tester", "--text", "checked the gauge",
-                       "--timeout", "20")
+        done = run_cli("ack", "rov1", "--connect", listen, "--keys", str(keys), "--as", "tester",
+                       "--text", "checked the gauge", "--timeout", "20")
         assert done.returncode == 0, done.stdout + done.stderr
         assert done.stdout.strip() == "tester acknowledged max_depth"
     finally:
@@ -97,17 +100,22 @@ def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_
     assert transitions == ["nominal", "hold", "nominal"], transitions  # held until acknowledged, then released
 
 
-def test_eaauvs_ack_without_a_mission_says_so():
-    proc = run_cli("ack", "rov1", "--connect", endpoint(), "--timeout", "1")
+def test_eaauvs_ack_without_a_mission_says_so(keys):
+    proc = run_cli("ack", "rov1", "--connect", endpoint(), "--keys", str(keys), "--timeout", "1")
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
-    assert "no safety envelope of vehicle 'rov1' subscribes to eaauvs/rov1/operator/ack" in proc.stderr
+    assert "no interface agent of vehicle 'rov1' subscribes to eaauvs/rov1/operator/ack" in proc.stderr
 
 
-def test_eaauvs_ack_refuses_bad_arguments_in_a_sentence():
-    for args, message in [(("bad name", "--connect", "tcp/127.0.0.1:7447"), "is not a vehicle name"),
-                          (("rov1", "--connect", "nonsense"), "'nonsense' is not a Zenoh endpoint"),
-                          (("rov1", "--connect", "tcp/127.0.0.1:7447", "--by", ""), "not a valid acknowledgement"),
-                          (("rov1", "--connect", "tcp/127.0.0.1:7447", "--timeout", "-1"), "positive")]:
+def test_eaauvs_ack_refuses_bad_arguments_in_a_sentence(keys, tmp_path):
+    k = ("--keys", str(keys))
+    for args, message in [(("bad name", "--connect", "tcp/127.0.0.1:7447", *k), "is not a vehicle name"),
+                          (("rov1", "--connect", "nonsense", *k), "'nonsense' is not a Zenoh endpoint"),
+                          (("rov1", "--connect", "tcp/127.0.0.1:7447", *k, "--as", "bad name"), "is not a signer name"),
+                          (("rov1", "--connect", "tcp/127.0.0.1:7447", *k, "--timeout", "-1"), "positive"),
+                          (("rov1", "--connect", "tcp/127.0.0.1:7447", "--keys", str(tmp_path)),
+                           "operator.sign.key"),
+                          (("rov1", "--connect", "tcp/127.0.0.1:7447", "--keys", str(keys), "--role", "nobody"),
+                           "nobody.sign.key")]:
         proc = run_cli("ack", *args)
         assert proc.returncode == 2, (args, proc.stderr)
         assert message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr

@@ -134,11 +134,14 @@ def test_bus_across_two_processes():
 
 
 def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
-    """Garbage from a remote peer never reaches the agent, which keeps working."""
+    """Garbage from a remote peer never reaches the agent, which keeps working; decoding is strict (a number
+    given as a string or a boolean is malformed, not coerced). The mission declares that another process
+    publishes its sensor samples, as a hardware driver would."""
     ep = endpoint()
     mission = Mission.model_validate({
         "name": "t", "vehicle": {"type": "idle"}, "clock": {"mode": "realtime", "until": 60},
-        "network": {"listen": [ep]}, "agents": [{"type": "depth-from-pressure", "name": "depth"}]})
+        "network": {"listen": [ep], "accept_remote": ["sensor/**"]},
+        "agents": [{"type": "depth-from-pressure", "name": "depth"}]})
     started = threading.Event()
     runtime = Runtime(mission, registry, on_started=lambda rt: started.set())
     events: list[dict] = []
@@ -165,6 +168,8 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
             assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/runtime", Event, 10)
             pub.put(b"{not json")
             pub.put(json.dumps({"t": 1.0, "pressure": "deep"}))
+            pub.put(json.dumps({"t": 1.0, "pressure": "101325.0"}))
+            pub.put(json.dumps({"t": 1.0, "pressure": True}))
             pub.put(json.dumps({"t": 1.0, "pressure": 101325.0 + 1025 * 9.81 * 7.0}))
             rep = await asyncio.wait_for(depths.get(), 10)
             assert await loop.run_in_executor(None, got_event.wait, 10)
@@ -178,7 +183,7 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
     rep, result = asyncio.run(main())
     # the agent integrates EOS-80 density over the column: 7 m at 1025 kg/m^3 is 6.987 m in 10 degC sea water
     assert rep.value["depth"] == pytest.approx(7.0 * 1025 / 1026.95, abs=2e-3)
-    assert runtime.bus.stats.malformed == {"eaauvs/auv1/sensor/pressure": 2}
+    assert runtime.bus.stats.malformed == {"eaauvs/auv1/sensor/pressure": 4}
     assert events[0]["kind"] == "bus.malformed_payload" and "sensor/pressure" in events[0]["text"]
     assert result.status == "succeeded"
     assert next(a for a in result.agents if a.name == "depth").restarts == 0

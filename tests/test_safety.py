@@ -3,7 +3,8 @@
 Each mission drives a vehicle across a limit with the ``constant-commands``
 agent or a small action agent written here, perceives it with the real
 perception agents, and acknowledges from an operator agent written here that
-publishes :class:`Acknowledge` on ``operator/ack`` at given times. The
+publishes :class:`Acknowledge` on ``command/ack`` at given times (in the process, where the
+interface agent puts a verified operator acknowledgement; tests/test_ack.py sends real signed ones). The
 assertions are read back from the MCAP recording: every level change with
 its time, the events, the overrides, the actuator commands and the truth.
 """
@@ -43,7 +44,7 @@ class OperatorParams(Params):
 
 
 class Operator(Agent):
-    """An operator who acknowledges on ``operator/ack`` at given times."""
+    """An operator who acknowledges at given times, as the interface agent passes on a verified one."""
 
     Params = OperatorParams
     loop = 20.0
@@ -55,7 +56,7 @@ class Operator(Agent):
         now = self.ctx.now()
         while self.pending and self.pending[0].at <= now + 1e-9:
             ack = self.pending.pop(0)
-            self.ctx.publish("operator/ack", Acknowledge(t=now, by="test-operator", limits=ack.limits))
+            self.ctx.publish("command/ack", Acknowledge(t=now, by="test-operator", limits=ack.limits))
 
 
 class SetpointsParams(Params):
