@@ -15,6 +15,7 @@ from typing import Any
 
 from .clock import SimClock
 from .errors import MissionError
+from .keys import vehicle_root
 from .mission import Mission, NetworkSpec
 from .network import open_session
 from .registry import Registry
@@ -50,7 +51,7 @@ async def run_fleet(missions: list[Mission], registry: Registry, *, network: Net
     if any(m.clock.mode == "realtime" for m in missions) or overrides.get("realtime"):
         raise MissionError(["a fleet runs on the simulated clock; remove 'clock: {mode: realtime}'"])
     clock = SimClock()
-    session = open_session(network or missions[0].network)
+    session = open_session(network or missions[0].network, guarded_roots=[vehicle_root(n) for n in names])
     started = 0
     clock.activity.enter()  # time stands still until every runtime has set up
 

@@ -10,7 +10,9 @@ event loop is woken:
    also pass a per-origin token bucket, so that a flood is dropped here and never reaches the loops.
 
 A refused sample is counted by (reason, origin, category) and reported once a second per
-(reason, origin, category) as one event, not one per key. The origin is what the sender declares
+(reason, origin, category) as one event, not one per key. In a vehicle's process, Zenoh's transport
+caps remote puts on the guarded categories at 10 a second each (:func:`eaauvs.network.guard_downsampling`),
+so a flood costs the process almost nothing and the counts are of what got past that cap. The origin is what the sender declares
 (Zenoh's source info: its session id) or ``unidentified``; it is not authenticated. The authenticated
 identity of an operator is the signer of its command (:mod:`eaauvs.commands`).
 """

@@ -203,7 +203,32 @@ def access_control_config(access: AccessSpec) -> dict[str, Any]:
             "policies": policies}
 
 
-def zenoh_config(spec: NetworkSpec) -> zenoh.Config:
+GUARDED_INGRESS_HZ = 10.0
+
+
+def guard_downsampling(spec: NetworkSpec, roots: list[str]) -> list[dict[str, Any]]:
+    """Zenoh's ingress downsampling for the vehicles whose processes this session serves.
+
+    Remote puts on the categories a vehicle keeps for itself are refused by the bus anyway; capping them
+    in Zenoh's transport (at 10 a second per category) keeps a flood of them from ever reaching Python,
+    so the loops keep their rate; the bus still sees enough of them to report the attempt. Operator
+    commands are not capped here: Zenoh's downsampling keeps a minimum interval per rule, which would drop
+    two legitimate commands sent within it without a word; the bus's per-origin token bucket limits them
+    instead. Keys the mission declares other processes publish (``accept_remote``) are not capped.
+    """
+    from .keys import CATEGORIES, REMOTE_WRITABLE_CATEGORIES
+
+    declared = {pattern.split("/", 1)[0] for pattern in spec.accept_remote}
+    if any("*" in d for d in declared):
+        return []  # the mission takes remote writes across categories: nothing to cap
+    rules = []
+    for root in roots:
+        for category in sorted(CATEGORIES - REMOTE_WRITABLE_CATEGORIES - declared):
+            rules.append({"key_expr": f"{root}/{category}/**", "freq": GUARDED_INGRESS_HZ})
+    return [{"id": "eaauvs-guard", "flows": ["ingress"], "messages": ["put", "delete"], "rules": rules}] if rules else []
+
+
+def zenoh_config(spec: NetworkSpec, guarded_roots: list[str] | tuple[str, ...] = ()) -> zenoh.Config:
     for endpoint in (*spec.listen, *spec.connect):
         if not _ENDPOINT.match(endpoint):
             raise NetworkError(f"{endpoint!r} is not a Zenoh endpoint: expected <protocol>/<address>, "
@@ -224,6 +249,8 @@ def zenoh_config(spec: NetworkSpec) -> zenoh.Config:
         cfg.insert_json5("transport/link/rx/max_message_size", json.dumps(largest))
         for key, value in _security_entries(spec):
             cfg.insert_json5(key, json.dumps(value))
+        if guarded_roots:
+            cfg.insert_json5("downsampling", json.dumps(guard_downsampling(spec, list(guarded_roots))))
     except zenoh.ZError as exc:
         raise NetworkError(f"the network section is not a valid Zenoh configuration: {zenoh_sentence(exc)}") from None
     return cfg
@@ -257,9 +284,11 @@ def _security_entries(spec: NetworkSpec) -> list[tuple[str, Any]]:
     return entries
 
 
-def open_session(spec: NetworkSpec) -> zenoh.Session:
+def open_session(spec: NetworkSpec, guarded_roots: list[str] | tuple[str, ...] = ()) -> zenoh.Session:
+    """A session for ``spec``; ``guarded_roots``: the vehicles (``eaauvs/<name>``) whose processes it serves,
+    whose own keys the transport then guards (:func:`guard_downsampling`)."""
     try:
-        return zenoh.open(zenoh_config(spec))
+        return zenoh.open(zenoh_config(spec, guarded_roots))
     except zenoh.ZError as exc:
         raise NetworkError(
             f"cannot open the Zenoh session (listen {', '.join(spec.listen) or 'nothing'}): {zenoh_sentence(exc)}"

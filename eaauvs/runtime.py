@@ -216,7 +216,7 @@ class Runtime:
         try:
             if self.session is None:
                 check_listening(self.network)  # the CLI's --listen may differ from the checked file
-                self.session = open_session(self.network)
+                self.session = open_session(self.network, guarded_roots=[self.root])
             try:
                 await self._run_in_session()
             finally:

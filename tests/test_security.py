@@ -141,7 +141,7 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
             per_category[d["data"]["category"]] = per_category.get(d["data"]["category"], 0) + 1
     assert max(per_category.values()) <= wall + 2, (per_category, wall)
     totals = runtime.bus.stats.rejected
-    assert totals[("denied", "actuator")] >= 2 * 20
+    assert totals[("denied", "actuator")] >= 5  # the transport lets 10 a second per category through to be counted
     assert sum(d["data"]["count"] for d in reports if d["kind"] == "bus.remote_denied"
                and d["data"]["category"] == "actuator") == totals[("denied", "actuator")]
 
