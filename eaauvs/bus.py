@@ -132,7 +132,7 @@ class Subscription(Generic[M]):
 class _Outlet:
     """The remote side of one key: a Zenoh publisher and whether anyone listens."""
 
-    __slots__ = ("publisher", "matching", "listener", "loop", "waiters")
+    __slots__ = ("publisher", "matching", "listener", "loop", "waiters", "id", "sn")
 
     def __init__(self, session: zenoh.Session, key: str, model: type[Message],
                  loop: asyncio.AbstractEventLoop) -> None:
@@ -145,6 +145,10 @@ class _Outlet:
         )
         self.loop = loop
         self.waiters: list[asyncio.Event] = []
+        # every put names this publisher (this session's id) as its source, so a remote recorder or console
+        # can tell whose sample it is (with access control on, only a vehicle may put on a vehicle's keys)
+        self.id = self.publisher.id
+        self.sn = 0
         self.listener = self.publisher.declare_matching_listener(self._on_matching)
         self.matching = bool(self.publisher.matching_status.matching)
 
@@ -380,7 +384,8 @@ class Bus:
             recorder.write(key, type(msg), data, self.clock.now_ns())
         if outlet is not None and outlet.matching:
             try:
-                outlet.publisher.put(data)
+                outlet.sn += 1
+                outlet.publisher.put(data, source_info=zenoh.SourceInfo(outlet.id, outlet.sn))
                 stats.remote_sent += 1
             except zenoh.ZError as exc:
                 log.warning("could not send %s to remote peers: %s", key, exc)

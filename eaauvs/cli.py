@@ -196,7 +196,7 @@ def _inspect(args: argparse.Namespace) -> int:
     if args.json:
         print(json.dumps({"path": str(s.path), "messages": s.message_count, "start_ns": s.start_ns,
                           "end_ns": s.end_ns, "complete": s.complete,
-                          "channels": [{"topic": c.topic, "schema": c.schema_name, "count": c.count}
+                          "channels": [{"topic": c.topic, "schema": c.schema_name, "count": c.count, "origin": c.origin}
                                        for c in s.channels]}, indent=2))
     else:
         print(format_summary(s))

@@ -214,3 +214,35 @@ def test_a_live_mission_is_visible_to_a_remote_participant():
     finally:
         proc.send_signal(__import__("signal").SIGINT)
         proc.communicate(timeout=10)
+
+
+def test_a_recording_names_the_session_each_remote_sample_came_from(tmp_path):
+    """A console's or replica's recording keeps a vehicle's samples on channels marked with the vehicle's
+    Zenoh session id (its bus names itself as the source of every put); its own messages carry no origin."""
+    from eaauvs.recording import Recorder, iter_messages
+
+    ep = endpoint()
+
+    async def main():
+        a = open_session(NetworkSpec(listen=[ep]))
+        b = open_session(NetworkSpec(listen=[], connect=[ep]))
+        recorder = Recorder(tmp_path / "b.mcap")
+        try:
+            bus_a = Bus(a, WallClock(), event_key="eaauvs/t/event/bus")
+            bus_b = Bus(b, WallClock(), event_key="eaauvs/t/event/bus", recorder=recorder)
+            got = bus_b.subscribe("eaauvs/t/bench/ping", Counter)
+            assert await bus_a.wait_remote_subscriber("eaauvs/t/bench/ping", Counter, 10)
+            for n in range(3):
+                bus_a.publish("eaauvs/t/bench/ping", Counter(t=float(n), n=n))
+                await asyncio.wait_for(got.get(), 10)
+            bus_b.publish("eaauvs/t/bench/own", Counter(t=0.0, n=7))
+            bus_a.close()
+            bus_b.close()
+            return str(a.zid())
+        finally:
+            recorder.close()
+            b.close()
+            a.close()
+    zid = asyncio.run(main())
+    origins = [(m.topic, m.origin) for m in iter_messages(tmp_path / "b.mcap")]
+    assert origins == [("eaauvs/t/bench/ping", f"remote:{zid}")] * 3 + [("eaauvs/t/bench/own", "")]
