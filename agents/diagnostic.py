@@ -427,7 +427,8 @@ class Diagnostic(Agent):
             return
         self.spike_reported[mon.name] = now
         t, value, ratio = spike
-        self.ctx.event("sensor.spike", f"{mon.name}: rejected a sample at t={t:.2f} s ({ratio:.1f} x the gate)",
+        shown = f"{ratio:.1f}" if ratio < 1e4 else f"{ratio:.2e}"  # a 1e300 spike is not 300 digits of text
+        self.ctx.event("sensor.spike", f"{mon.name}: rejected a sample at t={t:.2f} s ({shown} x the gate)",
                        "info", stream=mon.name, sample_t=t, value=value, test_ratio=ratio, rejected=True)
 
     # -- cross-checks -------------------------------------------------------

@@ -58,6 +58,39 @@ class PlantParams(Params):
         default_factory=dict, description="per-sensor overrides, e.g. {pressure: {rate_hz: 5}}")
 
 
+def _fault_problems(sensor: Any, override: dict[str, Any], fault: dict[str, Any]) -> list[tuple[tuple[Any, ...], str]]:
+    """Why a fault on ``sensor`` would do nothing (or could not be applied), as (location, text)."""
+    from .sensors.base import NUMERIC_FAULTS, parse_channel
+
+    enabled = override.get("enabled", sensor.params.enabled)
+    if enabled is False:
+        return [(("sensor",), f"the sensor {sensor.name!r} is disabled on this vehicle, so the fault would do nothing; "
+                 f"enable it with vehicle.params.sensors.{sensor.name}.enabled: true")]
+    kind = fault.get("type")
+    if isinstance(kind, str) and kind not in sensor.fault_types:
+        what = "a camera's lights" if kind == "dark" else "this sensor"
+        return [(("type",), f"a {kind!r} fault applies to {what}, not to the {sensor.name!r} sensor; this one takes: "
+                 f"{', '.join(sorted(sensor.fault_types))}")]
+    channel = fault.get("channel")
+    if not isinstance(channel, str) or kind not in NUMERIC_FAULTS:
+        return []
+    try:
+        name, index = parse_channel(channel)  # type: ignore[misc]
+    except ValueError as exc:
+        return [(("channel",), str(exc))]
+    fields = sensor.fields
+    if name not in fields:
+        return [(("channel",), f"the {sensor.name!r} sensor has no value field {name!r}; its fields: "
+                 f"{', '.join(fields) or 'none (its faults act on the whole measurement)'}")]
+    size = sensor.field_sizes.get(name)
+    if index is not None and size is None:
+        return [(("channel",), f"{name!r} of the {sensor.name!r} sensor is a single value; name it without an index")]
+    if index is not None and size is not None and index >= size:
+        return [(("channel",), f"{name!r} of the {sensor.name!r} sensor has {size} elements, indexed 0 to {size - 1}; "
+                 f"got {index}")]
+    return []
+
+
 class Plant(Vehicle):
     """Base of the simulated vehicles. Subclasses provide the body, contributors, actuators and sensors."""
 
@@ -89,10 +122,17 @@ class Plant(Vehicle):
         for name in (params.get("sensors") or {}):
             if name not in names:
                 problems.append((("vehicle", "params", "sensors", name), f"no sensor {name!r}; this vehicle has: {have}"))
+        models = {s.name: s for s in probe.sensor_models()}
+        overrides = params.get("sensors") or {}
         for i, f in enumerate(faults):
             sensor = f.get("sensor") if isinstance(f, dict) else None
-            if isinstance(sensor, str) and sensor not in names:
+            if not isinstance(sensor, str):
+                continue
+            if sensor not in names:
                 problems.append((("vehicle", "faults", i, "sensor"), f"no sensor {sensor!r}; this vehicle has: {have}"))
+                continue
+            problems += [(("vehicle", "faults", i) + loc, text)
+                         for loc, text in _fault_problems(models[sensor], overrides.get(sensor) or {}, f)]
         return problems
 
     def initial_state(self) -> np.ndarray:

@@ -15,7 +15,12 @@ times, the same way for every sensor:
 - ``dark``: for cameras, the lights fail (the sensor implements it).
 
 The fields a fault acts on are the sensor's ``fields`` (all their numbers,
-scalars and tuples alike). A faulted sample is validated again; one that the
+scalars and tuples alike), or the one ``channel`` the fault names: a field
+(``pressure``) or one element of a vector field (``angular_rate[2]``, the yaw
+rate gyro; ``attitude[2]``, the heading). A sensor declares the fault types
+that act on it (``fault_types``; ``dark`` only on a camera) and the sizes of
+its vector fields (``field_sizes``), so that a fault that would do nothing is
+refused before the mission starts. A faulted sample is validated again; one that the
 fault has made impossible (a negative range, a state of charge above 1) is
 not published, as a real driver would drop it, and is counted in
 ``fault_refused``.
@@ -35,7 +40,9 @@ call per sample (``tests/test_sensor_fast_paths.py`` checks both claims).
 from __future__ import annotations
 
 import math
+import re
 from collections import deque
+from functools import partial
 from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
@@ -44,7 +51,8 @@ from pydantic import Field, PositiveFloat, ValidationError
 from eaauvs import Message, Params
 from eaauvs.errors import MissionError
 
-__all__ = ["Sensor", "SensorParams", "FAULT_TYPES", "build_sensors", "ActiveFault", "NormalStream"]
+__all__ = ["Sensor", "SensorParams", "FAULT_TYPES", "NUMERIC_FAULTS", "build_sensors", "ActiveFault", "NormalStream",
+           "parse_channel"]
 
 NORMAL_BLOCK = 1024  # standard normals a block-drawing sensor draws at a time
 
@@ -94,12 +102,29 @@ class NormalStream:
         return [0.0 + scale * z for z in self.standard(n)]
 
 
+#: the fault types that offset values, and so may name a channel
+NUMERIC_FAULTS = frozenset(("bias", "drift", "spike", "noise_burst"))
+_CHANNEL = re.compile(r"^([a-z_]+)(?:\[([0-9]+)\])?$")
+
+
+def parse_channel(channel: str | None) -> tuple[str, int | None] | None:
+    """``"angular_rate[2]"`` -> ``("angular_rate", 2)``; ``"pressure"`` -> ``("pressure", None)``."""
+    if channel is None:
+        return None
+    m = _CHANNEL.match(channel)
+    if m is None:
+        raise ValueError(f"{channel!r} is not a channel: expected a field name, or a field and an element "
+                         "index such as angular_rate[2]")
+    return m.group(1), (int(m.group(2)) if m.group(2) is not None else None)
+
+
 class ActiveFault:
     def __init__(self, spec: Any) -> None:
         self.type: str = spec.type
         self.start: float = spec.start
         self.end: float = math.inf if spec.end is None else spec.end
         self.magnitude: float = spec.magnitude
+        self.channel = parse_channel(getattr(spec, "channel", None))
         self.fired = False
 
     def active(self, t: float) -> bool:
@@ -112,6 +137,10 @@ class Sensor:
     name: ClassVar[str] = "sensor"
     Params: ClassVar[type[SensorParams]] = SensorParams
     fields: ClassVar[tuple[str, ...]] = ("value",)
+    #: the fault types that act on this sensor (a camera adds ``dark``)
+    fault_types: ClassVar[frozenset[str]] = frozenset(FAULT_TYPES) - {"dark"}
+    #: the number of elements of each vector field among ``fields`` (the others are scalars)
+    field_sizes: ClassVar[Mapping[str, int]] = {}
     #: whether ``measure`` reads ``state.internal`` (the contributors' states): the plant collects them for
     #: a tick only when such a sensor is due (or the truth is); a sensor that never does says False
     reads_internal: ClassVar[bool] = True
@@ -186,16 +215,18 @@ class Sensor:
             if kind == "stuck":
                 if self._last_good is not None:
                     faulted = self._last_good.model_copy(update={"t": msg.t})  # type: ignore[attr-defined]
-            elif kind == "bias":
-                faulted = self._offset(msg, f.magnitude)
-            elif kind == "drift":
-                faulted = self._offset(msg, f.magnitude * (t - f.start))
-            elif kind == "spike":
-                if not f.fired:
-                    f.fired = True
-                    faulted = self._offset(msg, f.magnitude)
-            elif kind == "noise_burst":
-                faulted = self._offset(msg, None, noise=f.magnitude)
+            elif kind in NUMERIC_FAULTS:
+                offset = self._offset if f.channel is None else partial(self._offset, channel=f.channel)
+                if kind == "bias":
+                    faulted = offset(msg, f.magnitude)
+                elif kind == "drift":
+                    faulted = offset(msg, f.magnitude * (t - f.start))
+                elif kind == "spike":
+                    if not f.fired:
+                        f.fired = True
+                        faulted = offset(msg, f.magnitude)
+                else:
+                    faulted = offset(msg, None, noise=f.magnitude)
             elif kind == "delay":
                 delay = max(delay, f.magnitude)
             if faulted is None:
@@ -213,16 +244,21 @@ class Sensor:
             out = self._delayed.popleft()  # the newest that is old enough
         return out
 
-    def _offset(self, msg: Message, amount: float | None, noise: float = 0.0) -> Message | None:
+    def _offset(self, msg: Message, amount: float | None, noise: float = 0.0,
+                channel: tuple[str, int | None] | None = None) -> Message | None:
         # (v + amount) + noise element by element, in floats: what the array expression
         # np.asarray(v) + amount + rng.normal(0.0, noise, len(v)) gives, drawn through ``normals``
         update: dict[str, Any] = {}
         add = amount or 0.0
-        for name in self.fields:
+        for name in (self.fields if channel is None else (channel[0],)):
             v = getattr(msg, name)
             if v is None:
                 continue
-            if isinstance(v, tuple):
+            if channel is not None and channel[1] is not None and isinstance(v, tuple):
+                i = channel[1]
+                n = self.normals.normals(noise, 1)[0] if noise else 0.0
+                update[name] = v[:i] + (float(v[i]) + add + n,) + v[i + 1:]
+            elif isinstance(v, tuple):
                 n = self.normals.normals(noise, len(v)) if noise else [0.0] * len(v)
                 update[name] = tuple(float(a) + add + b for a, b in zip(v, n))
             elif isinstance(v, float):

@@ -62,7 +62,7 @@ from eaauvs import Params
 from eaauvs.sensor_messages import CameraFrame
 
 from ..environment import PlateHull
-from .base import ActiveFault, Sensor, SensorParams
+from .base import FAULT_TYPES, ActiveFault, Sensor, SensorParams
 
 __all__ = ["Camera", "CameraParams", "HullTexture", "Texture", "make_texture", "camera_rotation", "encode_image",
            "Plane", "scene_plane", "SEA_FLOOR"]
@@ -422,6 +422,7 @@ class Camera(Sensor):
     reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = CameraParams
     fields: ClassVar[tuple[str, ...]] = ()  # the camera applies the numeric faults to the image itself
+    fault_types: ClassVar[frozenset[str]] = frozenset(FAULT_TYPES)  # dark too: its lights fail
 
     def __init__(self, params: CameraParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

@@ -11,7 +11,7 @@ sample says so and carries no velocity. Tilt is neglected for the lock.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Mapping
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
@@ -43,6 +43,7 @@ class Dvl(Sensor):
     Params: ClassVar[type[SensorParams]] = DvlParams
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("velocity",)
+    field_sizes: ClassVar[Mapping[str, int]] = {"velocity": 3}
 
     def measure(self, state: Any, env: Any) -> DvlSample:
         p: DvlParams = self.params  # type: ignore[assignment]

@@ -18,7 +18,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Mapping
 
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
@@ -47,6 +47,7 @@ class Imu(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = ImuParams
     fields: ClassVar[tuple[str, ...]] = ("attitude", "angular_rate", "specific_force")
+    field_sizes: ClassVar[Mapping[str, int]] = {"attitude": 3, "angular_rate": 3, "specific_force": 3}
 
     def __init__(self, params: ImuParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

@@ -49,7 +49,7 @@ scale)`` gives.
 from __future__ import annotations
 
 import math
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Mapping
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
@@ -97,6 +97,7 @@ class Ins(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = InsParams
     fields: ClassVar[tuple[str, ...]] = ("position", "velocity", "attitude", "angular_rate")
+    field_sizes: ClassVar[Mapping[str, int]] = {"position": 3, "velocity": 3, "attitude": 3, "angular_rate": 3}
 
     def __init__(self, params: InsParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

@@ -168,6 +168,10 @@ class Sonar(Sensor):
             return make_sonar_sample(state.t, None)
         if p.range_noise_fraction:
             rng_m = max(0.0, rng_m + float(self.rng.normal(0.0, p.range_noise_fraction * rng_m)))
+            if not (p.min_range_m <= rng_m <= p.max_range_m):
+                # the range gate acts on the measured echo, as a sounder's does: an echo measured beyond its
+                # range is no echo, never a range the sensor cannot give
+                return make_sonar_sample(state.t, None)
         return make_sonar_sample(state.t, float(rng_m))
 
 
