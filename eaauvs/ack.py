@@ -29,7 +29,7 @@ from .commands import Signer
 from .errors import NetworkError
 from .messages import Acknowledge, Event, OperatorReply
 from .mission import NAME_PATTERN, NetworkSpec, TlsSpec
-from .network import SECURE_PROTOCOLS, endpoint_host, open_session
+from .network import SECURE_PROTOCOLS, endpoint_host, open_session, zenoh_config
 from .pki import load_signing_key
 
 __all__ = ["AckResult", "acknowledge", "operator_network"]
@@ -44,7 +44,9 @@ class AckResult:
 
 
 def operator_network(connect: list[str], keys: Path, role: str) -> NetworkSpec:
-    """A client-side network section: connect only, with ``keys``' certificates for ``tls/`` endpoints."""
+    """A console's network section: a Zenoh client (it reaches a vehicle directly or through a router; two
+    peers joined only through a router exchange nothing), connecting only, with ``keys``' certificates for
+    ``tls/`` endpoints."""
     tls = None
     if any(endpoint_host(ep)[0] in SECURE_PROTOCOLS for ep in connect):
         tls = TlsSpec(ca=keys / "ca.pem", certificate=keys / f"{role}.pem", key=keys / f"{role}.key")
@@ -52,7 +54,7 @@ def operator_network(connect: list[str], keys: Path, role: str) -> NetworkSpec:
             if not path.is_file():
                 raise NetworkError(f"{path} does not exist: a tls/ endpoint needs the CA and the {role}'s "
                                    f"certificate and key in {keys} (eaauvs keys init {keys})")
-    return NetworkSpec(listen=[], connect=connect, tls=tls)
+    return NetworkSpec(mode="client", listen=[], connect=connect, tls=tls)
 
 
 def acknowledge(vehicle: str, connect: list[str], keys: Path, limits: list[str], text: str = "",
@@ -89,7 +91,13 @@ def acknowledge(vehicle: str, connect: list[str], keys: Path, limits: list[str],
         if reply.command == "ack" and reply.signer == name and not reply.accepted:
             answers.put(reply)
 
-    session = open_session(operator_network(connect, keys, role))
+    spec = operator_network(connect, keys, role)
+    zenoh_config(spec)  # a malformed endpoint is bad input (exit 2), not an absent mission
+    try:
+        session = open_session(spec)
+    except NetworkError as exc:  # a client that reaches no peer: the mission is not there (or refuses us)
+        return AckResult(False, f"nothing answers at {', '.join(connect)} (is the mission running? do the "
+                                f"certificates match?): {exc}")
     try:
         session.declare_subscriber(f"{root}/event/safety", on_event)
         session.declare_subscriber(f"{root}/operator/reply", on_reply)
@@ -113,8 +121,11 @@ def acknowledge(vehicle: str, connect: list[str], keys: Path, limits: list[str],
         # answer have left before that news arrived, the answer to a second acknowledgement does not (a
         # repeated one is harmless: what the first released is no longer latched). Each is signed anew,
         # with its own sequence number, so the second is not a replay.
+        sn = 0
         for attempt in range(2):
-            publisher.put(signer.sign(vehicle, "ack", ack).model_dump_json())
+            sn += 1
+            publisher.put(signer.sign(vehicle, "ack", ack).model_dump_json(),
+                          source_info=zenoh.SourceInfo(publisher.id, sn))  # names this session as the sender
             left = max(0.0, deadline - time.monotonic())
             try:
                 answer = answers.get(timeout=left if attempt else min(2.0, left))

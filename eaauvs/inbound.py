@@ -103,6 +103,9 @@ class RemotePolicy:
         self.limits = limits or InboundLimits()
         self.accept = tuple(zenoh.KeyExpr(f"{root}/{pattern}") for pattern in accept)
         self._buckets: dict[str, TokenBucket] = {}
+        # origins are self-declared: a sender that claims a new one for every command would get a new
+        # burst each time, so all origins together also share one bucket, four times one origin's
+        self._all = TokenBucket(4.0 * self.limits.commands_per_s, 2 * self.limits.command_burst)
         self._lock = threading.Lock()
 
     def allows(self, key: str) -> bool:
@@ -140,7 +143,7 @@ class RemotePolicy:
                 if len(self._buckets) > 1024:  # origins are self-declared: keep the table bounded
                     self._buckets.clear()
                 bucket = self._buckets[origin] = TokenBucket(self.limits.commands_per_s, self.limits.command_burst)
-            return bucket.take()
+            return bucket.take() and self._all.take()
 
 
 @dataclass

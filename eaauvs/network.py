@@ -89,11 +89,12 @@ def insecure_sentence(exposed: list[str]) -> str:
             "Or, for a closed lab network only, say network.insecure: true")
 
 
-def check_listening(spec: NetworkSpec) -> None:
-    """Refuse to listen beyond loopback unsecured (unless ``insecure``), as a sentence."""
-    exposed = insecure_endpoints(spec)
-    if exposed and not spec.insecure:
-        raise NetworkError(insecure_sentence(exposed))
+def check_listening(spec: NetworkSpec, until_s: float | None = None) -> None:
+    """At start, what the loader checked in the file, for the network actually used (the command line's
+    ``--listen``, ``--connect`` and ``--until`` may differ): the first problem, as a sentence."""
+    problems = network_problems(spec, until_s)
+    if problems:
+        raise NetworkError(problems[0][1])
 
 
 def network_problems(spec: NetworkSpec, until_s: float | None,
@@ -121,18 +122,26 @@ def network_problems(spec: NetworkSpec, until_s: float | None,
         problems.append((("listen",), insecure_sentence(exposed)))
     if spec.tls is not None:
         tls = spec.tls
+        loaded: set[str] = set()
         for field, loader in (("ca", pki.load_certificate), ("certificate", pki.load_certificate),
                               ("key", pki.load_private_key)):
             path = getattr(tls, field)
             try:
                 loader(path)
+                loaded.add(field)
             except EaauvsError as exc:
                 problems.append((("tls", field), str(exc)))
-        try:
-            pki.check_key_pair(tls.certificate, tls.key)
-            pki.check_issued_by(tls.certificate, tls.ca)
-        except EaauvsError as exc:
-            problems.append((("tls", "key"), str(exc)))
+        # the pair and the issuer only between files that loaded (a broken file is said once, at its own field)
+        if {"certificate", "key"} <= loaded:
+            try:
+                pki.check_key_pair(tls.certificate, tls.key)
+            except EaauvsError as exc:
+                problems.append((("tls", "key"), str(exc)))
+        if {"ca", "certificate"} <= loaded:
+            try:
+                pki.check_issued_by(tls.certificate, tls.ca)
+            except EaauvsError as exc:
+                problems.append((("tls", "certificate"), str(exc)))
         for field in ("ca", "certificate"):
             try:
                 expiry = pki.certificate_expiry(getattr(tls, field))
@@ -145,6 +154,18 @@ def network_problems(spec: NetworkSpec, until_s: float | None,
                 problems.append((("tls", field), f"{getattr(tls, field)} expires on {expiry:%Y-%m-%d %H:%M} UTC, "
                                                  f"before the mission's end ({until_s:g} s from now); make new keys "
                                                  "with 'eaauvs keys init' or shorten clock.until"))
+    if spec.tls is not None:
+        try:
+            hosts = pki.certificate_hosts(spec.tls.certificate)
+        except EaauvsError:
+            hosts = None  # reported above
+        for i, endpoint in enumerate(spec.listen):
+            protocol, host = endpoint_host(endpoint)
+            if hosts is None or protocol not in SECURE_PROTOCOLS or host in ("0.0.0.0", "::", "") or host in hosts:
+                continue
+            problems.append((("listen", i), f"{endpoint}: {spec.tls.certificate} is valid for "
+                             f"{', '.join(hosts) or 'no host'}, not {host}, so peers would refuse it; make the "
+                             f"vehicle's certificate with 'eaauvs keys init DIR --host {host}'"))
     if spec.auth is not None:
         for field in ("password_file", "dictionary"):
             path = getattr(spec.auth, field)
@@ -290,6 +311,5 @@ def open_session(spec: NetworkSpec, guarded_roots: list[str] | tuple[str, ...] =
     try:
         return zenoh.open(zenoh_config(spec, guarded_roots))
     except zenoh.ZError as exc:
-        raise NetworkError(
-            f"cannot open the Zenoh session (listen {', '.join(spec.listen) or 'nothing'}): {zenoh_sentence(exc)}"
-        ) from None
+        where = ", ".join([*(f"listen {ep}" for ep in spec.listen), *(f"connect {ep}" for ep in spec.connect)])
+        raise NetworkError(f"cannot open the Zenoh session ({where or 'no endpoint'}): {zenoh_sentence(exc)}") from None

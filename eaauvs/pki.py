@@ -55,6 +55,7 @@ __all__ = [
     "init_keys",
     "describe",
     "certificate_expiry",
+    "certificate_hosts",
     "load_certificate",
     "load_private_key",
     "check_key_pair",
@@ -108,7 +109,7 @@ def init_keys(
         present = [p.name for p in targets if p.exists() or p.is_symlink()]
         if present:
             raise PkiError(f"{directory} already holds {', '.join(present)}: refusing to overwrite "
-                           f"(pass force=True to replace them)")
+                           f"(pass force=True, or --force to eaauvs keys init, to replace them)")
     try:
         directory.mkdir(mode=0o700, parents=True, exist_ok=True)
     except OSError as exc:
@@ -395,6 +396,16 @@ def load_private_key(path: Path) -> object:
     if not _is_private(obj):
         raise PkiError(f"{path} holds {_what(obj)}, not a private key")
     return obj
+
+
+def certificate_hosts(path: Path) -> list[str]:
+    """The host names and IP addresses a certificate is valid for (its subject alternative names)."""
+    cert = load_certificate(path)
+    try:
+        sans = cert.extensions.get_extension_for_class(x509.SubjectAlternativeName).value
+    except x509.ExtensionNotFound:
+        return []
+    return [*sans.get_values_for_type(x509.DNSName), *(str(ip) for ip in sans.get_values_for_type(x509.IPAddress))]
 
 
 def certificate_expiry(path: Path) -> dt.datetime:

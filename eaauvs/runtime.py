@@ -215,7 +215,7 @@ class Runtime:
                 pass
         try:
             if self.session is None:
-                check_listening(self.network)  # the CLI's --listen may differ from the checked file
+                check_listening(self.network, self.until)  # --listen, --connect, --until may differ from the file
                 self.session = open_session(self.network, guarded_roots=[self.root])
             try:
                 await self._run_in_session()
@@ -275,13 +275,16 @@ class Runtime:
             (m.vehicle.name, vcls, vcls.Params.model_validate(m.vehicle.params), None, vrate,
              vcls.overrun, m.environment)
         ]
+        # the safety envelope's parameters this vehicle declares, under the mission's own
+        safety_defaults = dict(getattr(vcls, "safety_defaults", {}))
         for spec in m.agents:
             plug = self.registry.get("agents", spec.type)
             assert plug is not None, "load_mission checks agent types"
             cls = plug.obj
             loop = spec.rate_hz or spec.loop or cls.loop
             rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
-            specs.append((spec.agent_name, cls, cls.Params.model_validate(spec.params), spec,
+            given = {**safety_defaults, **spec.params} if spec.type == SAFETY_AGENT else spec.params
+            specs.append((spec.agent_name, cls, cls.Params.model_validate(given), spec,
                           None if rate is None else float(rate), spec.overrun or cls.overrun, None))
         # The plan goes to the decision agent: the one listed, or one added for it (named 'decision').
         # a listed agent takes the plan when its Params has a 'plan' field (the decision agent, or a subclass)
@@ -315,8 +318,8 @@ class Runtime:
             scls = splug.obj
             srate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(scls.loop, scls.loop)
             sspec = AgentSpec(type=SAFETY_AGENT, on_crash="restart")
-            specs.append((SAFETY_AGENT, scls, scls.Params.model_validate(m.safety), sspec, float(srate),
-                          scls.overrun, None))
+            specs.append((SAFETY_AGENT, scls, scls.Params.model_validate({**safety_defaults, **m.safety}), sspec,
+                          float(srate), scls.overrun, None))
         seeds = np.random.SeedSequence(self.seed).spawn(len(specs))
         for (name, cls, params, spec, rate, overrun, env), ss in zip(specs, seeds):
             period_ns = None if rate is None else max(1, to_ns(1.0 / rate))

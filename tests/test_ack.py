@@ -103,7 +103,7 @@ def test_eaauvs_ack_is_refused_while_the_condition_holds_and_releases_the_latch_
 def test_eaauvs_ack_without_a_mission_says_so(keys):
     proc = run_cli("ack", "rov1", "--connect", endpoint(), "--keys", str(keys), "--timeout", "1")
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
-    assert "no interface agent of vehicle 'rov1' subscribes to eaauvs/rov1/operator/ack" in proc.stderr
+    assert "nothing answers at tcp/127.0.0.1:" in proc.stderr and "is the mission running?" in proc.stderr
 
 
 def test_eaauvs_ack_refuses_bad_arguments_in_a_sentence(keys, tmp_path):
