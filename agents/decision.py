@@ -34,6 +34,16 @@ on every tick, so a representation invalidated by the diagnostic agent (a
 dark camera, say) changes the choice within one slow period without any
 contingency.
 
+**Operator commands** (verified by the interface agent, on ``command/<name>``): ``mission`` starts a
+plan that waits for it (``plan.start: operator``), pauses it (the current task's clock stops and its
+behaviours propose nothing; the interface agent holds the vehicle), resumes it where it was, or aborts
+it (``plan.aborted``, which ends the mission); ``skip`` ends the current task and starts the named one;
+``behaviour`` forces a behaviour of the plan active (``select``: the others of its group are inhibited)
+or off (``inhibit``), or gives it back to the scores (``release``). While the operator or the failsafe
+holds control (``telemetry/authority``), the plan waits as when paused, and goes on from there when
+autonomy is back. Each is an event (``plan.paused``, ``plan.resumed``, ``task.skipped``,
+``decision.operator_override``).
+
 **What it publishes.** ``setpoint/<variable>`` (:class:`Setpoint`) every tick
 from the active behaviours; ``behaviour/prediction/<behaviour>``
 (:class:`Prediction`) for the diagnostic agent's internal coupling;
@@ -58,6 +68,7 @@ from eaauvs import Agent, Params
 from eaauvs.behaviour import Behaviour, BehaviourContext, Status
 from eaauvs.messages import (SEVERITY_ORDER, ActiveBehaviours, CandidateScore, Decision, Event, make_prediction,
                              make_setpoint)
+from eaauvs.operator_messages import AuthorityState, BehaviourCommand, MissionCommand, SkipTask
 from eaauvs.mission import BehaviourSpec, Contingency, Plan, PlanTask
 
 __all__ = ["DecisionAgent", "DecisionParams"]
@@ -151,6 +162,116 @@ class DecisionAgent(Agent):
                 f"task {saved['index'] + 1} starts again"), "warning")
         if self.plan.contingencies:
             ctx.subscribe("event/**", Event, callback=self._on_event)
+        self.waiting = self.plan.start == "operator" and saved is None  # for an operator's start
+        self.paused_by: str | None = None  # who paused the plan, or None
+        self.authority = "autonomy"
+        self.held_since: float | None = None  # when the plan last stopped moving (pause or authority)
+        self.overrides: dict[str, str] = {}  # behaviour -> "select" | "inhibit", by an operator
+        ctx.subscribe("command/mission", MissionCommand, callback=self._on_mission)
+        ctx.subscribe("command/skip", SkipTask, callback=self._on_skip)
+        ctx.subscribe("command/behaviour", BehaviourCommand, callback=self._on_behaviour)
+        ctx.subscribe("telemetry/authority", AuthorityState, callback=self._on_authority)
+
+    # -- operator commands -----------------------------------------------------------------------------
+
+    @property
+    def held(self) -> bool:
+        """The plan stands still: paused, waiting for its start, or someone else holds control."""
+        return self.waiting or self.paused_by is not None or self.authority != "autonomy"
+
+    def _hold(self, why: str) -> None:
+        """The plan stops moving: the behaviours propose nothing, the task's clock stops."""
+        if self.held_since is not None:
+            return
+        now = self.ctx.now()
+        self.held_since = now
+        if self.current is not None:
+            self._deactivate_all(self.current)
+            self._publish_decision(self.current, now, why)
+        self._publish_active_none(now)
+
+    def _release_hold(self, why: str) -> None:
+        if self.held or self.held_since is None:
+            return
+        now = self.ctx.now()
+        if self.current is not None:
+            self.current.started += now - self.held_since  # the task's time did not run while held
+            for group in list(self.current.unsatisfied_since):
+                self.current.unsatisfied_since[group] += now - self.held_since
+        self.held_since = None
+        self.ctx.log.info("plan goes on: %s", why)
+
+    def _publish_active_none(self, now: float) -> None:
+        self._last_active = ()
+        self._last_active_t = now
+        self.ctx.publish("behaviour/active", ActiveBehaviours(t=now, behaviours=[],
+                                                              needs=sorted(self._needs())))
+
+    def _needs(self) -> set[str]:
+        needs = set(self.plan.always_needed)
+        if self.current is not None:
+            for c in self.current.candidates:
+                needs.update(c.weights)
+        return needs
+
+    def _on_mission(self, key: str, cmd: MissionCommand) -> None:
+        ctx = self.ctx
+        if self.ended:
+            return
+        by = getattr(cmd, "by", "") or "an operator"
+        if cmd.action == "start" and self.waiting:
+            self.waiting = False
+            ctx.event("plan.started", f"plan started by {by}", "info", by=by)
+            self._release_hold("started")
+        elif cmd.action == "pause" and self.paused_by is None:
+            self.paused_by = by
+            ctx.event("plan.paused", f"plan paused by {by}" + (f": {cmd.reason}" if cmd.reason else ""), "info", by=by)
+            self._hold(f"paused by {by}")
+        elif cmd.action == "resume" and self.paused_by is not None:
+            self.paused_by = None
+            ctx.event("plan.resumed", f"plan resumed by {by}", "info", by=by)
+            self._release_hold("resumed")
+        elif cmd.action == "abort":
+            self._end("plan.aborted", "warning", f"aborted by {by}" + (f": {cmd.reason}" if cmd.reason else ""))
+
+    def _on_skip(self, key: str, cmd: SkipTask) -> None:
+        if self.ended:
+            return
+        index = next((i for i, t in enumerate(self.plan.tasks) if t.name == cmd.task), None)
+        if index is None:
+            return
+        now = self.ctx.now()
+        run = self.current
+        if run is not None:
+            self._deactivate_all(run)
+        self.ctx.event("task.skipped", f"{'task ' + repr(run.task.name) if run else 'the plan'} skipped to "
+                       f"{cmd.task!r} by {getattr(cmd, 'by', '') or 'an operator'}", "info",
+                       task=run.task.name if run else "", to=cmd.task)
+        self.stack.clear()
+        self.current = None
+        self.next_index = index
+        self._start_next(now)
+        if self.held and self.current is not None:
+            self.held_since = None
+            self._hold(f"skipped to {cmd.task!r} while held")
+
+    def _on_behaviour(self, key: str, cmd: BehaviourCommand) -> None:
+        by = getattr(cmd, "by", "") or "an operator"
+        if cmd.action == "release":
+            self.overrides.pop(cmd.behaviour, None)
+        else:
+            self.overrides[cmd.behaviour] = cmd.action
+        self.ctx.event("decision.operator_override", f"{cmd.behaviour}: {cmd.action} by {by}", "info",
+                       behaviour=cmd.behaviour, action=cmd.action, by=by)
+
+    def _on_authority(self, key: str, state: AuthorityState) -> None:
+        if state.authority == self.authority:
+            return
+        self.authority = state.authority
+        if state.authority == "autonomy":
+            self._release_hold(f"autonomy again: {state.reason}")
+        else:
+            self._hold(f"{state.authority} holds control: {state.reason}")
 
     # -- events ------------------------------------------------------------------
 
@@ -173,6 +294,10 @@ class DecisionAgent(Agent):
         if self.ended:
             return
         now = self.ctx.now()
+        if self.held:
+            if now - self._last_active_t >= self.params.active_period:  # type: ignore[attr-defined]
+                self._publish_active_none(now)
+            return
         if self._resume_contingency is not None:
             name, severity = self._resume_contingency
             c = next(c for c in self.plan.contingencies if c.name == name)
@@ -272,6 +397,11 @@ class DecisionAgent(Agent):
         # hysteresis: a running behaviour keeps running down to (1 - hysteresis) of its threshold
         floor = c.min_score * (1.0 - p.hysteresis) if c.active else c.min_score
         c.eligible = c.score >= floor - 1e-9
+        override = self.overrides.get(c.name)
+        if override == "inhibit":
+            c.eligible = False
+        elif override == "select":
+            c.eligible = True
 
     def _score_and_choose(self, run: _RunningTask, now: float) -> None:
         p: DecisionParams = self.params  # type: ignore[assignment]
@@ -299,7 +429,7 @@ class DecisionAgent(Agent):
                     return
                 continue
             run.unsatisfied_since.pop(group, None)
-            best = max(eligible, key=lambda c: (c.spec.priority, c.score))
+            best = max(eligible, key=lambda c: (self.overrides.get(c.name) == "select", c.spec.priority, c.score))
             if current is not None and current.eligible and current.spec.priority == best.spec.priority:
                 best = current
             if best is not current:

@@ -17,6 +17,11 @@ action agent, the same way:
   dropped as soon as ``behaviour/active`` no longer lists that behaviour
   (inhibited, completed, or the plan has ended), so a task that ends leaves
   no reference behind;
+- **default targets**: an agent may take standing targets from its mission
+  parameters (:meth:`ActionAgent.default_setpoints`, e.g. depth-hold's
+  ``target``); a variable with no setpoint in force (none yet, stale, or its
+  behaviour no longer active) then tracks its default instead of going to its
+  safe output. The envelope's override still comes before it;
 - **the safety envelope**: at ``hold`` and ``surface`` the envelope's
   ``override`` setpoints take precedence over everyone else's; at
   ``all_stop`` the agent commands its safe state and nothing else until the
@@ -30,7 +35,10 @@ action agent, the same way:
   the base publishes each as an :class:`~eaauvs.messages.ActuatorCommand`.
 
 Subclasses declare ``actuators`` (name -> safe value) and implement
-:meth:`setpoint_ranges` and :meth:`control`.
+:meth:`setpoint_ranges` and :meth:`control`. Every agent that publishes
+actuator commands should be one (the base sets ``actuates``): a mission with a
+safety envelope refuses at load an agent that declares ``actuates`` without
+being one (:func:`eaauvs.mission.load_mission`).
 """
 
 from __future__ import annotations
@@ -70,11 +78,20 @@ _UNREAD = object()  # not looked up yet in this control step
 class SetpointInput:
     """The checked, current setpoints of one action agent (see the module doc)."""
 
-    def __init__(self, agent: "ActionAgent", ranges: dict[str, SetpointRange], timeout: float | None) -> None:
+    def __init__(self, agent: "ActionAgent", ranges: dict[str, SetpointRange], timeout: float | None,
+                 defaults: dict[str, float] | None = None) -> None:
         self.agent = agent
         self.ctx = agent.ctx
         self.ranges = ranges
         self.timeout = timeout
+        self.defaults = dict(defaults or {})  # variable -> the agent's standing target (mission parameters)
+        for var, value in self.defaults.items():
+            rng = ranges[var]
+            if not (math.isfinite(value) and (rng.wrap or rng.low <= value <= rng.high)):
+                raise ValueError(f"{agent.ctx.name}: its default {var} {value!r} {rng.unit} is outside the range it "
+                                 f"accepts, [{rng.low:g}, {rng.high:g}] {rng.unit}")
+            if rng.wrap:
+                self.defaults[var] = math.remainder(value, math.tau)
         self.values: dict[str, float] = {}
         self.stamps: dict[str, float] = {}
         self.sources: dict[str, str] = {}
@@ -146,22 +163,31 @@ class SetpointInput:
     def all_stop(self) -> bool:
         return self.safety is not None and self.safety.level == "all_stop"
 
+    @property
+    def overriding(self) -> bool:
+        """True while the envelope is at hold or surface (its override setpoints come first)."""
+        return self.safety is not None and self.safety.level in ("hold", "surface")
+
     def get(self, var: str) -> float | None:
-        """The setpoint in force: the envelope's override, else the newest valid one, else None."""
+        """The setpoint in force: the envelope's override, else the newest valid one, else the agent's default
+        target, else None."""
         s = self.safety
         if s is not None and s.level in ("hold", "surface") and var in s.override:
             value = s.override[var]
             rng = self.ranges[var]
             return math.remainder(value, math.tau) if rng.wrap else min(rng.high, max(rng.low, value))
         value = self.values.get(var)
+        default = self.defaults.get(var)
         if value is None:
-            return None
+            return default
         if self.timeout is not None and self.ctx.now() - self.stamps[var] > self.timeout:
             del self.values[var]
+            then = ("goes to its safe output" if default is None else
+                    f"returns to its default {default:g} {self.ranges[var].unit}")
             self.ctx.event("setpoint.stale", f"{self.ctx.name}: no {var} setpoint for {self.timeout:g} s "
-                           f"(last from {self.sources.get(var) or '?'}); that controller goes to its safe output",
+                           f"(last from {self.sources.get(var) or '?'}); that controller {then}",
                            "warning", variable=var)
-            return None
+            return default
         return value
 
     def overridden(self, var: str) -> bool:
@@ -174,16 +200,18 @@ class ActionAgent(Agent):
 
     Params: ClassVar[type[Params]] = ActionParams
     loop = "fast"
+    actuates = True
     actuators: ClassVar[dict[str, float]] = {}  # actuator name -> safe value (in its unit)
+    units: ClassVar[dict[str, str]] = {}  # actuator name -> the unit its commands carry ('' where not given)
 
     async def setup(self) -> None:
         timeout = getattr(self.params, "setpoint_timeout", None)
-        self.setpoints = SetpointInput(self, self.setpoint_ranges(), timeout)
+        self.setpoints = SetpointInput(self, self.setpoint_ranges(), timeout, self.default_setpoints())
         self.last_t: float | None = None
         self.stopped = False
         self.stale: set[str] = set()  # loops at their safe output for want of a measurement
         self.seen: set[str] = set()  # loops that have had their measurement once
-        self._actuator_keys: dict[str, str] = {}  # actuator name -> its full key
+        self._actuator_keys: dict[str, tuple[str, str]] = {}  # actuator name -> (its full key, its unit)
         # the best representations read in the current control step, by (kind, max age); None between steps
         self._best: dict[tuple[str, float], Representation | None] | None = None
         await self.prepare()
@@ -250,6 +278,11 @@ class ActionAgent(Agent):
     def on_all_stop_cleared(self) -> None:
         """Called once when the all-stop clears, before the first control step after it."""
 
+    def default_setpoints(self) -> dict[str, float]:
+        """Standing targets from the mission parameters, tracked when no setpoint is in force (none by default:
+        that loop goes to its safe output)."""
+        return {}
+
     def setpoint_ranges(self) -> dict[str, SetpointRange]:  # pragma: no cover - abstract
         raise NotImplementedError(f"{type(self).__name__} must say which setpoints it tracks (setpoint_ranges)")
 
@@ -278,12 +311,13 @@ class ActionAgent(Agent):
             self._best = None
         publish, keys, source = ctx.bus.publish, self._actuator_keys, ctx.name
         for name, value in commands.items():
-            key = keys.get(name)
-            if key is None:
-                key = keys[name] = ctx.key(f"actuator/{name}")
-            publish(key, make_command(now, value, source))
+            known = keys.get(name)
+            if known is None:
+                known = keys[name] = (ctx.key(f"actuator/{name}"), self.units.get(name, ""))
+            publish(known[0], make_command(now, value, source, known[1]))
 
     def safe(self) -> None:
         now = self.ctx.now()
         for name, value in self.actuators.items():
-            self.ctx.publish(f"actuator/{name}", make_command(now, float(value), self.ctx.name))
+            self.ctx.publish(f"actuator/{name}", make_command(now, float(value), self.ctx.name,
+                                                              self.units.get(name, "")))

@@ -197,7 +197,12 @@ class Agent:
     - ``loop``: ``"fast"``, ``"slow"``, ``"event"``, or a rate in Hz;
     - ``overrun``: what a periodic loop does when a step ends after the next
       tick was due: ``"skip"`` the missed ticks (each counts as a deadline
-      miss) or ``"catch_up"`` (run them back to back, each late one counted).
+      miss) or ``"catch_up"`` (run them back to back, each late one counted);
+    - ``actuates``: True for an agent that publishes actuator commands. Such an
+      agent must obey the safety envelope, so a mission with a ``safety``
+      section refuses at load one that is not an
+      :class:`~eaauvs.action.ActionAgent` (the base that obeys it, and sets
+      this). The vehicle takes commands; it does not actuate.
 
     A periodic agent overrides :meth:`step` (plain or ``async``); an
     event-driven one overrides :meth:`run`. :meth:`safe` puts actuators in
@@ -208,6 +213,7 @@ class Agent:
     loop: ClassVar[LoopName | float] = "fast"
     overrun: ClassVar[Overrun] = "skip"
     description: ClassVar[str] = ""
+    actuates: ClassVar[bool] = False
 
     def __init__(self, ctx: AgentContext, params: BaseModel) -> None:
         self.ctx = ctx
@@ -238,6 +244,9 @@ class Vehicle(Agent):
     """
 
     loop: ClassVar[LoopName | float] = 100.0
+    #: parameters of the safety envelope that this kind of vehicle needs, taken where the mission's
+    #: ``safety`` does not give them: e.g. a torpedo's hold and surface speeds (its fins steer only with way on)
+    safety_defaults: ClassVar[dict[str, Any]] = {}
 
     def __init__(self, ctx: AgentContext, params: BaseModel, environment: Any = None,
                  faults: Any = ()) -> None:

@@ -330,6 +330,7 @@ class Bus:
         self.limits = limits or (policy.limits if policy is not None else InboundLimits())
         self.rejections = Rejections(self.loop, self._report_rejection)
         self.stats.rejected = self.rejections.totals
+        self._liveliness: list[Callable[[], None]] = []
         self._sentinels: list[_Sentinel] = []
         if policy is not None and session is not None:
             patterns = policy.denied_patterns()
@@ -563,6 +564,33 @@ class Bus:
             self.publish(self.event_key, Event(t=self.clock.now(), kind="bus.overflow",
                                                severity="error", source="bus", text=text))
 
+    # -- liveliness -------------------------------------------------------
+
+    def watch_liveliness(self, pattern: str, callback: Callable[[str, bool], None]) -> Callable[[], None]:
+        """Call ``callback(key, alive)`` on the loop when a remote Zenoh liveliness token matching ``pattern``
+        appears (True; those alive already count) or goes (False: undeclared, or its session died or was cut
+        off). Returns a function that stops the watch. Without a session nothing is ever seen."""
+        if self.session is None:
+            return lambda: None
+        loop = self.loop
+
+        def on_token(sample: zenoh.Sample) -> None:  # a Zenoh thread
+            alive = sample.kind == zenoh.SampleKind.PUT
+            try:
+                loop.call_soon_threadsafe(callback, str(sample.key_expr), alive)
+            except RuntimeError:  # the loop has closed
+                pass
+
+        sub = self.session.liveliness().declare_subscriber(pattern, on_token, history=True)
+
+        def stop() -> None:
+            try:
+                sub.undeclare()
+            except zenoh.ZError:
+                pass
+        self._liveliness.append(stop)
+        return stop
+
     # -- lifecycle --------------------------------------------------------
 
     def close(self) -> None:
@@ -570,6 +598,8 @@ class Bus:
         was refused since the last report."""
         if self._closed:
             return
+        for stop in self._liveliness:
+            stop()
         for sentinel in self._sentinels:
             sentinel.close()
         for inlet in self._inlets.values():

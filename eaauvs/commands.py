@@ -35,6 +35,7 @@ from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
 from .messages import Acknowledge, Message, SignedCommand
+from .operator_messages import Axes, BehaviourCommand, ControlRequest, Heartbeat, MissionCommand, ParamChange, SkipTask
 
 __all__ = [
     "SIGNATURE_DOMAIN", "COMMAND_MODELS", "ROLE_COMMANDS", "Role", "Commander", "Signer", "CommandVerifier",
@@ -47,7 +48,10 @@ NS_PER_S = 1_000_000_000
 Role = Literal["operator", "viewer", "vehicle"]
 
 #: The command models by name: ``operator/<name>`` carries a SignedCommand whose body is this model.
-COMMAND_MODELS: dict[str, type[Message]] = {"ack": Acknowledge}
+COMMAND_MODELS: dict[str, type[Message]] = {
+    "ack": Acknowledge, "mission": MissionCommand, "skip": SkipTask, "behaviour": BehaviourCommand,
+    "param": ParamChange, "control": ControlRequest, "heartbeat": Heartbeat, "axes": Axes,
+}
 
 #: What each role may command (None: every command).
 ROLE_COMMANDS: dict[str, frozenset[str] | None] = {"operator": None, "viewer": frozenset(), "vehicle": frozenset()}

@@ -57,8 +57,8 @@ class InboundLimits:
 
     payload_bytes: int = DEFAULT_PAYLOAD_BYTES
     camera_bytes: int = 4 * 1024 * 1024
-    commands_per_s: float = 20.0
-    command_burst: int = 40
+    commands_per_s: float = 50.0
+    command_burst: int = 100
 
 
 class TokenBucket:

@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
+from .action import ActionAgent
 from .errors import MissionError
 from .registry import Registry
 from .yamlsource import MissionSourceError, SourceMap, format_validation_errors, load_yaml, render_loc
@@ -46,6 +47,10 @@ class FaultSpec(Strict):
     end: float | None = Field(None, gt=0.0, description="s; none for the rest of the mission")
     magnitude: float = Field(0.0, description="bias or spike: offset; drift: offset per s; "
                                               "noise_burst: std; delay: s; all in the sensor's units")
+    channel: str | None = Field(None, pattern=r"^[a-z_]+(\[[0-9]+\])?$",
+                                description="bias, drift, spike or noise_burst on one field of the sample, or one "
+                                "element of a vector field: e.g. angular_rate[2] (the yaw-rate gyro), attitude[2] "
+                                "(the heading); none: every value field")
 
     @model_validator(mode="after")
     def _ordered(self) -> "FaultSpec":
@@ -54,6 +59,11 @@ class FaultSpec(Strict):
         if self.type in ("noise_burst", "delay") and self.magnitude < 0.0:
             what = "a standard deviation" if self.type == "noise_burst" else "a delay in s"
             raise ValueError(f"a {self.type}'s 'magnitude' is {what}, so at least 0 (got {self.magnitude:g})")
+        if self.channel is not None and self.type not in ("bias", "drift", "spike", "noise_burst"):
+            raise ValueError(f"a {self.type} fault acts on the whole sample; only bias, drift, spike and "
+                             "noise_burst take a 'channel'")
+        if self.magnitude == 0.0 and self.type in ("bias", "drift", "spike", "noise_burst"):
+            raise ValueError(f"a {self.type} of magnitude 0 does nothing; give 'magnitude' in the sensor's units")
         return self
 
 
@@ -260,6 +270,8 @@ class Plan(Strict):
     contingencies: list[Contingency] = Field(default_factory=list)
     always_needed: list[str] = Field(default_factory=list, description="representation kinds the action agents "
                                      "and the safety envelope need whatever the behaviours: never inhibited")
+    start: Literal["auto", "operator"] = Field("auto", description="auto: the plan starts with the mission; "
+                                               "operator: it waits for an operator's start command")
 
     @model_validator(mode="after")
     def _references(self) -> "Plan":
@@ -376,8 +388,9 @@ class LimitsSpec(Strict):
                                description="bytes; a larger remote payload is dropped before decoding")
     camera_bytes: int = Field(4 * 1024 * 1024, ge=1024, le=256 * 1024 * 1024,
                               description="bytes; the limit for camera frames")
-    commands_per_s: PositiveFloat = Field(20.0, description="operator commands a second per origin, sustained")
-    command_burst: int = Field(40, ge=1, description="operator commands per origin in a burst")
+    commands_per_s: PositiveFloat = Field(50.0, description="operator commands a second per origin, sustained "
+                                          "(a console teleoperating sends 25: axes at 20 Hz, heartbeats at 5 Hz)")
+    command_burst: int = Field(100, ge=1, description="operator commands per origin in a burst")
 
 
 class NetworkSpec(Strict):
@@ -562,8 +575,30 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
         if SAFETY_AGENT in seen:
             problems.append(_at(shown, source, ("safety",), f"give the limits either in 'safety' or in the "
                                 f"params of agents[{seen[SAFETY_AGENT]}], not both"))
+    problems += _check_envelope_reach(shown, data, source, registry)
     if isinstance(vehicle, dict) and vehicle.get("name", "auv1") in seen:
         problems.append(_at(shown, source, ("vehicle", "name"), "the vehicle's name is also an agent's name"))
+    return problems
+
+
+def _check_envelope_reach(shown: str, data: dict[str, Any], source: SourceMap, registry: Registry) -> list[str]:
+    """With a safety envelope, every agent that publishes actuator commands must obey it: an ActionAgent."""
+    agents = data.get("agents")
+    specs = [(i, spec) for i, spec in enumerate(agents if isinstance(agents, list) else [])
+             if isinstance(spec, dict) and isinstance(spec.get("type"), str)]
+    if not isinstance(data.get("safety"), dict) and not any(spec["type"] == SAFETY_AGENT for _, spec in specs):
+        return []
+    problems: list[str] = []
+    for i, spec in specs:
+        plug = registry.get("agents", spec["type"])
+        if plug is None or not getattr(plug.obj, "actuates", False) or issubclass(plug.obj, ActionAgent):
+            continue
+        name = spec.get("name") or spec["type"]
+        problems.append(_at(shown, source, ("agents", i, "type"),
+                            f"agent {name!r} publishes actuator commands but is not an action agent "
+                            f"(eaauvs.action.ActionAgent), so the safety envelope could not hold, surface or "
+                            f"stop the vehicle through it; drive these actuators with an action agent, or remove "
+                            f"the safety envelope from this mission"))
     return problems
 
 

@@ -32,6 +32,7 @@ from .criteria import CriteriaEvaluator, CriterionResult
 from .errors import EaauvsError
 from .keys import vehicle_root
 from .messages import Event, Health
+from .operator_messages import ParamChange
 from .inbound import InboundLimits, RemotePolicy
 from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, AgentSpec, Mission
 from .network import check_listening, insecure_endpoints, open_session
@@ -241,6 +242,7 @@ class Runtime:
                        policy=policy, limits=limits)
         self.reps = RepresentationDB(self.bus, self.clock, self.root)
         self.bus.subscribe(f"{self.root}/event/**", Event, owner="runtime", callback=self._on_event)
+        self.bus.subscribe(f"{self.root}/command/param", ParamChange, owner="runtime", callback=self._on_param)
         self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
         self._build_slots()
         async with asyncio.TaskGroup() as tg:
@@ -309,9 +311,15 @@ class Runtime:
             assert iplug is not None, "load_mission checks that the interface agent is installed"
             icls = iplug.obj
             iparams = {"commanders": [c.model_dump() for c in m.network.commanders],
-                       "window_s": m.network.command_window_s}
+                       "window_s": m.network.command_window_s, "vehicle_type": m.vehicle.type,
+                       "tasks": [t.name for t in m.plan.tasks], "start": m.plan.start,
+                       "behaviours": sorted({b.behaviour_name for t in m.plan.tasks for b in t.behaviours}),
+                       "tunables": {sp[0]: {k: list(v) for k, v in getattr(sp[1], "tunable", {}).items()}
+                                    for sp in specs if getattr(sp[1], "tunable", None)}}
+            if isinstance(m.safety, dict) and m.safety.get("operator_link_timeout") is not None:
+                iparams["lease_s"] = m.safety["operator_link_timeout"]
             specs.append((INTERFACE_AGENT, icls, icls.Params.model_validate(iparams),
-                          AgentSpec(type=INTERFACE_AGENT, on_crash="restart"), None, icls.overrun, None))
+                          AgentSpec(type=INTERFACE_AGENT, on_crash="restart"), float(icls.loop), icls.overrun, None))
         if m.safety is not None:
             splug = self.registry.get("agents", SAFETY_AGENT)
             assert splug is not None, "load_mission checks that the safety envelope is installed"
@@ -591,6 +599,28 @@ class Runtime:
             wall = time.perf_counter() - w0
             sim = self.clock.now()
             self.on_progress(sim, self.until, sim / wall if wall > 0 else 0.0)
+
+    def _on_param(self, key: str, change: ParamChange) -> None:
+        """An operator's change of a parameter its agent declares tunable (``Agent.tunable``; the interface agent
+        has checked the bounds): the running agent reads the new value at its next step, and a restart keeps it."""
+        slot = next((s for s in self._slots if s.name == change.agent), None)
+        bounds = getattr(slot.cls, "tunable", {}).get(change.name) if slot is not None else None
+        if slot is None or bounds is None:
+            return
+        try:
+            params = slot.params.model_copy(update={change.name: type(getattr(slot.params, change.name))(change.value)})
+        except (TypeError, ValueError):
+            return
+        old = getattr(slot.params, change.name)
+        slot.params = params
+        if slot.instance is not None:
+            slot.instance.params = params
+        assert self.bus is not None
+        by = getattr(change, "by", "") or "an operator"
+        self.bus.publish(f"{self.root}/event/agent", Event(
+            t=self.clock.now(), kind="agent.param_changed", severity="info", source="runtime",
+            text=f"{change.agent}.{change.name}: {old} -> {getattr(params, change.name)} (by {by})",
+            data={"agent": change.agent, "name": change.name, "old": old, "new": getattr(params, change.name)}))
 
     def _on_event(self, key: str, ev: Event) -> None:
         self._events[ev.severity] = self._events.get(ev.severity, 0) + 1

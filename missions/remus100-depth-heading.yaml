@@ -17,9 +17,10 @@ environment:
   current: {speed: 0.5, direction_deg: 170}
 clock: {until: 300, fast_hz: 50}
 agents:
-  - type: constant-commands
-    params:
-      commands: {n_rpm: 1525}
+  # Fossen's n_d: his autopilot holds the propeller at 1525 rpm; with a safety section, the envelope's hold and
+  # surface speeds would set it instead.
+  - type: remus-speed-autopilot
+    params: {n_rpm: 1525}
   # Its EOS-80 density at its defaults (35 PSU, 10 degC, p_atm 101325 Pa) is this mission's water.
   - type: depth-from-pressure
   - type: attitude-from-imu

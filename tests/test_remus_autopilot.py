@@ -32,6 +32,7 @@ import pytest
 from agents.action.remus_autopilot import (IntegralSMC, ReferenceModel3, RemusDepthAutopilot,
                                            RemusDepthParams, RemusHeadingAutopilot, RemusHeadingParams, ssa)
 from agents.perception.attitude import AttitudeFromImu, AttitudeParams
+from eaauvs.messages import SafetyState
 from eaauvs.recording import read_json
 from eaauvs.sensor_messages import ImuSample
 
@@ -206,9 +207,14 @@ class FakeCtx:
         self.reps = FakeReps(self)
         self.published: list[tuple[str, float]] = []
         self.events: list[str] = []
+        self.callbacks: dict[str, object] = {}
+        self.bus = self  # keys are the suffixes themselves
 
     def now(self) -> float:
         return self.t
+
+    def key(self, suffix) -> str:
+        return suffix
 
     def publish(self, suffix, msg) -> None:
         self.published.append((suffix, msg.value))
@@ -216,8 +222,12 @@ class FakeCtx:
     def event(self, kind, text, severity="info", **data) -> None:
         self.events.append(kind)
 
-    def subscribe(self, suffix, model, **options):
+    def subscribe(self, suffix, model, callback=None, **options):
+        self.callbacks[suffix] = callback
         return None
+
+    def deliver(self, suffix, msg) -> None:
+        self.callbacks[suffix](suffix, msg)
 
     def handle(self, suffix, model, handler, **options):
         return None
@@ -254,12 +264,26 @@ def test_autopilot_holds_when_missing_stale_or_non_finite_and_zeroes_when_safe(c
     agent.step()
     assert ctx.published[-1] == (actuator, held)
     assert ctx.events == ["autopilot.holding"]  # once, when holding began
+    ctx.t += 0.02
     ctx.put("attitude", ctx.t, **good)
     ctx.put("depth", ctx.t, depth=5.0)
     agent.step()
     assert ctx.published[-1][1] != held and ctx.events[-1] == "autopilot.resumed"
     agent.safe()
     assert ctx.published[-1] == (actuator, 0.0)
+    # the envelope's all-stop: the fin at zero every step, whatever the representations say
+    ctx.deliver("safety/state", SafetyState(t=ctx.t, level="all_stop"))
+    for _ in range(3):
+        ctx.t += 0.02
+        ctx.put("attitude", ctx.t, **good)
+        ctx.put("depth", ctx.t, depth=5.0)
+        agent.step()
+        assert ctx.published[-1] == (actuator, 0.0)
+    ctx.deliver("safety/state", SafetyState(t=ctx.t, level="nominal"))
+    ctx.t += 0.02
+    ctx.put("attitude", ctx.t, **good)
+    agent.step()
+    assert ctx.published[-1][1] != 0.0  # control resumes, from a law restarted at the measurements
 
 
 def test_autopilot_params_refuse_non_finite():

@@ -1,7 +1,9 @@
 """The safety envelope, on real missions through the runtime (real Zenoh on loopback, recorded, no mocks).
 
-Each mission drives a vehicle across a limit with the ``constant-commands``
-agent or a small action agent written here, perceives it with the real
+Each mission drives a vehicle across a limit with an open-loop driver written
+here that is deaf to the envelope (every shipped actuating agent obeys it, so
+none could push a vehicle through the envelope's later stages), with
+``constant-commands``, or with a small action agent written here, perceives it with the real
 perception agents, and acknowledges from an operator agent written here that
 publishes :class:`Acknowledge` on ``command/ack`` at given times (in the process, where the
 interface agent puts a verified operator acknowledgement; tests/test_ack.py sends real signed ones). The
@@ -21,10 +23,11 @@ from pydantic import Field, ValidationError
 
 from eaauvs import Agent, Params, Registry, Runtime
 from eaauvs.action import ActionAgent, ActionParams, SetpointRange
-from eaauvs.messages import Acknowledge, Setpoint
+from eaauvs.messages import Acknowledge, Setpoint, make_command
 from eaauvs.mission import Mission
 from eaauvs.recording import read_json
 
+from agents.action.constant import ConstantParams
 from agents.safety import MaxDepth, Region, SafetyEnvelope, SafetyParams
 
 from conftest import endpoint, run_cli
@@ -104,6 +107,27 @@ class DepthPilot(ActionAgent):
         return {"heave": max(-p.limit, min(p.limit, heave))}
 
 
+class DeafCommands(Agent):
+    """Fixed actuator commands (and timed steps), as ``constant-commands`` gives them, but deaf to the envelope:
+    a faulty driver that carries the vehicle through every stage of a limit. Not an action agent, so a mission
+    file with a safety section would refuse it."""
+
+    Params = ConstantParams
+    loop = "fast"
+    actuates = True
+
+    async def setup(self) -> None:
+        self.current = dict(self.params.commands)  # type: ignore[attr-defined]
+        self.pending = sorted(self.params.steps, key=lambda s: s.at)  # type: ignore[attr-defined]
+
+    def step(self) -> None:
+        now = self.ctx.now()
+        while self.pending and self.pending[0].at <= now + 1e-9:
+            self.current.update(self.pending.pop(0).commands)
+        for name, value in self.current.items():
+            self.ctx.publish(f"actuator/{name}", make_command(now, float(value), self.ctx.name))
+
+
 class StreamParams(Params):
     values: list[Any] = Field(default_factory=list)
 
@@ -127,7 +151,7 @@ class BadDepth(Agent):
 def safety_registry() -> Registry:
     registry = Registry.from_entry_points()
     for name, cls in (("test-operator", Operator), ("test-setpoints", Setpoints), ("test-depth-pilot", DepthPilot),
-                      ("test-bad-depth", BadDepth)):
+                      ("test-bad-depth", BadDepth), ("test-deaf-commands", DeafCommands)):
         registry.register("agents", name, cls)
     return registry
 
@@ -221,8 +245,8 @@ def depth_run(tmp_path_factory: pytest.TempPathFactory, safety_registry: Registr
     return run_mission(tmp_path_factory.mktemp("depth"), safety_registry, {
         "vehicle": rov(), "clock": {"until": 32},
         "agents": [
-            {"type": "constant-commands", "params": {"commands": {"heave": 6.0},
-                                                     "steps": [{"at": 15.0, "commands": {"heave": -6.0}}]}},
+            {"type": "test-deaf-commands", "params": {"commands": {"heave": 6.0},
+                                                      "steps": [{"at": 15.0, "commands": {"heave": -6.0}}]}},
             {"type": "depth-from-pressure"}, {"type": "heading-from-imu"},
             {"type": "test-operator", "params": {"acks": [{"at": 19.0, "limits": ["max_depth"]}, {"at": 28.0}]}}],
         "safety": {"max_depth": DEPTH_LIMIT}}, "depth")
@@ -361,8 +385,8 @@ def torpedo_run(tmp_path_factory: pytest.TempPathFactory, safety_registry: Regis
                     "faults": [{"sensor": "pressure", "type": "stuck", "start": 8, "end": 60}]},
         "environment": {"seed": 4, "bottom_depth": 40}, "clock": {"until": 36, "fast_hz": 20},
         "agents": [
-            {"type": "constant-commands", "params": {"commands": {"n_rpm": 1500, "rudder_rad": 0.0,
-                                                                  "stern_plane_rad": 0.08}}},
+            {"type": "test-deaf-commands", "params": {"commands": {"n_rpm": 1500, "rudder_rad": 0.0,
+                                                                   "stern_plane_rad": 0.08}}},
             {"type": "depth-from-pressure"}, {"type": "ahrs"}, {"type": "velocity-from-dvl"},
             {"type": "navigation"}, {"type": "diagnostic"}],
         "safety": {"max_depth": {"limit_m": 6.0, "margin_m": None},
@@ -476,13 +500,14 @@ class CrashingEnvelope(SafetyEnvelope):
 def test_a_restarted_envelope_keeps_its_latched_responses(tmp_path):
     registry = Registry.from_entry_points()
     registry.register("agents", "crashing-envelope", CrashingEnvelope)
+    registry.register("agents", "test-deaf-commands", DeafCommands)
     record = tmp_path / "crash.mcap"
     mission = Mission.model_validate({
         "name": "crash", "network": {"listen": [endpoint()]}, "record": str(record), "vehicle": rov(),
         "clock": {"until": 26},
         "agents": [
-            {"type": "constant-commands", "params": {"commands": {"heave": 6.0},
-                                                     "steps": [{"at": 15.0, "commands": {"heave": -6.0}}]}},
+            {"type": "test-deaf-commands", "params": {"commands": {"heave": 6.0},
+                                                      "steps": [{"at": 15.0, "commands": {"heave": -6.0}}]}},
             {"type": "depth-from-pressure"}, {"type": "heading-from-imu"},
             {"type": "crashing-envelope", "name": "envelope", "params": {"max_depth": DEPTH_LIMIT}}]})
     result = asyncio.run(Runtime(mission, registry).run())

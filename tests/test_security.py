@@ -210,7 +210,11 @@ class LiveMission:
         assert future.result(15), f"the mission never saw a subscriber of {key}"
 
     def __exit__(self, *exc: object) -> None:
-        self.box["loop"].call_soon_threadsafe(self.runtime.request_stop, "the test is done", None)
+        if self.thread.is_alive():
+            try:
+                self.box["loop"].call_soon_threadsafe(self.runtime.request_stop, "the test is done", None)
+            except RuntimeError:  # the mission has just ended by itself
+                pass
         self.thread.join(20)
 
 
@@ -327,8 +331,8 @@ def test_a_flood_of_ten_thousand_messages_a_second_does_not_reach_the_loops(tmp_
     assert {"bus.remote_denied", "bus.wildcard_key", "bus.rate_limited", "bus.malformed_payload"} <= kinds, kinds
     assert "danger.leak" not in kinds and flooded["status"] == clean["status"]
     refused = [d for d in events if d["kind"] == "operator.command_refused"]
-    # at most the rate limit's worth of bad signatures reached the verifier: 40 at once, then 20 a second
-    assert 0 < len(refused) <= 40 + 20 * 6, len(refused)
+    # at most the rate limit's worth of bad signatures reached the verifier: 100 at once, then 50 a second
+    assert 0 < len(refused) <= 100 + 50 * 6, len(refused)
     assert all(d["data"]["reason"].startswith(("unknown signer", "bad signature")) for d in refused)
     print(f"deadline misses: clean {clean['deadline_misses']}, flooded {flooded['deadline_misses']} of {steps} steps;"
           f" {said.strip()}; {len(refused)} commands reached the verifier")

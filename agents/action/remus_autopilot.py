@@ -50,6 +50,35 @@ phase to spare). The fins' own 0.1 s lag smooths the noisy commands.
 and freezes its integrators and reference model; a non-finite law output is
 refused the same way. Both agents publish on every fast-loop step and their
 safe state is a zero fin angle.
+
+**Setpoints and the safety envelope.** Each agent is an
+:class:`~eaauvs.action.ActionAgent`. The depth agent's z_ref is, in this
+order, the envelope's ``depth`` override at ``hold`` and ``surface``, a
+``setpoint/depth``, else ``target`` (its mission parameter); the heading
+agent's psi_ref likewise from ``heading`` and ``target_deg``. A new psi_ref
+enters through the reference model, a new z_ref from a setpoint through
+Fossen's setpoint low-pass. The envelope's depth override is a new manoeuvre
+instead: the depth loop restarts from the measured depth (z_d = z, its
+integrals at zero) and z_d moves to the override at ``override_rate_m_s``
+(0.3 m/s). Through the 50 s low-pass, a REMUS diving at 0.2 m/s when a
+20 m limit's hold begins (at 20.23 m) went on to 20.84 m and was still
+beyond the limit when the envelope escalated the hold to surface 30 s
+later; restarting the loop alone gave 20.39 m and the same escalation; with
+the ramp it turns at 20.38 m, is back inside the clear depth (19.5 m) 10 s
+after the hold began, and holds 19 m within 0.1 m (tests/test_action_envelope.py).
+At ``all_stop`` the fins go to zero and the integrators, the filter and the
+reference model restart from the measurements when it clears.
+
+**The propeller** (``remus-speed-autopilot``). Fossen's autopilot returns a
+constant n = n_d with the fins; this agent publishes that ``n_rpm``, or, for
+a speed setpoint (a ``setpoint/speed``, or the envelope's ``speed`` override
+at hold and surface), the rpm of this plant's steady surge at that speed,
+interpolated in :data:`STEADY_SURGE` (the remus100 plant's steady states,
+asserted in ``tests/test_remus100.py``). It is feed-forward only, as Fossen's
+n_d is. The fins steer only with way on (their force grows with U^2), so a
+REMUS under a safety envelope needs ``hold_speed_m_s`` and
+``surface_speed_m_s`` in the envelope's parameters: at the default 0 m/s it
+stops its propeller and coasts.
 """
 
 from __future__ import annotations
@@ -58,14 +87,31 @@ import math
 from dataclasses import dataclass
 from typing import ClassVar
 
-from pydantic import ConfigDict, Field, PositiveFloat
+from pydantic import ConfigDict, Field, PositiveFloat, model_validator
 
-from eaauvs import ActuatorCommand, Agent, Params
+from eaauvs.action import ActionAgent, ActionParams, SetpointRange
 
 __all__ = ["DepthPitchLoop", "IntegralSMC", "ReferenceModel3", "RemusDepthAutopilot", "RemusDepthParams",
-           "RemusHeadingAutopilot", "RemusHeadingParams", "ssa"]
+           "RemusHeadingAutopilot", "RemusHeadingParams", "RemusSpeedAutopilot", "RemusSpeedParams",
+           "STEADY_SURGE", "rpm_for_speed", "ssa"]
 
 FOSSEN = "PythonVehicleSimulator remus100.py"
+
+# (n rpm, steady surge u m/s) of the remus100 plant, from rest with no current (tests/test_remus100.py asserts
+# each to 1e-3 m/s); 1525 rpm is the propeller's limit
+STEADY_SURGE: tuple[tuple[float, float], ...] = (
+    (0.0, 0.0), (250.0, 0.3976), (500.0, 0.8314), (750.0, 1.2542), (1000.0, 1.6741), (1250.0, 2.0930),
+    (1525.0, 2.5536))
+
+
+def rpm_for_speed(u: float) -> float:
+    """The rpm whose steady surge is ``u`` m/s, interpolated linearly in :data:`STEADY_SURGE` (clipped to it)."""
+    if u <= 0.0:
+        return 0.0
+    for (n0, u0), (n1, u1) in zip(STEADY_SURGE, STEADY_SURGE[1:]):
+        if u <= u1:
+            return n0 + (n1 - n0) * (u - u0) / (u1 - u0)
+    return STEADY_SURGE[-1][0]
 
 
 def ssa(angle: float) -> float:
@@ -138,7 +184,8 @@ class IntegralSMC:
 class DepthPitchLoop:
     """Fossen's depth autopilot: setpoint low-pass, PI depth -> pitch command, PID pitch -> stern plane.
 
-    ``update`` returns Fossen's delta_s (rad, *his* law's sign: the plant gets -delta_s).
+    ``update`` returns Fossen's delta_s (rad, *his* law's sign: the plant gets -delta_s). With ``ramp``
+    (m/s), z_d moves towards z_ref at that rate instead of through the low-pass (the envelope's overrides).
     """
 
     wn_d_z: float
@@ -153,9 +200,14 @@ class DepthPitchLoop:
     theta_int: float = 0.0
     theta_d: float = 0.0
 
-    def update(self, z: float, theta: float, q: float, w: float | None, z_ref: float, h: float) -> float:
-        blend = math.exp(-h * self.wn_d_z)
-        self.z_d = blend * self.z_d + (1.0 - blend) * z_ref
+    def update(self, z: float, theta: float, q: float, w: float | None, z_ref: float, h: float,
+               ramp: float | None = None) -> float:
+        if ramp is None:
+            blend = math.exp(-h * self.wn_d_z)
+            self.z_d = blend * self.z_d + (1.0 - blend) * z_ref
+        else:
+            step = ramp * h
+            self.z_d += max(-step, min(step, z_ref - self.z_d))
         self.theta_d = self.kp_z * ((z - self.z_d) + self.z_int / self.t_z)
         e_theta = ssa(theta - self.theta_d)
         delta_s = -self.kp_theta * e_theta - self.kd_theta * q - self.ki_theta * self.theta_int
@@ -169,44 +221,39 @@ class DepthPitchLoop:
 # -- the agents ------------------------------------------------------------------------------------------------
 
 
-class _FiniteParams(Params):
+class _FiniteParams(ActionParams):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-def _finite(value: object) -> float | None:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        return None
-    value = float(value)
-    return value if math.isfinite(value) else None
-
-
-class _FinAutopilot(Agent):
-    """Common to both: read, update or hold, clip, publish every step, zero when safe."""
+class _FinAutopilot(ActionAgent):
+    """Common to both: read, update or hold, clip, publish every step, zero at all-stop and when safe."""
 
     actuator: ClassVar[str] = ""
-    loop = "fast"
 
-    async def setup(self) -> None:
+    async def prepare(self) -> None:
+        self.restart()
+
+    def restart(self) -> None:
+        """From the next measurement on, as at the start: the command at zero, the law's state reset."""
         self.command = 0.0
         self.last_update: float | None = None  # clock time of the last law update
         self.holding = False
         self.updated_last_step = False
 
+    def on_all_stop(self) -> None:
+        """Nothing winds up while stopped; the law starts again from the measurements when the stop clears."""
+        self.restart()
+
     def read(self, kind: str, fields: tuple[str, ...], max_age: float) -> tuple[float, ...] | None:
         """The fields of the best valid ``kind`` no older than ``max_age``; None if any is absent or non-finite."""
-        rep = self.ctx.reps.best(kind, max_age=max_age)
-        if rep is None:
-            return None
-        values = tuple(_finite(rep.value.get(name)) for name in fields)
-        return None if any(v is None for v in values) else values  # type: ignore[return-value]
+        return self._read(kind, fields, max_age)
 
     def law(self, h: float) -> float | None:
         """Read the representations and advance the law by h; None to hold."""
         raise NotImplementedError(f"{type(self).__name__} must implement law(h)")
 
-    def step(self) -> None:
+    def control(self, now: float, dt: float) -> dict[str, float]:
         ctx = self.ctx
-        now = ctx.now()
         period = ctx.period or 0.02
         h = now - self.last_update if self.updated_last_step and self.last_update is not None else period
         value = self.law(h) if h > 0.0 else None
@@ -222,12 +269,7 @@ class _FinAutopilot(Agent):
                       f"holding {self.command:.4f} rad", "warning")
         self.holding = not updated and self.last_update is not None
         self.updated_last_step = updated
-        ctx.publish(f"actuator/{self.actuator}", ActuatorCommand(t=now, value=self.command, unit="rad",
-                                                                 source=ctx.name))
-
-    def safe(self) -> None:
-        self.ctx.publish(f"actuator/{self.actuator}", ActuatorCommand(t=self.ctx.now(), value=0.0, unit="rad",
-                                                                      source=self.ctx.name))
+        return {self.actuator: self.command}
 
 
 class RemusDepthParams(_FiniteParams):
@@ -244,6 +286,16 @@ class RemusDepthParams(_FiniteParams):
     max_age_depth: PositiveFloat = Field(0.5, description="s; older depth is not used (pressure is at 10 Hz)")
     max_age_attitude: PositiveFloat = Field(0.2, description="s; older attitude is not used")
     max_age_velocity: PositiveFloat = Field(0.5, description="s; older velocity is not used")
+    max_depth: PositiveFloat = Field(100.0, description="m, the deepest depth setpoint accepted (the REMUS 100's "
+                                     "rating)")
+    override_rate_m_s: PositiveFloat = Field(0.3, description="m/s at which z_d moves to the safety envelope's "
+                                             "depth override (hold, surface), instead of through the low-pass")
+
+    @model_validator(mode="after")
+    def _target_within(self) -> "RemusDepthParams":
+        if self.target > self.max_depth:
+            raise ValueError(f"target ({self.target:g} m) is deeper than max_depth ({self.max_depth:g} m)")
+        return self
 
 
 class RemusDepthAutopilot(_FinAutopilot):
@@ -251,25 +303,42 @@ class RemusDepthAutopilot(_FinAutopilot):
 
     Params = RemusDepthParams
     actuator = "stern_plane_rad"
+    actuators = {"stern_plane_rad": 0.0}
+    units = {"stern_plane_rad": "rad"}
 
-    async def setup(self) -> None:
-        await super().setup()
+    def setpoint_ranges(self) -> dict[str, SetpointRange]:
+        return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}  # type: ignore[attr-defined]
+
+    def default_setpoints(self) -> dict[str, float]:
+        return {"depth": self.params.target}  # type: ignore[attr-defined]
+
+    def restart(self) -> None:
+        super().restart()
         p: RemusDepthParams = self.params  # type: ignore[assignment]
         self.pitch_loop = DepthPitchLoop(p.wn_d_z, p.kp_z, p.t_z, p.kp_theta, p.kd_theta, p.ki_theta, p.k_w)
         self.started = False
+        self.override: float | None = None  # the envelope's depth override in force, m
 
     def law(self, h: float) -> float | None:
         p: RemusDepthParams = self.params  # type: ignore[assignment]
+        z_ref = self.setpoints.get("depth")
         depth = self.read("depth", ("depth",), p.max_age_depth)
         attitude = self.read("attitude", ("theta", "q"), p.max_age_attitude)
-        if depth is None or attitude is None:
+        if z_ref is None or depth is None or attitude is None:
             return None
         velocity = self.read("velocity", ("w",), p.max_age_velocity) if p.k_w > 0.0 else None
         if not self.started:  # Fossen's filter starts where his vehicle does
             self.pitch_loop.z_d = depth[0]
             self.started = True
+        override = z_ref if self.setpoints.overridden("depth") else None
+        if override != self.override:  # the envelope's override began or changed: a new manoeuvre from here
+            self.override = override
+            if override is not None:
+                loop = self.pitch_loop
+                loop.z_d, loop.z_int, loop.theta_int = depth[0], 0.0, 0.0
         w = None if velocity is None else velocity[0]
-        delta_s = self.pitch_loop.update(depth[0], attitude[0], attitude[1], w, p.target, h)
+        ramp = p.override_rate_m_s if override is not None else None
+        delta_s = self.pitch_loop.update(depth[0], attitude[0], attitude[1], w, z_ref, h, ramp)
         return -delta_s  # Fossen's u_control = [delta_r, -delta_s, n]
 
 
@@ -294,9 +363,17 @@ class RemusHeadingAutopilot(_FinAutopilot):
 
     Params = RemusHeadingParams
     actuator = "rudder_rad"
+    actuators = {"rudder_rad": 0.0}
+    units = {"rudder_rad": "rad"}
 
-    async def setup(self) -> None:
-        await super().setup()
+    def setpoint_ranges(self) -> dict[str, SetpointRange]:
+        return {"heading": SetpointRange(-math.pi, math.pi, "rad", wrap=True)}
+
+    def default_setpoints(self) -> dict[str, float]:
+        return {"heading": math.radians(self.params.target_deg)}  # type: ignore[attr-defined]
+
+    def restart(self) -> None:
+        super().restart()
         p: RemusHeadingParams = self.params  # type: ignore[assignment]
         ref = ReferenceModel3(p.wn_d, p.zeta_d, math.radians(p.r_max_deg_s))
         self.smc = IntegralSMC(p.t_nomoto, p.k_nomoto, p.lam, p.phi_b, p.k_d, p.k_sigma, ref)
@@ -304,11 +381,32 @@ class RemusHeadingAutopilot(_FinAutopilot):
 
     def law(self, h: float) -> float | None:
         p: RemusHeadingParams = self.params  # type: ignore[assignment]
+        psi_ref = self.setpoints.get("heading")
         attitude = self.read("attitude", ("psi", "r"), p.max_age)
-        if attitude is None:
+        if psi_ref is None or attitude is None:
             return None
         psi, r = attitude
         if not self.started:  # Fossen's reference model starts where his vehicle points
             self.smc.ref.x = psi
             self.started = True
-        return self.smc.update(psi, r, math.radians(p.target_deg), h)
+        return self.smc.update(psi, r, psi_ref, h)
+
+
+class RemusSpeedParams(_FiniteParams):
+    n_rpm: float = Field(1525.0, ge=0.0, le=STEADY_SURGE[-1][0], description=f"rpm while no speed setpoint is in "
+                         f"force: Fossen's n_d (his standard case: 1525, the limit) ({FOSSEN})")
+
+
+class RemusSpeedAutopilot(ActionAgent):
+    """The REMUS 100's propeller: Fossen's constant n_d, or the steady rpm of a speed setpoint (``n_rpm``)."""
+
+    Params = RemusSpeedParams
+    actuators = {"n_rpm": 0.0}
+    units = {"n_rpm": "rpm"}
+
+    def setpoint_ranges(self) -> dict[str, SetpointRange]:
+        return {"speed": SetpointRange(0.0, STEADY_SURGE[-1][1], "m/s")}
+
+    def control(self, now: float, dt: float) -> dict[str, float]:
+        u_d = self.setpoints.get("speed")
+        return {"n_rpm": self.params.n_rpm if u_d is None else rpm_for_speed(u_d)}  # type: ignore[attr-defined]

@@ -1,0 +1,230 @@
+"""The interface agent on a live wall-clock mission: telemetry, pause and resume, teleoperation, control
+authority, the failsafe on a lost operator link, refusals with their reasons, abort.
+
+Real runtime, real Zenoh on loopback, an OpenROV holding station; the operator is an
+:class:`~eaauvs.operator_client.OperatorClient` in this process (or, for the killed console, in a process
+of its own). Outcomes are read from the vehicle's truth and the recording; waits are on messages.
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+from eaauvs import Mission, Registry, Setpoint, Truth
+from eaauvs.operator_client import OperatorClient
+from eaauvs.operator_messages import Axes, ControlRequest, MissionCommand, SkipTask
+from eaauvs.messages import Acknowledge
+from eaauvs.recording import read_json
+
+from conftest import REPO, endpoint
+from test_security import LiveMission
+
+ROOT = "eaauvs/rov1"
+
+
+def station_mission(listen: str, keys: Path, record: Path, until: float = 300.0) -> Mission:
+    return Mission.model_validate({
+        "name": "teleop", "clock": {"until": until},
+        "vehicle": {"type": "openrov", "name": "rov1",
+                    "params": {"thruster_inputs": True, "initial": {"position": [0.0, 0.0, 3.0]},
+                               "sensors": {"dvl": {"enabled": True}}}},
+        "environment": {"seed": 2, "bottom_depth": 20},
+        "agents": [{"type": "depth-from-pressure"}, {"type": "ahrs"}, {"type": "velocity-from-dvl"},
+                   {"type": "navigation"}, {"type": "rov-autopilot"}],
+        "plan": {"tasks": [
+            {"name": "hold", "behaviours": [{"type": "station-keep", "params": {"position": [0.0, 0.0], "depth": 3.0}}],
+             "until": {"time": 250}},
+            {"name": "second", "behaviours": [{"type": "station-keep", "params": {"position": [2.0, 0.0], "depth": 3.0}}],
+             "until": {"time": 250}}],
+            "always_needed": ["depth", "attitude", "heading", "velocity", "navigation"]},
+        "safety": {"max_depth": {"limit_m": 15.0}},
+        "network": {"listen": [listen], "commanders": [
+            {"name": "pilot", "role": "operator", "public_key": str(keys / "operator.sign.pub")},
+            {"name": "deck", "role": "viewer", "public_key": str(keys / "viewer.sign.pub")}]},
+        "record": str(record)})
+
+
+class TruthWatch:
+    """The vehicle's truth, and the plan's position setpoints, as they arrive in the mission's own process."""
+
+    def __init__(self, live: LiveMission) -> None:
+        self.latest: Truth | None = None
+        self.north: list[Setpoint] = []
+        self.got_north = threading.Event()
+
+        def subscribe() -> None:
+            live.runtime.bus.subscribe(f"{ROOT}/truth", Truth, callback=self._on)
+            live.runtime.bus.subscribe(f"{ROOT}/setpoint/north", Setpoint, callback=self._on_north)
+        live.box["loop"].call_soon_threadsafe(subscribe)
+
+    def _on(self, key: str, truth: Truth) -> None:
+        self.latest = truth
+
+    def _on_north(self, key: str, sp: Setpoint) -> None:
+        self.north.append(sp)
+        self.got_north.set()
+
+    def now(self) -> Truth:
+        deadline = time.monotonic() + 10
+        while self.latest is None:
+            assert time.monotonic() < deadline, "no truth"
+            time.sleep(0.05)
+        return self.latest
+
+
+def wait_truth(watch: TruthWatch, predicate, timeout: float, what: str) -> Truth:
+    """Poll the newest truth (published at the plant's rate) until ``predicate`` holds."""
+    deadline = time.monotonic() + timeout
+    while True:
+        t = watch.now()
+        if predicate(t):
+            return t
+        assert time.monotonic() < deadline, f"{what}: last truth {t.eta}"
+        time.sleep(0.05)
+
+
+def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, keys, registry: Registry):
+    listen = endpoint()
+    record = tmp_path / "teleop.mcap"
+    with LiveMission(station_mission(listen, keys, record), registry) as live:
+        truth = TruthWatch(live)
+        with OperatorClient("rov1", [listen], keys, signer="pilot") as op:
+            op.wait_for(lambda c: c.telemetry is not None and c.telemetry.depth is not None, what="telemetry")
+            tel = op.telemetry
+            assert tel.vehicle_type == "openrov" and tel.plan_state == "running" and tel.authority == "autonomy"
+            assert tel.task == "hold" and tel.active == ["station-keep"]
+            wait_truth(truth, lambda t: abs(t.eta[2] - 3.0) < 0.3, 30, "settled at 3 m")
+
+            # pause: the plan's behaviours stop; the vehicle holds where it is
+            assert op.send("mission", MissionCommand(t=0.0, action="pause")).accepted
+            op.wait_for(lambda c: c.telemetry.plan_state == "paused", what="paused")
+            at_pause = truth.now()
+            refused = op.send("mission", MissionCommand(t=0.0, action="pause"))
+            assert not refused.accepted and refused.reason == "cannot pause: the plan is paused"
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:  # the hold, sampled over 2 s of wall time
+                t = truth.now()
+                assert abs(t.eta[2] - at_pause.eta[2]) < 0.3 and math.dist(t.eta[:2], at_pause.eta[:2]) < 0.5
+                time.sleep(0.1)
+            assert op.send("mission", MissionCommand(t=0.0, action="resume")).accepted
+            op.wait_for(lambda c: c.telemetry.plan_state == "running" and c.telemetry.active == ["station-keep"],
+                        what="resumed")
+
+            # take control and drive: full surge, then full yaw to starboard
+            assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
+            op.wait_for(lambda c: c.authority is not None and c.authority.authority == "operator", what="control")
+            beats = op.keep_alive()
+            try:
+                start = truth.now()
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 4.0:
+                    op.post("axes", Axes(t=0.0, surge=1.0))
+                    time.sleep(0.05)
+                moved = truth.now()
+                psi = start.eta[5]
+                ahead = (moved.eta[0] - start.eta[0]) * math.cos(psi) + (moved.eta[1] - start.eta[1]) * math.sin(psi)
+                assert ahead > 0.5, (start.eta, moved.eta)  # it went forward along its heading
+                t0 = time.monotonic()
+                while time.monotonic() - t0 < 3.0:
+                    op.post("axes", Axes(t=0.0, yaw=1.0))
+                    time.sleep(0.05)
+                turned = truth.now()
+                dpsi = (turned.eta[5] - moved.eta[5] + math.pi) % (2 * math.pi) - math.pi
+                assert dpsi > 0.3, dpsi  # +yaw turns to starboard, at up to 0.3 rad/s
+                assert op.send("control", ControlRequest(t=0.0, action="release")).accepted
+                op.wait_for(lambda c: c.authority.authority == "autonomy", what="released")
+                released_t = op.authority.t
+                truth.got_north.clear()
+                # the plan's station keeping steers again (its setpoints come at the slow loop's 2 Hz)
+                assert truth.got_north.wait(5) and truth.north[-1].behaviour == "station-keep"
+                assert truth.north[-1].value == 0.0 and truth.north[-1].t > released_t
+
+                # silence: no heartbeat for the lease (2 s) and the failsafe takes over, latched
+                assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
+                op.wait_for(lambda c: c.authority.authority == "operator", what="control again")
+            finally:
+                beats.set()
+            silent = time.monotonic()
+            op.wait_for(lambda c: c.authority.authority == "failsafe", timeout=10, what="the failsafe")
+            assert time.monotonic() - silent < 2.0 + 0.5 + 0.5  # the lease, the tick, and the last beat's age
+            refused = op.send("control", ControlRequest(t=0.0, action="request"))
+            assert not refused.accepted and refused.reason.startswith("the failsafe is in force")
+            assert not op.send("skip", SkipTask(t=0.0, task="nowhere")).accepted
+            assert op.send("ack", Acknowledge(t=0.0, by="x")).accepted
+            op.wait_for(lambda c: c.authority.authority == "autonomy", what="acknowledged")
+
+            # skip to the second task, then abort: the mission ends
+            assert op.send("skip", SkipTask(t=0.0, task="second")).accepted
+            op.wait_for(lambda c: c.telemetry.task == "second", what="skipped")
+            assert op.send("mission", MissionCommand(t=0.0, action="abort", reason="test over")).accepted
+            live.thread.join(20)
+            assert not live.thread.is_alive(), "the mission did not end on abort"
+    events = [d for topic, _, d in read_json(record) if topic.startswith(f"{ROOT}/event/")]
+    kinds = [e["kind"] for e in events]
+    for kind in ("plan.paused", "plan.resumed", "danger.operator_link", "task.skipped", "plan.aborted"):
+        assert kind in kinds, kind
+    changes = [(e["data"]["previous"], e["data"]["authority"]) for e in events if e["kind"] == "operator.authority"]
+    assert changes == [("autonomy", "operator"), ("operator", "autonomy"), ("autonomy", "operator"),
+                       ("operator", "failsafe"), ("failsafe", "autonomy")], changes
+    refusals = [e["data"]["reason"] for e in events if e["kind"] == "operator.command_refused"]
+    assert "no plan task 'nowhere'; the tasks: hold, second" in refusals
+    # released, the autopilot took the plan's position setpoints again
+    assert any(e["kind"] == "autopilot.position_mode" and e["t"] >= released_t for e in events)
+
+
+CONSOLE = """
+import sys, time
+from pathlib import Path
+from eaauvs.operator_client import OperatorClient
+from eaauvs.operator_messages import ControlRequest
+op = OperatorClient("rov1", [sys.argv[1]], Path(sys.argv[2]), signer="pilot")
+assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
+op.keep_alive()
+print("in control", flush=True)
+time.sleep(120)
+"""
+
+
+def test_a_killed_console_hands_the_vehicle_to_the_failsafe_within_a_second(tmp_path, keys, registry):
+    listen = endpoint()
+    record = tmp_path / "killed.mcap"
+    with LiveMission(station_mission(listen, keys, record), registry):
+        with OperatorClient("rov1", [listen], keys, role="viewer", signer="deck") as watcher:
+            console = subprocess.Popen([sys.executable, "-c", CONSOLE, listen, str(keys)], cwd=REPO,
+                                       stdout=subprocess.PIPE, text=True)
+            try:
+                assert console.stdout.readline().strip() == "in control"
+                watcher.wait_for(lambda c: c.authority is not None and c.authority.authority == "operator",
+                                 what="the console's control")
+                killed = time.monotonic()
+                console.kill()
+                watcher.wait_for(lambda c: c.authority.authority == "failsafe", timeout=5, what="the failsafe")
+                latency = time.monotonic() - killed
+            finally:
+                if console.poll() is None:
+                    console.kill()
+                console.wait(10)
+                console.stdout.close()
+    assert latency < 1.0, latency  # the liveliness token, not the 2 s lease
+    events = [d for topic, _, d in read_json(record) if topic == f"{ROOT}/event/danger"]
+    assert [e["kind"] for e in events] == ["danger.operator_link"]
+    assert "liveliness token" in events[0]["text"]
+
+
+@pytest.mark.parametrize("command, body, reason", [
+    ("heartbeat", {"t": 0.0}, "'deck' has the role 'viewer', which may not send 'heartbeat'"),
+])
+def test_a_viewer_cannot_take_part(tmp_path, keys, registry, command, body, reason):
+    listen = endpoint()
+    from eaauvs.operator_messages import Heartbeat
+    with LiveMission(station_mission(listen, keys, tmp_path / "v.mcap", until=60), registry):
+        with OperatorClient("rov1", [listen], keys, role="viewer", signer="deck") as viewer:
+            reply = viewer.send(command, Heartbeat(**body))
+    assert not reply.accepted and reply.reason == reason
