@@ -84,14 +84,7 @@ class SetpointInput:
         self.ctx = agent.ctx
         self.ranges = ranges
         self.timeout = timeout
-        self.defaults = dict(defaults or {})  # variable -> the agent's standing target (mission parameters)
-        for var, value in self.defaults.items():
-            rng = ranges[var]
-            if not (math.isfinite(value) and (rng.wrap or rng.low <= value <= rng.high)):
-                raise ValueError(f"{agent.ctx.name}: its default {var} {value!r} {rng.unit} is outside the range it "
-                                 f"accepts, [{rng.low:g}, {rng.high:g}] {rng.unit}")
-            if rng.wrap:
-                self.defaults[var] = math.remainder(value, math.tau)
+        self.set_defaults(defaults or {})
         self.values: dict[str, float] = {}
         self.stamps: dict[str, float] = {}
         self.sources: dict[str, str] = {}
@@ -106,6 +99,16 @@ class SetpointInput:
         self.ctx.subscribe("behaviour/active", ActiveBehaviours, callback=self._on_active)
         self.behaviours: dict[str, str] = {}  # variable -> the behaviour that proposed it ('' for a script)
 
+    def set_defaults(self, defaults: dict[str, float]) -> None:
+        """The agent's standing targets (from its parameters), checked against the ranges it accepts."""
+        checked = {}
+        for var, value in defaults.items():
+            rng = self.ranges[var]
+            if not (math.isfinite(value) and (rng.wrap or rng.low <= value <= rng.high)):
+                raise ValueError(f"{self.ctx.name}: its default {var} {value!r} {rng.unit} is outside the range it "
+                                 f"accepts, [{rng.low:g}, {rng.high:g}] {rng.unit}")
+            checked[var] = math.remainder(value, math.tau) if rng.wrap else value
+        self.defaults = checked  # variable -> the agent's standing target (mission parameters)
     def _on_setpoint(self, key: str, sp: Setpoint) -> None:
         var = key.rsplit("/", 1)[-1]
         rng = self.ranges.get(var)
@@ -277,6 +280,12 @@ class ActionAgent(Agent):
 
     def on_all_stop_cleared(self) -> None:
         """Called once when the all-stop clears, before the first control step after it."""
+
+    def params_changed(self) -> None:
+        """An operator changed a tunable parameter: the standing targets follow it."""
+        setpoints = getattr(self, "setpoints", None)
+        if setpoints is not None:
+            setpoints.set_defaults(self.default_setpoints())
 
     def default_setpoints(self) -> dict[str, float]:
         """Standing targets from the mission parameters, tracked when no setpoint is in force (none by default:

@@ -202,7 +202,11 @@ class Agent:
       agent must obey the safety envelope, so a mission with a ``safety``
       section refuses at load one that is not an
       :class:`~eaauvs.action.ActionAgent` (the base that obeys it, and sets
-      this). The vehicle takes commands; it does not actuate.
+      this). The vehicle takes commands; it does not actuate;
+    - ``tunable``: parameter name -> (low, high), the parameters an operator may
+      change while the agent runs (``operator/param``, checked against these
+      bounds by the interface agent); the agent must read them from
+      ``self.params`` when it uses them, not copy them in ``setup``.
 
     A periodic agent overrides :meth:`step` (plain or ``async``); an
     event-driven one overrides :meth:`run`. :meth:`safe` puts actuators in
@@ -214,6 +218,7 @@ class Agent:
     overrun: ClassVar[Overrun] = "skip"
     description: ClassVar[str] = ""
     actuates: ClassVar[bool] = False
+    tunable: ClassVar[dict[str, tuple[float, float]]] = {}
 
     def __init__(self, ctx: AgentContext, params: BaseModel) -> None:
         self.ctx = ctx
@@ -234,6 +239,9 @@ class Agent:
 
     def safe(self) -> None:
         """Put what this agent commands into its safe state (synchronous)."""
+
+    def params_changed(self) -> None:
+        """Called after an operator changed one of the ``tunable`` parameters (``self.params`` holds it)."""
 
 
 class Vehicle(Agent):

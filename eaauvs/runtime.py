@@ -615,6 +615,10 @@ class Runtime:
         slot.params = params
         if slot.instance is not None:
             slot.instance.params = params
+            try:
+                slot.instance.params_changed()
+            except Exception as exc:  # an agent's bug: its own crash, reported, not the runtime's
+                log.warning("%s: params_changed() raised %s: %s", slot.name, type(exc).__name__, exc)
         assert self.bus is not None
         by = getattr(change, "by", "") or "an operator"
         self.bus.publish(f"{self.root}/event/agent", Event(

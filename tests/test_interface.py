@@ -228,3 +228,37 @@ def test_a_viewer_cannot_take_part(tmp_path, keys, registry, command, body, reas
         with OperatorClient("rov1", [listen], keys, role="viewer", signer="deck") as viewer:
             reply = viewer.send(command, Heartbeat(**body))
     assert not reply.accepted and reply.reason == reason
+
+
+def test_a_tunable_parameter_changes_within_its_bounds_and_nothing_else_changes(tmp_path, keys, registry):
+    """depth-hold declares ``target`` tunable in [0, 100] m: 4 -> 4.6 m moves the vehicle down; 150 m, a gain,
+    an agent that declares nothing, and a boolean are refused with the reason."""
+    from eaauvs.operator_messages import ParamChange
+
+    listen = endpoint()
+    record = tmp_path / "param.mcap"
+    mission = Mission.model_validate({
+        "name": "tune", "clock": {"until": 120},
+        "vehicle": {"type": "openrov", "name": "rov1", "params": {"initial": {"position": [0.0, 0.0, 4.0]}}},
+        "agents": [{"type": "depth-from-pressure"}, {"type": "heading-from-imu"},
+                   {"type": "depth-hold", "params": {"target": 4.0}},
+                   {"type": "heading-hold", "params": {"heading_deg": 0, "thrust": 0.0}}],
+        "safety": {"max_depth": {"limit_m": 15.0}},
+        "network": {"listen": [listen], "commanders": [
+            {"name": "pilot", "role": "operator", "public_key": str(keys / "operator.sign.pub")}]},
+        "record": str(record)})
+    with LiveMission(mission, registry) as live:
+        truth = TruthWatch(live)
+        with OperatorClient("rov1", [listen], keys, signer="pilot") as op:
+            refusals = [op.send("param", ParamChange(t=0.0, agent=a, name=n, value=v)).reason for a, n, v in [
+                ("depth-hold", "target", 150.0), ("depth-hold", "kp", 1.0), ("heading-from-imu", "x", 1.0),
+                ("depth-hold", "target", True)]]
+            assert op.send("param", ParamChange(t=0.0, agent="depth-hold", name="target", value=4.6)).accepted
+            wait_truth(truth, lambda t: t.eta[2] > 4.45, 30, "deeper, to the new target")
+    assert refusals == [
+        "depth-hold.target = 150 is outside its bounds [0, 100]",
+        "depth-hold.kp is not tunable at run time; tunable: target",
+        "agent 'heading-from-imu' declares no parameter tunable at run time; those that do: depth-hold, heading-hold",
+        "depth-hold.target takes a number in [0, 100]"]
+    changed = [d for topic, _, d in read_json(record) if topic == f"{ROOT}/event/agent"]
+    assert [(d["kind"], d["data"]["old"], d["data"]["new"]) for d in changed] == [("agent.param_changed", 4.0, 4.6)]

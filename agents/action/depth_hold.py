@@ -44,6 +44,7 @@ class DepthHold(ActionAgent):
     """PID depth controller on the heave demand; obeys setpoints and the safety envelope."""
 
     Params = DepthHoldParams
+    tunable = {"target": (0.0, 100.0)}  # m; read by default_setpoints at every step
     actuators = {"heave": 0.0}
     units = {"heave": "N"}
 

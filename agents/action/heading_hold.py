@@ -50,6 +50,7 @@ class HeadingHold(ActionAgent):
     """PD heading controller on the yaw moment, with constant (or speed-set) surge thrust."""
 
     Params = HeadingHoldParams
+    tunable = {"heading_deg": (-360.0, 360.0)}  # deg; read by default_setpoints at every step
     actuators = {"thrust": 0.0, "yaw": 0.0}
     units = {"thrust": "N", "yaw": "N m"}
 
