@@ -115,6 +115,7 @@ class Interface(Agent):
         self.axes: Axes | None = None
         self.axes_t = -math.inf
         self.hold: dict[str, float] | None = None  # the setpoints held while paused, in failsafe or teleoperated
+        self.teleop_t = ctx.now()  # when the held setpoints were last integrated
         self.plan_state = "idle" if p.start == "operator" else "running"
         self.decision: Decision | None = None
         self.safety: SafetyState | None = None
@@ -213,7 +214,9 @@ class Interface(Agent):
             return
         if name == "axes":
             self.last_heartbeat = now
+            self._teleoperate(now)  # integrate up to now with the old axes, then publish the new ones at once
             self.axes, self.axes_t = body, now
+            self._teleoperate(now)
             return
         if name == "control":
             if body.action == "request":
@@ -299,10 +302,15 @@ class Interface(Agent):
             if nav is not None and isinstance(nav.value.get("x"), float) and isinstance(nav.value.get("y"), float):
                 hold["north"], hold["east"] = nav.value["x"], nav.value["y"]
         self.hold = hold
+        self.teleop_t = self.ctx.now()
 
-    def _teleoperate(self, now: float, dt: float) -> None:
+    def _teleoperate(self, now: float) -> None:
+        """Integrate the rates since the last call and publish the held setpoints (at every tick, and at once
+        on new axes, so that a stick's move reaches the controllers without waiting for a tick)."""
         p: InterfaceParams = self.params  # type: ignore[assignment]
         hold = self.hold
+        dt = max(0.0, now - self.teleop_t)
+        self.teleop_t = now
         if hold is None:
             return
         if self.authority == "operator":
@@ -342,7 +350,7 @@ class Interface(Agent):
                            f"(the lease is {p.lease_s:g} s)")
         if self._steering():
             self._update_hold()
-            self._teleoperate(now, ctx.period or 0.05)
+            self._teleoperate(now)
         if now + 1e-9 >= self.next_authority:
             self._publish_authority()
         if now + 1e-9 >= self.next_telemetry:
