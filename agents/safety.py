@@ -56,15 +56,21 @@ refused with a ``safety.ack_refused`` event that says why.
 **Overrides.** On entering ``hold``: ``depth`` = the current depth (never
 deeper than ``max_depth.limit_m - 2 x hysteresis_m``, so that holding
 clears the condition), ``heading`` = the current
-heading, ``speed`` = ``hold_speed_m_s`` (0 for a hovering vehicle; a
-torpedo needs its minimum steerage speed), ``north``/``east`` = the current
+heading, ``speed`` = ``hold_speed_m_s``, ``north``/``east`` = the current
 position (``hold_position``). On entering ``surface``: ``depth`` = 0, the
-held heading, ``speed`` = ``surface_speed_m_s``. The OpenROV surfaces by
-heave thrust on the depth setpoint; the torpedo is 9 N positively buoyant
-(B = 308 N > W = 299 N) so it rises even with the propeller stopped, but its
-stern planes steer only with way on, so it surfaces faster and under control
-with a moderate speed (about 1 m/s). ``all_stop`` has no override: the
-action agents command their safe state.
+held heading, ``speed`` = ``surface_speed_m_s``. ``all_stop`` has no
+override: the action agents command their safe state.
+
+The speeds and ``hold_position`` suit the kind of vehicle, so each vehicle
+plug-in declares its own (``Vehicle.safety_defaults``); the runtime gives
+them to the envelope where the mission does not. A hovering vehicle (the
+OpenROV) stops and holds its station (speeds 0, ``hold_position``) and
+surfaces by heave thrust on the depth setpoint. A torpedo keeps way on, with
+no station: its fins steer and hold depth only through the water. The
+``torpedo``'s 9 N of buoyancy (B = 308 N > W = 299 N) needs about 1 m/s to
+be held down (hold and surface at 1.0 m/s); the ``remus100`` holds and
+surfaces at 1.5 m/s. The parameters' own defaults (0, 0, a station) are the
+hovering vehicle's.
 
 **Events.** ``safety.<limit>`` (warning for ``warn``, critical for the others)
 whenever a limit's level rises; ``safety.cleared`` (info) when a condition
@@ -243,10 +249,14 @@ class SafetyParams(Params):
     battery: Battery | None = Field(None, description="state of charge (true: the defaults)")
     adhesion: Adhesion | None = Field(None, description="loss of hull adhesion (true: the defaults)")
     hold_speed_m_s: NonNegativeFloat = Field(0.0, description="m/s; speed override at hold: 0 for a hovering "
-                                             "vehicle, a torpedo's minimum steerage speed (about 0.5)")
-    surface_speed_m_s: NonNegativeFloat = Field(0.0, description="m/s; speed override at surface (a torpedo: "
-                                                "about 1 m/s, so its planes steer it up)")
-    hold_position: bool = Field(True, description="add north/east (the position at entry) to the hold override")
+                                             "vehicle, a torpedo's speed that steers and holds its depth; "
+                                             "where the mission gives none, the vehicle's (torpedo 1.0, "
+                                             "remus100 1.5)")
+    surface_speed_m_s: NonNegativeFloat = Field(0.0, description="m/s; speed override at surface; where the "
+                                                "mission gives none, the vehicle's (torpedo 1.0, remus100 1.5, "
+                                                "so that its planes steer it up)")
+    hold_position: bool = Field(True, description="add north/east (the position at entry) to the hold override; "
+                                "where the mission gives none, the vehicle's (torpedo, remus100: false)")
     max_age_s: PositiveFloat = Field(1.0, description="s; older representations are not used")
 
     @field_validator("max_depth", "min_altitude", "mission_time", "leak", "battery", "adhesion", mode="before")

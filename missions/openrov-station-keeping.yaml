@@ -6,10 +6,12 @@
 # thrusters it allocates itself (no sway thruster: it points into the drift and surges).
 #
 # Chosen: the current's mean 0.15 m/s and swing 0.1 m/s (a tidal harbour's range, within the 0.6 m/s a
-# 9 N OpenROV can stem).
+# 9 N OpenROV can stem). It starts at rest at the surface, which for the neutral ROV is awash: its 15 cm
+# frame just under, the centre at z = 0.075 m (at z = 0 half of it would be out of the water and it would
+# drop in).
 #
 # Measured (truth, from 40 s) with the rov-autopilot's weathervaning hold: horizontal error max 0.13 m,
-# RMS 0.06 m, settled nose into the current (heading -135 deg); depth within [4.999, 5.036] m. (The
+# RMS 0.06 m, settled nose into the current (heading -135 deg); depth within [4.999, 5.034] m. (The
 # re-aligning hold law before it: max 3.1 m, RMS 1.6 m, depth [4.876, 5.26] m.) Bounds: 0.5 m on north
 # and east, 0.1 m on depth, about four and three times what it holds.
 name: openrov-station-keeping
@@ -19,6 +21,7 @@ vehicle:
   name: rov1
   params:
     thruster_inputs: true
+    initial: {position: [0.0, 0.0, 0.075]}
     sensors: {dvl: {enabled: true}}
 environment:
   seed: 4

@@ -2,12 +2,13 @@
 # Torpedo survey (issue 6): the torpedo dives to 10 m and runs a lawnmower survey of a 150 m x 60 m box
 # (four lanes 20 m apart) in a 0.2 m/s current, in 40 m of water so the DVL keeps bottom lock. At 240 s
 # its pressure sensor sticks. The diagnostic agent finds the depth stuck and invalidates it; the
-# decision agent re-plans on that event (contingency 'depth-sensor-lost') and surfaces on the
-# remaining estimate: the navigation filter's depth, dead-reckoned from the DVL's heave once the
+# decision agent re-plans on that event (contingency 'depth-sensor-lost', on any fault of the depth) and
+# surfaces on the remaining estimate: the navigation filter's depth, dead-reckoned from the DVL's heave once the
 # pressure depth is invalid. The mission ends when the vehicle is at the surface.
 #
 # The safety envelope runs beside it, independent of the decision agent: a 30 m depth limit, the survey
-# region with a margin, a leak, and a 20 min mission-time limit.
+# region with a margin, a leak, and a 20 min mission-time limit. Its hold and surface keep way on at the
+# torpedo's own 1.0 m/s, with no station (the torpedo's safety_defaults, vehicles/torpedo.py).
 #
 # Chosen: 1.2 m/s (Prestero's hull is 9 N positively buoyant: holding depth it flies nose down with the
 # planes near -8 deg, whose drag caps it near 1.24 m/s at full rpm); the current across the lanes
@@ -64,8 +65,11 @@ plan:
         name: surface-on-leak
         behaviours: [{type: surface, params: {speed: 1.2}}]
       then: end
+    # Every fault the diagnostic agent raises on a depth representation, whatever its kind (stuck, timeout,
+    # drift against the DVL, repeated spikes or a noise burst, delay): 'sensor.' with the targets matched.
+    # Its info events (a single rejected spike, sensor.recovered) are below the default min_severity.
     - name: depth-sensor-lost
-      events: [sensor.stuck, sensor.timeout]
+      events: [sensor.]
       match: {targets: depth}
       task:
         name: surface

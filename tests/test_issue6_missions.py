@@ -95,7 +95,8 @@ def test_alpha_equivalent_visits_alphas_waypoints_and_is_deterministic(name, shi
         reps = {t.split("/rep/", 1)[1] for t in topics if "/rep/" in t}
         assert reps == {"navigation/navigation-from-ins"}, reps
         ins = [d["t"] for t, _, d in read_json(record, ["eaauvs/alpha/sensor/ins"])]
-        assert len(ins) == 10 * 514 + 1 and ins[1] - ins[0] == pytest.approx(0.1)
+        # 512 s, the whole mission at 10 Hz (its torpedo starts at z = 0, half out of the water, and drops in)
+        assert len(ins) == 10 * 512 + 1 and ins[1] - ins[0] == pytest.approx(0.1)
     else:
         assert {"eaauvs/alpha/sensor/imu", "eaauvs/alpha/rep/attitude/attitude-from-imu",
                 "eaauvs/alpha/rep/navigation/navigation"} <= topics and "eaauvs/alpha/sensor/ins" not in topics

@@ -6,6 +6,11 @@ The reference below is a plain-numpy right-hand side on Euler angles
 ``vehicles``. Integrated by scipy's DOP853 (rtol 1e-10, atol 1e-12) it is the
 continuous-time solution; ``reference_step`` is Fossen's own step loop
 (semi-implicit Euler, Euler-angle attitude), which the benchmark also runs.
+
+Fossen's model has no free surface: his runs start from rest at z = 0 with
+the vehicle fully buoyant. Ours has one (tests/test_free_surface.py), so
+every comparison here starts both models at ``Z0``, fully submerged, where
+they are the same equations (every case here only sinks from there).
 """
 
 from __future__ import annotations
@@ -41,6 +46,7 @@ W = BUOY = MASS * G
 DELTA_MAX, N_MAX = math.radians(15), 1525.0
 T_LAG = np.array([0.1, 0.1, 1.0])
 LIMITS = np.array([DELTA_MAX, DELTA_MAX, N_MAX])
+Z0 = 10.0  # m, the start depth of every comparison (module docstring): deeper than the radius, 0.095 m
 
 
 def S(a):
@@ -170,7 +176,9 @@ def reference_rhs(t, y, cmd, v_c=0.0, beta_c=0.0, roll_scale=0.1):
 
 
 def continuous_solution(cmd, duration, t_eval, v_c=0.0, beta_c=0.0):
-    sol = solve_ivp(reference_rhs, (0.0, duration), np.zeros(15), method="DOP853", rtol=1e-10, atol=1e-12,
+    y0 = np.zeros(15)
+    y0[2] = Z0
+    sol = solve_ivp(reference_rhs, (0.0, duration), y0, method="DOP853", rtol=1e-10, atol=1e-12,
                     t_eval=t_eval, args=(cmd, v_c, beta_c))
     assert sol.success, sol.message
     return sol.y.T  # rows: eta (6), nu (6), act (3)
@@ -187,6 +195,7 @@ def reference_step(eta, nu, act, cmd, h, v_c=0.0, beta_c=0.0):
 
 def reference_run(cmd, duration, h, v_c=0.0, beta_c=0.0):
     eta, nu, act = np.zeros(6), np.zeros(6), np.zeros(3)
+    eta[2] = Z0
     out = [np.concatenate((eta, nu, act))]
     for _ in range(round(duration / h)):
         eta, nu, act = reference_step(eta, nu, act, cmd, h, v_c, beta_c)
@@ -208,6 +217,15 @@ def commands(cmd):
     return {"rudder_rad": cmd[0], "stern_plane_rad": cmd[1], "n_rpm": cmd[2]}
 
 
+START = np.zeros(16)  # at rest at Z0, level, the lags at 0
+START[2], START[3] = Z0, 1.0
+
+
+def run(cmds, duration_s, dt, **options):
+    """``simulate`` from rest at Z0 (fully submerged, where Fossen's model applies)."""
+    return simulate(cmds, duration_s, dt, initial=START, **options)
+
+
 def quat_from_euler(phi, theta, psi):
     cp, sp = math.cos(phi / 2), math.sin(phi / 2)
     ct, st = math.cos(theta / 2), math.sin(theta / 2)
@@ -226,6 +244,7 @@ def random_states(n, seed=7):
     rng = np.random.default_rng(seed)
     for _ in range(n):
         eta = rng.normal(size=6) * [20, 20, 10, 0.2, 0.3, 2.0]
+        eta[2] = Z0 + abs(eta[2])  # fully submerged
         nu = rng.normal(size=6) * [0.5, 0.2, 0.2, 0.1, 0.1, 0.2] + [1.5, 0, 0, 0, 0, 0]
         act = rng.uniform(-1.2, 1.2, size=3) * LIMITS  # some outside the limits: saturated before use
         cmd = rng.uniform(-1, 1, size=3) * LIMITS
@@ -240,7 +259,7 @@ def random_states(n, seed=7):
 def test_rk4_agrees_with_the_continuous_time_solution(case):
     cmd, (v_c, beta_c) = CASES[case]
     duration, dt = 200.0, 0.02
-    tr = simulate(commands(cmd), duration, dt, current_speed=v_c, current_direction_rad=beta_c, every=50)
+    tr = run(commands(cmd), duration, dt, current_speed=v_c, current_direction_rad=beta_c, every=50)
     ref = continuous_solution(cmd, duration, tr.t, v_c, beta_c)
     assert np.max(np.abs(tr.eta[:, 0:3] - ref[:, 0:3])) < 1e-4  # m, over 200 s
     assert np.max(np.abs(tr.eta[:, 3:6] - ref[:, 3:6])) < 1e-6  # rad
@@ -252,7 +271,7 @@ def test_rk4_agrees_with_the_continuous_time_solution(case):
 @pytest.mark.slow
 def test_the_contributor_composition_also_agrees_with_the_continuous_time_solution():
     cmd, (v_c, beta_c) = CASES["turn-and-dive-in-current"]
-    tr = simulate(commands(cmd), 60.0, 0.01, params=Remus100Params(fused=False), current_speed=v_c,
+    tr = run(commands(cmd), 60.0, 0.01, params=Remus100Params(fused=False), current_speed=v_c,
                   current_direction_rad=beta_c, every=100)
     ref = continuous_solution(cmd, 60.0, tr.t, v_c, beta_c)
     assert np.max(np.abs(tr.eta[:, 0:3] - ref[:, 0:3])) < 1e-4
@@ -284,7 +303,7 @@ def test_semi_implicit_euler_tracks_fossens_own_loop():
     """Fossen's loop integrates Euler angles, ours the quaternion: an O(dt) difference, bounded here."""
     cmd = (math.radians(10), 0.0, 1525.0)
     fossen = reference_run(cmd, 200.0, 0.02, *CURRENT)
-    ours = simulate(commands(cmd), 200.0, 0.02, integrator="semi_implicit_euler", current_speed=CURRENT[0],
+    ours = run(commands(cmd), 200.0, 0.02, integrator="semi_implicit_euler", current_speed=CURRENT[0],
                     current_direction_rad=CURRENT[1])
     assert np.max(np.abs(ours.eta[:, 0:3] - fossen[:, 0:3])) < SEMI_IMPLICIT_VS_FOSSEN_M
     assert np.max(np.abs(ours.nu - fossen[:, 6:12])) < 1e-4
@@ -310,8 +329,8 @@ def test_fused_path_equals_the_contributor_composition(current_model, keep_munk_
             y_c = getattr(bc, step)(5.0, x, 0.02, u, env, cc, {})
             assert np.max(np.abs(y_f - y_c)) < 1e-12
     p = dict(current_speed=0.3, current_direction_rad=1.0)
-    a = simulate(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, **p)
-    b = simulate(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, params=Remus100Params(fused=False), **p)
+    a = run(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, **p)
+    b = run(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, params=Remus100Params(fused=False), **p)
     assert np.max(np.abs(a.x - b.x)) < 1e-12
 
 
@@ -339,18 +358,18 @@ def test_hub_coriolis_and_zeroed_munk_terms_give_the_reference_coriolis():
 
 @pytest.fixture(scope="module")
 def full_ahead():
-    return simulate({"n_rpm": 1525.0}, 120.0, 0.02)
+    return run({"n_rpm": 1525.0}, 120.0, 0.02)
 
 
 @pytest.fixture(scope="module")
 def turning():
-    return simulate({"n_rpm": 1525.0, "rudder_rad": math.radians(10)}, 200.0, 0.02)
+    return run({"n_rpm": 1525.0, "rudder_rad": math.radians(10)}, 200.0, 0.02)
 
 
 @pytest.mark.parametrize("n_rpm, u_ss", [(250, 0.3976), (500, 0.8314), (750, 1.2542), (1000, 1.6741),
                                          (1250, 2.0930), (1525, 2.5536)])
 def test_steady_surge_against_rpm(n_rpm, u_ss):
-    tr = simulate({"n_rpm": float(n_rpm)}, 100.0, 0.02, every=250)
+    tr = run({"n_rpm": float(n_rpm)}, 100.0, 0.02, every=250)
     assert tr.nu[-1, 0] == pytest.approx(u_ss, abs=1e-3)
     assert abs(tr.nu[-1, 0] - tr.nu[-2, 0]) < 1e-7  # steady
 
@@ -414,14 +433,14 @@ def test_steady_surge_is_the_root_of_the_surge_balance(n_rpm):
         return 0.9 * thrust - 0.5 * RHO * u * u * S_HULL * CD_0 - D_LIN[0, 0] * math.exp(-3 * u) * u
 
     u_ss = brentq(surplus, 0.01, 5.0, xtol=1e-14)
-    tr = simulate({"n_rpm": n_rpm}, 100.0, 0.02, every=500)
+    tr = run({"n_rpm": n_rpm}, 100.0, 0.02, every=500)
     assert tr.nu[-1, 0] == pytest.approx(u_ss, abs=1e-5)
 
 
 def test_plus_and_minus_rudder_mirror_the_path():
     """Without the propeller's roll torque (the model's one handedness) the mirror is exact."""
     mirror = Remus100Params(propeller_roll_torque_scale=0.0)
-    a, b = (simulate({"n_rpm": 1525.0, "rudder_rad": d}, 100.0, 0.02, params=mirror, current_speed=0.3)
+    a, b = (run({"n_rpm": 1525.0, "rudder_rad": d}, 100.0, 0.02, params=mirror, current_speed=0.3)
             for d in (math.radians(5), -math.radians(5)))
     assert np.ptp(a.eta[:, 1]) > 20.0
     assert np.max(np.abs(a.eta[:, 0] - b.eta[:, 0])) < 1e-9  # x, z, theta the same
@@ -429,13 +448,13 @@ def test_plus_and_minus_rudder_mirror_the_path():
     assert np.max(np.abs(a.eta[:, 4] - b.eta[:, 4])) < 1e-12
     for k in (1, 3, 5):  # y, phi, psi change sign
         assert np.max(np.abs(a.eta[:, k] + b.eta[:, k])) < 1e-9
-    c, d = (simulate({"n_rpm": 1525.0, "rudder_rad": d}, 100.0, 0.02) for d in (math.radians(5), -math.radians(5)))
+    c, d = (run({"n_rpm": 1525.0, "rudder_rad": d}, 100.0, 0.02) for d in (math.radians(5), -math.radians(5)))
     assert 1e-3 < np.max(np.abs(c.eta[:, 1] + d.eta[:, 1])) < 1.0  # the roll torque breaks it, a little
 
 
 def test_zero_commands_from_rest_stay_at_rest():
-    tr = simulate({}, 30.0, 0.02, current_speed=0.0)
-    assert np.max(np.abs(tr.x[:, [0, 1, 2, 4, 5, 6] + list(range(7, 16))])) < 1e-12
+    tr = run({}, 30.0, 0.02, current_speed=0.0)
+    assert np.max(np.abs((tr.x - START)[:, [0, 1, 2, 4, 5, 6] + list(range(7, 16))])) < 1e-12
 
 
 def test_lag_states_are_saturated_before_use_and_before_integration():
@@ -452,7 +471,7 @@ def test_lag_states_are_saturated_before_use_and_before_integration():
                          env, {})
     for c in contributors[-2:]:
         assert np.array_equal(c.force(s, {}, env), c.force(clipped, {}, env))
-    tr = simulate({"rudder_rad": 1.0, "n_rpm": 5000.0}, 30.0, 0.02)  # commands clipped as the plant does
+    tr = run({"rudder_rad": 1.0, "n_rpm": 5000.0}, 30.0, 0.02)  # commands clipped as the plant does
     assert tr.actuators[-1] == pytest.approx([DELTA_MAX, 0.0, N_MAX], rel=1e-6)
 
 

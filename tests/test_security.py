@@ -98,6 +98,14 @@ def run_recorded(mission: Mission, registry: Registry, record: Path, attacker: A
         if attacker is not None:
             attacker.start()
             attacker.ready.wait(10)
+            # the simulated clock waits (this runs in the runtime's loop, before the first step) until the
+            # vehicle has refused something on every category attacked: a slow machine cannot make the
+            # attacked run end before the attack reached it
+            wanted = {"actuator", "setpoint", "event", "safety", "rep", "sensor", "truth", "control", "command"}
+            deadline = time.monotonic() + 10
+            while not wanted <= {c for (reason, c) in rt.bus.stats.rejected if reason == "denied"}:
+                assert time.monotonic() < deadline, rt.bus.stats.rejected
+                time.sleep(0.01)
 
     runtime = Runtime(mission, registry, record=record, on_started=started, handle_signals=False)
     try:

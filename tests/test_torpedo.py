@@ -22,6 +22,9 @@ from vehicles.torpedo import Torpedo, TorpedoParams, build_torpedo, simulate
 from conftest import endpoint
 
 NEUTRAL = TorpedoParams(buoyancy=None)
+# The deep-water figures are taken fully submerged: at z = 0 half the hull is out of the water (its free
+# surface is tests/test_free_surface.py's).
+DEEP = (0.0, 0.0, 10.0)
 
 
 def euler(X: np.ndarray) -> np.ndarray:
@@ -136,8 +139,8 @@ def test_fins_follow_the_seed_formulas_and_sname_signs():
 
 
 def test_neutral_torpedo_with_cb_above_cg_stays_at_rest():
-    t, X = simulate(NEUTRAL, {}, 100.0, every=1000)
-    assert np.max(np.abs(X[:, 0:3])) < 1e-9
+    t, X = simulate(NEUTRAL, {}, 100.0, every=1000, x0=initial_state(position=DEEP))
+    assert np.max(np.abs(X[:, 0:3] - DEEP)) < 1e-9
     assert np.max(np.abs(euler(X))) < 1e-9
     assert np.max(np.abs(X[:, 7:13])) < 1e-9
 
@@ -146,7 +149,8 @@ def test_pitch_natural_frequency_from_the_restoring_moment():
     p = TorpedoParams(buoyancy=None, X_uu=0, Y_vv=0, Z_ww=0, K_pp=0, M_qq=0, N_rr=0,
                       X_u=0, Y_v=0, Z_w=0, K_p=0, M_q=0, N_r=0)
     theta0 = 0.01
-    t, X = simulate(p, {}, 80.0, 0.005, x0=initial_state(euler=(0.0, theta0, 0.0)), only=("restoring",))
+    t, X = simulate(p, {}, 80.0, 0.005, x0=initial_state(DEEP, euler=(0.0, theta0, 0.0)),
+                    only=("restoring",))
     theta = euler(X)[:, 1]
     assert np.max(np.abs(theta)) == pytest.approx(theta0, rel=1e-3)  # undamped
     down = np.nonzero((theta[:-1] > 0) & (theta[1:] <= 0))[0]
@@ -220,7 +224,7 @@ def test_straight_course_is_stable_up_to_2_m_per_s():
 
         def f(z: np.ndarray) -> np.ndarray:
             ph, th = z[6], z[7]
-            x = initial_state(euler=(ph, th, 0.0), nu=z[:6])
+            x = initial_state(DEEP, euler=(ph, th, 0.0), nu=z[:6])
             dx = body.derivative(0.0, x, {}, env, contributors, {})
             rates = (z[3] + math.tan(th) * (math.sin(ph) * z[4] + math.cos(ph) * z[5]),
                      math.cos(ph) * z[4] - math.sin(ph) * z[5])
@@ -274,12 +278,12 @@ def test_torpedo_runs_as_a_plant_in_the_runtime():
     reg.register("vehicles", "torpedo", Torpedo)
     reg.register("agents", "throttle-1500", Throttle)
     m = Mission.model_validate({
-        "name": "torpedo", "vehicle": {"type": "torpedo", "params": {"buoyancy": None}},
+        "name": "torpedo", "vehicle": {"type": "torpedo", "params": {"buoyancy": None, "initial": {"position": DEEP}}},
         "clock": {"until": 40.0}, "network": {"listen": [endpoint()]},
         "agents": [{"type": "throttle-1500"}],
         "success": [{"name": "cruise", "truth": "u", "min": 1.4, "max": 1.6, "from": 30.0},
                     {"name": "shaft", "truth": "state.propeller_rpm", "min": 1490.0, "max": 1500.0, "from": 30.0},
-                    {"name": "level", "truth": "z", "min": -0.5, "max": 0.5}],
+                    {"name": "level", "truth": "z", "min": DEEP[2] - 0.5, "max": DEEP[2] + 0.5}],
     })
     result = asyncio.run(Runtime(m, reg).run())
     assert result.status == "succeeded", (result.reasons, result.criteria)

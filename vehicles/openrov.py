@@ -11,6 +11,14 @@ limits) and allocates nothing: a controller that allocates itself (the
 not actuated; the vehicle is bottom-heavy (CG below CB) so roll and pitch are
 passively stable.
 
+It is neutrally buoyant by default (``buoyancy``: none). Near the surface the
+buoyancy follows the submerged fraction of its height, linearly, as for a
+box-like frame centred on the CB (:mod:`vehicles.forces.restoring`): a
+positively buoyant ROV floats with the fraction W/B of its height under
+water. A neutral one at rest at the surface is awash (centre at z = 0.075 m);
+released at z = 0, half out of the water, it drops in and comes to rest with
+its centre at 0.20 m.
+
 Parameters are **assumed** for an OpenROV 2.8 (about 2.6 kg, 30 x 20 x 15 cm,
 brushless thrusters of roughly 5-10 N), as no source gives its hydrodynamic
 coefficients: added mass from a box of water about the hull's size, damping
@@ -25,6 +33,7 @@ from pydantic import Field, PositiveFloat
 from .allocation import ThrustAllocator
 from .environment import Environment
 from .forces import Damping, Restoring
+from .forces.restoring import FreeSurface
 from .plant import ActuatorSpec, Plant, PlantParams
 from .rigid_body import Contributor, ForceContributor, PlantState, RigidBody
 from .sensors import Camera, CameraParams, Dvl, DvlParams, Imu, PressureSensor, Sensor, power_sensors
@@ -39,6 +48,13 @@ class OpenROVParams(PlantParams):
     mass: PositiveFloat = Field(2.6, description="kg (assumed, maker's figure)")
     inertia: tuple[float, float, float] = Field((0.02, 0.03, 0.03), description="Ixx Iyy Izz about the CG, kg m^2 (assumed)")
     cg_below_cb: PositiveFloat = Field(0.05, description="m, CG below CB (assumed, ballast low in the hull)")
+    buoyancy: PositiveFloat | None = Field(
+        None, description="N, B fully submerged; none: neutral, B = W (assumed: an ROV trimmed neutral for "
+                          "station keeping; give W plus a little to make it float when its thrusters stop)")
+    height_m: PositiveFloat = Field(0.15, description="m, the frame's height (assumed, the maker's 30 x 20 x 15 cm)")
+    free_surface: bool = Field(
+        True, description="B follows the submerged fraction of the frame's height (linear, centred on the CB) "
+                          "near the surface; false: fully buoyant at any depth")
     added_mass: tuple[float, float, float, float, float, float] = Field(
         (1.5, 3.0, 4.5, 0.01, 0.02, 0.015), description="X_udot.. N_rdot magnitudes (assumed)")
     linear_damping: tuple[float, float, float, float, float, float] = Field(
@@ -106,6 +122,9 @@ class OpenROV(Plant):
 
     Params = OpenROVParams
     loop = 50.0
+    # The envelope's hold and surface for a hovering vehicle: it stops, holds its station and depth by
+    # thrust, and surfaces by heave thrust on the depth setpoint.
+    safety_defaults = {"hold_speed_m_s": 0.0, "surface_speed_m_s": 0.0, "hold_position": True}
 
     def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
         return build_openrov(self.params, env)  # type: ignore[arg-type]
@@ -136,8 +155,10 @@ class OpenROV(Plant):
 def build_openrov(p: OpenROVParams, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
     r_g = (0.0, 0.0, p.cg_below_cb)
     body = RigidBody(p.mass, r_g, np.diag(p.inertia), np.diag(p.added_mass))
+    volume = None if p.buoyancy is None else p.buoyancy / (env.rho * env.g)
+    surface = FreeSurface(p.height_m, "box") if p.free_surface else None
     contributors: list[ForceContributor] = [
-        Restoring(p.mass, r_g, (0.0, 0.0, 0.0)),
+        Restoring(p.mass, r_g, (0.0, 0.0, 0.0), volume=volume, surface=surface),
         Damping(p.linear_damping, p.quadratic_damping),
         Thrusters(p),
     ]

@@ -16,7 +16,13 @@ thrust deduction) and first-order actuator lags (0.1 s fins, 1.0 s rpm,
 before integration). Composition on the hub:
 
 - shared: :class:`~vehicles.rigid_body.RigidBody` (M, C_RB, C_A, kinematics),
-  :class:`~vehicles.forces.Restoring` (W = B = m g, CG 2 cm below the CO);
+  :class:`~vehicles.forces.Restoring` (W = B = m g, CG 2 cm below the CO;
+  ``buoyancy_n`` for a buoyant vehicle), with a free surface: near the
+  surface B follows the submerged fraction of the hull's circular section
+  (the 19 cm diameter, centred on the CO), so a buoyant REMUS floats; a
+  neutral one released at z = 0, half out of the water, drops in and, with
+  Fossen's light heave damping, comes to rest at 2.1 m
+  (:mod:`vehicles.forces.restoring`);
 - :mod:`vehicles.forces.remus_hydro`: fading linear damping, hull lift/drag,
   cross-flow drag, and :class:`~vehicles.forces.remus_hydro.ZeroedMunkTerms`
   which turns the hub's general C_A into the reference's (see its docstring);
@@ -35,14 +41,22 @@ his standard case beta_c = 170 deg is ``direction_deg: 170`` in a mission. The p
 only (roll and pitch ignored); ``current_model="fossen"`` (the default)
 keeps that, ``"hub"`` uses the hub's exact R^T v_c and v_c x omega instead.
 
+**Fossen's model has no free surface**: his vehicle is fully buoyant at any
+depth, and his runs start from rest at z = 0. Below z = diam/2 the two
+models are the same equations to the bit (the submerged fraction is exactly
+1 there); from his initial state, compare with ``free_surface=False`` (as
+``Remus100Params(free_surface=False)``), or start both deeper than the
+radius.
+
 **How to compare with PythonVehicleSimulator.** :func:`simulate` runs fixed
 commands from rest, with no agent, runtime or bus::
 
     import math
-    from vehicles.remus100 import simulate
+    from vehicles.remus100 import Remus100Params, simulate
     tr = simulate({"n_rpm": 1525, "rudder_rad": math.radians(10)}, 200.0, dt=0.02,
                   integrator="semi_implicit_euler", current_speed=0.5,
-                  current_direction_rad=math.radians(170))
+                  current_direction_rad=math.radians(170),
+                  params=Remus100Params(free_surface=False))
     tr.t, tr.eta, tr.nu, tr.actuators   # rows at t = k dt
 
 On Fossen's side run his ``remus100`` with the control law replaced by the
@@ -75,7 +89,7 @@ from .forces.remus_actuators import LaggedContributor, RemusFins, RemusPropeller
 from .forces.remus_actuators import fin_forces, propeller_force
 from .forces.remus_hydro import CrossFlowDrag, FadingLinearDamping, HullLiftDrag, ZeroedMunkTerms
 from .forces.remus_hydro import cross_flow_drag, fading_linear_damping, hull_lift_drag, zeroed_munk_terms
-from .forces.restoring import Restoring, _restoring
+from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
 from .kinematics import euler_to_quat, quat_derivative, quat_to_euler
 from .kinematics import quat_to_rotation
 from .sensors import Dvl, Imu, PressureSensor, Sensor, Sonar, power_sensors
@@ -101,6 +115,11 @@ class Remus100Params(PlantParams):
     diameter_m: PositiveFloat = Field(0.19, description=f"hull diameter ({FOSSEN})")
     cg_m: tuple[float, float, float] = Field((0.0, 0.0, 0.02), description=f"r_bg from the CO ({FOSSEN})")
     cb_m: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description=f"r_bb from the CO ({FOSSEN})")
+    buoyancy_n: PositiveFloat | None = Field(
+        None, description=f"B, N, fully submerged; None: neutral, B = W = m g ({FOSSEN})")
+    free_surface: bool = Field(
+        True, description="B follows the submerged fraction of the hull's circular section (diameter_m, centred on "
+                          "the CO) near the surface; false: fully buoyant at any depth, as Fossen's model")
     roll_added_inertia_ratio: float = Field(0.3, ge=0.0, description=f"MA44 = ratio * Ix ({FOSSEN})")
     surge_time_constant_s: PositiveFloat = Field(20.0, description=f"D11 = M11 / T ({FOSSEN})")
     sway_time_constant_s: PositiveFloat = Field(20.0, description=f"D22 = M22 / T, and heave D33 = M33 / T ({FOSSEN})")
@@ -253,8 +272,9 @@ def _with_saturated_lags(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
 
 
 # The fused path's parameters, packed in one float array ``k`` (indices below).
-K_M, K_RG, K_RB, K_D, K_FADE, K_HULL, K_CF, K_MUNK, K_FIN, K_PROP, K_LIM, K_TAU, K_FOSSEN, K_SIZE = (
-    0, 1, 4, 7, 13, 14, 19, 23, 24, 32, 42, 45, 48, 49)
+# K_VOL: the displaced volume (m^3; 0: neutral, B = m g); K_SURF: the hull's height (m) and its section's code.
+K_M, K_RG, K_RB, K_D, K_FADE, K_HULL, K_CF, K_MUNK, K_FIN, K_PROP, K_LIM, K_TAU, K_FOSSEN, K_VOL, K_SURF, K_SIZE = (
+    0, 1, 4, 7, 13, 14, 19, 23, 24, 32, 42, 45, 48, 49, 50, 52)
 
 
 @njit(cache=True)
@@ -265,7 +285,10 @@ def _fused_rhs(x: np.ndarray, cmd: np.ndarray, current_ned: np.ndarray, rho: flo
     m = k[K_M]
     r_g = k[K_RG:K_RG + 3]
     tau = np.zeros(6)
-    tau += _restoring(r, m * g, m * g, r_g, k[K_RB:K_RB + 3])
+    weight = m * g
+    buoyancy = weight if k[K_VOL] == 0.0 else rho * g * k[K_VOL]  # Restoring.buoyancy
+    buoyancy = buoyancy * submerged_fraction(x[2], k[K_SURF], k[K_SURF + 1])  # Restoring.force
+    tau += _restoring(r, weight, buoyancy, r_g, k[K_RB:K_RB + 3])
     tau += fading_linear_damping(nu_r, k[K_D:K_D + 6], k[K_FADE])
     tau += hull_lift_drag(nu_r, rho, k[K_HULL], k[K_HULL + 1], k[K_HULL + 2], k[K_HULL + 3], k[K_HULL + 4])
     tau += cross_flow_drag(nu_r, rho, k[K_CF], k[K_CF + 1], k[K_CF + 2], int(k[K_CF + 3]))
@@ -453,9 +476,12 @@ class Remus100Body(RigidBody):
         assert isinstance(rest, Restoring) and isinstance(damp, FadingLinearDamping)
         assert isinstance(hull, HullLiftDrag) and isinstance(cross, CrossFlowDrag)
         assert isinstance(fins, RemusFins) and isinstance(prop, RemusPropeller)
-        if rest.volume is not None or rest.mass != self.m or fins.offset != STATE_SIZE or prop.offset != STATE_SIZE + 2:
-            raise ValueError("the fused REMUS 100 kernel needs a neutral Restoring of the body's mass and the lags"
-                             " of fins then propeller")
+        if rest.pressure_dependent or rest.mass != self.m or fins.offset != STATE_SIZE or \
+                prop.offset != STATE_SIZE + 2:
+            raise ValueError("the fused REMUS 100 kernel needs a Restoring of the body's mass whose buoyancy does "
+                             "not vary with depth, and the lags of fins then propeller")
+        if rest.volume is not None and not rest.volume > 0.0:
+            raise ValueError("the fused REMUS 100 kernel needs a positive displaced volume (or None: neutral)")
         if munk and not np.array_equal(contributors[4].ma, self.m_a):  # type: ignore[attr-defined]
             raise ValueError("the Munk correction must use the body's added mass")
         if not np.array_equal(rest.r_g, self.r_g):
@@ -474,6 +500,8 @@ class Remus100Body(RigidBody):
         k[K_LIM:K_LIM + 3] = self.lag_limits
         k[K_TAU:K_TAU + 3] = self.lag_time_constants
         k[K_FOSSEN] = float(self.fossen_current)
+        k[K_VOL] = 0.0 if rest.volume is None else rest.volume
+        k[K_SURF], k[K_SURF + 1] = rest.hull_height, rest.section
         self._k = k
         self._own = contributors
 
@@ -521,8 +549,10 @@ def build_remus100(p: Remus100Params | None = None,
     b = p.diameter_m / 2.0
     aspect_ratio = p.diameter_m ** 2 / area
     cl_alpha = math.pi * aspect_ratio / (1.0 + math.sqrt(1.0 + (aspect_ratio / 2.0) ** 2))
+    volume = None if p.buoyancy_n is None else p.buoyancy_n / (env.rho * env.g)
+    surface = FreeSurface(p.diameter_m, "circle") if p.free_surface else None
     contributors: list[ForceContributor] = [
-        Restoring(mp.m, mp.r_g, mp.r_b),
+        Restoring(mp.m, mp.r_g, mp.r_b, volume=volume, surface=surface),
         FadingLinearDamping(linear_damping_terms(p, body, env.g), p.damping_fade_s_per_m),
         HullLiftDrag(area, p.hull_drag_coefficient * math.pi * b * b / area, cl_alpha, aspect_ratio,
                      p.oswald_efficiency),
@@ -616,6 +646,10 @@ class Remus100(Plant):
 
     Params = Remus100Params
     loop = 50.0  # Hz: Fossen's sampleTime of 0.02 s
+    # The envelope's hold and surface keep way on: the fins steer and hold depth only through the water. At
+    # 1.5 m/s (896 rpm on remus-speed-autopilot) it holds within 0.1 m of the hold depth
+    # (tests/test_action_envelope.py). No station: it cannot hover over a point.
+    safety_defaults = {"hold_speed_m_s": 1.5, "surface_speed_m_s": 1.5, "hold_position": False}
 
     def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
         return build_remus100(self.params, env)  # type: ignore[arg-type]

@@ -43,7 +43,12 @@ Model (Fossen 2021, eq. 10.137, on the hub of :mod:`vehicles.rigid_body`):
       them to 0 for the bare model.
 - Restoring: W = m g at r_g, B at the origin (Table A.3/A.4: z_g = 1.96 cm
   below the CB); the measured B = 308 N > W = 299 N (App. A) by default,
-  ``buoyancy=None`` for a neutral vehicle.
+  ``buoyancy=None`` for a neutral vehicle. With the free surface (the
+  default), B follows the submerged fraction of the hull's circular section
+  (the 19.1 cm diameter, centred on the origin) as the hull rises through the
+  surface (:mod:`vehicles.forces.restoring`), so the buoyant vehicle floats
+  where B(z) = W: with its centre 8.3 cm below the surface, 1.3 cm of the
+  hull above it.
 - Propeller: seed 001's K_T/K_Q table. It is not REMUS's propeller; its
   diameter is chosen so that the table reproduces Prestero's cruise, X_prop
   = 3.86 N at 1500 rpm and u = 1.5 m/s (Table C.9): D = 0.067 m, with the
@@ -60,7 +65,7 @@ geometry is used (nose at x = +0.611 m, tail at x = -0.72 m).
 
 Fast path: :class:`TorpedoBody` integrates the same contributors with one
 compiled Runge-Kutta step that calls the contributors' own kernels
-(``_restoring``, ``_damping``, ``propeller_kernel``, ``fin_kernel``) and the
+(``submerged_fraction`` and ``_restoring``, ``_damping``, ``propeller_kernel``, ``fin_kernel``) and the
 hub's (``_relative``, ``_derivative``, ``_normalise``); it is
 used only when the contributor list is the one it was built with, and a test
 checks it against the composed :meth:`RigidBody.rk4` to 1e-12.
@@ -79,7 +84,7 @@ from .environment import Environment
 from .forces.damping import Damping, _damping
 from .forces.fins import Fin, fin_kernel
 from .forces.propeller import RPM_TO_RPS, Propeller, propeller_kernel
-from .forces.restoring import Restoring, _restoring
+from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
 from .sensors import Dvl, Imu, PressureSensor, Sonar, power_sensors
 from .plant import ActuatorSpec, Plant, PlantParams
 from .rigid_body import ForceContributor, RigidBody, _derivative, _normalise, _relative, initial_state
@@ -96,6 +101,10 @@ class TorpedoParams(PlantParams):
     buoyancy: PositiveFloat | None = Field(
         308.0, description="N, measured B = 3.08e2 N (App. A); None: neutrally buoyant in the surface water")
     diameter: PositiveFloat = Field(0.191, description="m, hull diameter (App. A, Myring d = 19.1 cm)")
+    free_surface: bool = Field(
+        True, description="the buoyancy follows the submerged fraction of the hull's circular section (diameter, "
+                          "centred on the origin) near the surface, so a buoyant hull floats; false: fully buoyant "
+                          "at any depth")
     r_g: tuple[float, float, float] = Field((0.0, 0.0, 1.96e-2), description="m, CG from the CB (Table A.4)")
     r_b: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="m, CB: the origin (Table A.3)")
     I_xx: PositiveFloat = Field(1.77e-1, description="kg m^2, about the CB (App. A)")
@@ -149,11 +158,12 @@ def added_mass_matrix(p: TorpedoParams) -> np.ndarray:
 
 
 @njit(cache=True)
-def _tau_fused(r: np.ndarray, nu_r: np.ndarray, sc: np.ndarray, r_g: np.ndarray, r_b: np.ndarray,
+def _tau_fused(r: np.ndarray, nu_r: np.ndarray, z: float, sc: np.ndarray, r_g: np.ndarray, r_b: np.ndarray,
                d_lin: np.ndarray, d_quad: np.ndarray, ct: np.ndarray, cq: np.ndarray, p_pos: np.ndarray,
                f_delta: np.ndarray, f_hinge: np.ndarray, f_normal: np.ndarray, f_coef: np.ndarray) -> np.ndarray:
-    # sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign): the contributors in their list order
-    tau = _restoring(r, sc[1], sc[2], r_g, r_b)
+    # sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign, hull height, section): the contributors in their list
+    # order; z: the origin's depth, for the free surface (Restoring.force: B times the submerged fraction)
+    tau = _restoring(r, sc[1], sc[2] * submerged_fraction(z, sc[9], sc[10]), r_g, r_b)
     a = _damping(d_lin, d_quad, nu_r)
     b = propeller_kernel(nu_r, sc[4], sc[3], sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])
     c = fin_kernel(nu_r, sc[3], f_delta, f_hinge, f_normal, f_coef)
@@ -166,7 +176,8 @@ def _tau_fused(r: np.ndarray, nu_r: np.ndarray, sc: np.ndarray, r_g: np.ndarray,
 def _f_fused(x, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
              f_coef):
     r, nu_r = _relative(x, cur)
-    tau = _tau_fused(r, nu_r, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef)
+    tau = _tau_fused(r, nu_r, x[2], sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+                     f_coef)
     return _derivative(minv, ma, packed, x, r, nu_r, tau)
 
 
@@ -254,7 +265,7 @@ class TorpedoBody(RigidBody):
         for f in fins:
             self._f_slices.append((f, slice(k, k + f.surfaces)))
             k += f.surfaces
-        self._sc = np.zeros(9)
+        self._sc = np.zeros(11)
         self._sc[0] = self.m
         self._fin_of = np.array([j for j, f in enumerate(fins) for _ in range(f.surfaces)], dtype=np.int64)
         self._fins = np.zeros(len(self.fins))
@@ -266,7 +277,8 @@ class TorpedoBody(RigidBody):
         self._cur_of: np.ndarray | None = None  # the constant current _cur holds in every row, if any
 
     def fused(self, contributors: Sequence[ForceContributor]) -> bool:
-        """True when ``contributors`` is this body's own list (and buoyancy does not vary with depth)."""
+        """True when ``contributors`` is this body's own list (and the water's density does not vary with depth:
+        the free surface's fraction is in the kernel)."""
         return tuple(contributors) == self._parts and not self.restoring.pressure_dependent
 
     def _load(self, env: Environment) -> np.ndarray:
@@ -279,16 +291,19 @@ class TorpedoBody(RigidBody):
         return sc
 
     def _constants(self, env: Environment) -> np.ndarray:
-        """sc = (m, W, B, rho, -, D, w, J_max, roll_sign), computed again only when the water, gravity or
-        those parameters change (a tick would otherwise spend a microsecond on them)."""
+        """sc = (m, W, B, rho, -, D, w, J_max, roll_sign, hull height, section), computed again only when the
+        water, gravity or those parameters change (a tick would otherwise spend a microsecond on them); B is
+        the fully submerged buoyancy, which the kernel multiplies by the free surface's fraction."""
         r, pr = self.restoring, self.propeller
-        key = (env, env.g, env.rho, r.mass, r.volume, pr.diameter, pr.wake, pr.j_max, pr.roll_sign)
+        key = (env, env.g, env.rho, r.mass, r.volume, r.hull_height, r.section, pr.diameter, pr.wake, pr.j_max,
+               pr.roll_sign)
         sc = self._sc
         if key != self._loaded_for:
             sc[1] = r.mass * env.g
             sc[2] = r.buoyancy(env, 0.0)
             sc[3] = env.rho
             sc[5], sc[6], sc[7], sc[8] = pr.diameter, pr.wake, pr.j_max, pr.roll_sign
+            sc[9], sc[10] = r.hull_height, r.section
             self._loaded_for = key
         return sc
 
@@ -298,10 +313,10 @@ class TorpedoBody(RigidBody):
         """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
 
         The same operations in the same order as ``rk4`` then ``advance`` step by step, in one compiled call
-        (``_tick_fused``): what does not change within a tick (gravity, buoyancy, density, the propeller's
-        constants, the commands, the currents at the step times) is loaded once, and no :class:`PlantState`
-        is built between steps: none of these contributors reads it in ``advance``. None when the
-        contributors are not this body's own (the plant then runs its generic loop).
+        (``_tick_fused``): what does not change within a tick (gravity, the fully submerged buoyancy, density,
+        the propeller's constants, the commands, the currents at the step times) is loaded once, and no
+        :class:`PlantState` is built between steps: none of these contributors reads it in ``advance``. None
+        when the contributors are not this body's own (the plant then runs its generic loop).
         """
         if not self.fused(contributors):
             return None
@@ -367,7 +382,8 @@ def build_torpedo(params: TorpedoParams | None = None,
     s = np.array([[0.0, -r_g[2], r_g[1]], [r_g[2], 0.0, -r_g[0]], [-r_g[1], r_g[0], 0.0]])
     i_g = np.diag([p.I_xx, p.I_yy, p.I_zz]) + p.mass * (s @ s)
     volume = None if p.buoyancy is None else p.buoyancy / (env.rho * env.g)
-    restoring = Restoring(p.mass, r_g, p.r_b, volume=volume)
+    surface = FreeSurface(p.diameter, "circle") if p.free_surface else None
+    restoring = Restoring(p.mass, r_g, p.r_b, volume=volume, surface=surface)
     damping = Damping(linear=[-p.X_u, -p.Y_v, -p.Z_w, -p.K_p, -p.M_q, -p.N_r],
                       quadratic=[-p.X_uu, -p.Y_vv, -p.Z_ww, -p.K_pp, -p.M_qq, -p.N_rr])
     propeller = Propeller(p.propeller_diameter, p.wake_fraction, (p.propeller_x, 0.0, 0.0),
@@ -422,6 +438,12 @@ class Torpedo(Plant):
     """REMUS-class torpedo (Prestero 2001): propeller (n_rpm), rudders (rudder_rad), stern planes (stern_plane_rad)."""
 
     Params = TorpedoParams
+    # The envelope's hold and surface keep way on: the planes steer and hold depth only through the water.
+    # Holding 10 m on torpedo-autopilot with Prestero's 9 N of buoyancy, from 1.2 m/s: at a 0.5 m/s setpoint
+    # it rises (the planes saturate; at 1.8 m after 100 s, still rising), at 0.7 m/s it rises 0.5 m before it
+    # holds, at 1.0 m/s it holds within 0.15 m (0.92 m/s reached, the planes at -11 deg). No station: a
+    # torpedo cannot hover over a point.
+    safety_defaults = {"hold_speed_m_s": 1.0, "surface_speed_m_s": 1.0, "hold_position": False}
 
     def build(self, env: Environment) -> tuple[RigidBody, list[ForceContributor]]:
         body, contributors, _ = build_torpedo(self.params, env)  # type: ignore[arg-type]

@@ -1,19 +1,81 @@
-"""Gravity and buoyancy with CG and CB offsets (seed 000, Figure 5; Fossen 2021, eq. 4.6).
+"""Gravity and buoyancy with CG and CB offsets (seed 000, Figure 5; Fossen 2021, eq. 4.6), with a free surface.
 
 W = m g acts at r_g, B = rho g volume acts at r_b, both along NED z. In the
 body frame the restoring force is f = R^T (0, 0, W - B) and the moment
 r_g x (R^T (0,0,W)) - r_b x (R^T (0,0,B)).
+
+**Free surface.** Near the surface (NED z = 0, z down) only the submerged
+part of the hull displaces water, so B(z) = B f(z), with f the submerged
+fraction of the hull's displaced volume when the body origin is at depth z.
+A hull of height H is taken as a prism whose cross-section is
+
+- a circle of diameter H (a slender hull of revolution, the torpedo or the
+  REMUS 100: a horizontal cylinder, so f is the area of the circular
+  segment below the surface over the circle's area): with h = z + H/2 the
+  submerged height of the section and c = (H/2 - h) / (H/2),
+  f = (acos(c) - c sqrt(1 - c^2)) / pi;
+- a rectangle of height H (a box-like frame, the OpenROV): f = h / H.
+
+f = 1 for z >= H/2 (fully submerged: B is then exactly the deep value, so
+every deep result is unchanged to the bit) and f = 0 for z <= -H/2. The
+section's centre is the body origin. Simplifications, each small for a
+vehicle that floats on an even keel:
+
+- the immersion is that of the origin's depth alone: heel and trim do not
+  change it, so a floating hull has no waterplane restoring moment, only the
+  CG-CB one of the deep vehicle;
+- the buoyancy keeps acting at the nominal CB r_b (the centroid of the
+  submerged segment lies below it, moving towards the keel as the hull
+  emerges; on an even keel that point stays on the vertical through the CB,
+  so the simplification changes no moment there, only the righting arm of a
+  floating hull that heels or trims);
+- the added mass and the damping keep their deep values (near the surface
+  a cylinder's heave added mass falls to about half, and wave-making adds
+  radiation damping): they change how a floating vehicle settles, not where;
+- the surface is flat (no waves).
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+import math
+from dataclasses import dataclass
+from typing import Literal, Sequence
 
 import numpy as np
 from numba import njit
 
 from ..environment import Environment
 from ..rigid_body import Contributor, PlantState
+
+__all__ = ["Restoring", "FreeSurface", "submerged_fraction", "SECTION_CODES"]
+
+# The section codes the kernels take (a float, so that they pack with the other constants): 0 no free surface.
+NO_SURFACE, CIRCLE, BOX = 0.0, 1.0, 2.0
+SECTION_CODES = {"circle": CIRCLE, "box": BOX}
+
+
+@njit(cache=True)
+def submerged_fraction(z: float, height: float, section: float) -> float:
+    """f(z): the submerged fraction of the hull's volume with its centre at depth ``z`` (NED, m).
+
+    ``height`` (m) is the hull's height H, ``section`` its cross-section's code (CIRCLE, BOX; NO_SURFACE:
+    always 1). f = 1 exactly from z = H/2 down.
+    """
+    if section == NO_SURFACE:
+        return 1.0
+    h = z + 0.5 * height  # the submerged height of the section
+    if h >= height:
+        return 1.0
+    if h <= 0.0:
+        return 0.0
+    if section == BOX:
+        return h / height
+    radius = 0.5 * height
+    c = (radius - h) / radius  # the cosine of the half-angle the waterline subtends at the centre
+    s = 1.0 - c * c
+    if s < 0.0:
+        s = 0.0
+    return (math.acos(c) - c * math.sqrt(s)) / math.pi
 
 
 @njit(cache=True)
@@ -32,28 +94,57 @@ def _restoring(r: np.ndarray, weight: float, buoyancy: float, r_g: np.ndarray, r
     return out
 
 
+@dataclass(frozen=True)
+class FreeSurface:
+    """The hull as the free surface sees it: its height (m) and the shape of its cross-section."""
+
+    height: float
+    section: Literal["circle", "box"] = "circle"
+
+    def __post_init__(self) -> None:
+        if not self.height > 0.0:
+            raise ValueError(f"the hull's height must be positive, not {self.height!r} m")
+        if self.section not in SECTION_CODES:
+            raise ValueError(f"section must be one of {sorted(SECTION_CODES)}, not {self.section!r}")
+
+
 class Restoring(Contributor):
-    """``mass`` (kg), ``volume`` (m^3, displaced), ``r_g``/``r_b`` (m, body frame).
+    """``mass`` (kg), ``volume`` (m^3, displaced), ``r_g``/``r_b`` (m, body frame), ``surface`` (the free surface).
 
     With ``volume=None`` the vehicle is neutrally buoyant in the environment's
-    surface water (B = W).
+    surface water (B = W) when fully submerged. With ``surface=None`` it is
+    fully buoyant at any depth (no free surface).
     """
 
     name = "restoring"
 
     def __init__(self, mass: float, r_g: Sequence[float], r_b: Sequence[float], volume: float | None = None,
-                 pressure_dependent: bool = False) -> None:
+                 pressure_dependent: bool = False, surface: FreeSurface | None = None) -> None:
         self.mass = float(mass)
         self.volume = volume
         self.r_g = np.asarray(r_g, dtype=float)
         self.r_b = np.asarray(r_b, dtype=float)
         self.pressure_dependent = pressure_dependent
+        self.surface = surface
+        # what the kernels take: the hull's height (m) and its section's code (NO_SURFACE: no free surface)
+        self.hull_height = surface.height if surface is not None else 0.0
+        self.section = SECTION_CODES[surface.section] if surface is not None else NO_SURFACE
+        self._submerged_below = 0.5 * surface.height if surface is not None else -math.inf  # f = 1 from this z
 
     def buoyancy(self, env: Environment, depth: float) -> float:
+        """B of the fully submerged hull, N (the free surface's fraction is applied in :meth:`force`)."""
         if self.volume is None:
             return self.mass * env.g
         rho = env.density(depth) if self.pressure_dependent else env.rho
         return rho * env.g * self.volume
 
+    def fraction(self, z: float) -> float:
+        """The submerged fraction f(z) with the origin at depth ``z`` (1 without a free surface)."""
+        return submerged_fraction(z, self.hull_height, self.section)
+
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
-        return _restoring(state.R, self.mass * env.g, self.buoyancy(env, state.depth), self.r_g, self.r_b)
+        z = state.depth
+        b = self.buoyancy(env, z)
+        if z < self._submerged_below:  # near the surface (deeper, f = 1 exactly: the kernels' B * 1.0 is B)
+            b = b * submerged_fraction(z, self.hull_height, self.section)
+        return _restoring(state.R, self.mass * env.g, b, self.r_g, self.r_b)
