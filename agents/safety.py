@@ -199,6 +199,14 @@ class Leak(Params):
     response: Response = Field("surface", description="on a leak")
 
 
+class OperatorLink(Params):
+    """The operator's link while an operator holds control: the interface agent's ``danger.operator_link``
+    (no heartbeat for ``operator_link_timeout``, or the console gone) brings the response, latched until an
+    operator acknowledges. On by default; ``operator_link: false`` leaves the interface agent's own hold."""
+
+    response: Response = Field("hold", description="on a lost operator link")
+
+
 class Battery(Params):
     """State of charge (fraction, 0-1). ``battery: true`` takes the defaults."""
 
@@ -248,6 +256,10 @@ class SafetyParams(Params):
     leak: Leak | None = Field(None, description="leak (true: the defaults)")
     battery: Battery | None = Field(None, description="state of charge (true: the defaults)")
     adhesion: Adhesion | None = Field(None, description="loss of hull adhesion (true: the defaults)")
+    operator_link: OperatorLink | None = Field(OperatorLink(), description="a lost operator link (false: off)")
+    operator_link_timeout: PositiveFloat = Field(2.0, description="s; an operator in control who sends no "
+                                                 "heartbeat for this long loses control to the failsafe (the "
+                                                 "interface agent's lease)")
     hold_speed_m_s: NonNegativeFloat = Field(0.0, description="m/s; speed override at hold: 0 for a hovering "
                                              "vehicle, a torpedo's speed that steers and holds its depth; "
                                              "where the mission gives none, the vehicle's (torpedo 1.0, "
@@ -259,7 +271,8 @@ class SafetyParams(Params):
                                 "where the mission gives none, the vehicle's (torpedo, remus100: false)")
     max_age_s: PositiveFloat = Field(1.0, description="s; older representations are not used")
 
-    @field_validator("max_depth", "min_altitude", "mission_time", "leak", "battery", "adhesion", mode="before")
+    @field_validator("max_depth", "min_altitude", "mission_time", "leak", "battery", "adhesion", "operator_link",
+                     mode="before")
     @classmethod
     def _shorthand(cls, v: Any, info: Any) -> Any:
         if isinstance(v, bool):
@@ -531,6 +544,10 @@ class SafetyEnvelope(Agent):
                 show=lambda v: "wet" if v > 0.5 else "dry"))
             if lk.events:
                 limit.events["danger.leak"] = (0, lk.clear_s)
+        if (ol := p.operator_link) is not None:
+            limit = self._add(Limit("operator_link", "operator link", "", lambda t: (0.0, "linked", t), [
+                Stage("lost", ol.response, 0.5)], show=lambda v: "lost" if v > 0.5 else "linked"))
+            limit.events["danger.operator_link"] = (0, 0.0)  # latched at once; clears as soon as it is acknowledged
         if (b := p.battery) is not None:
             stages = [Stage("low", b.response, b.low_soc, -1.0, b.hysteresis_soc, b.persist_s),
                       Stage("critical", b.critical_response, b.critical_soc, -1.0, b.hysteresis_soc, b.persist_s)]
