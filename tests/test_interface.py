@@ -171,7 +171,10 @@ def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, 
     for kind in ("plan.paused", "plan.resumed", "danger.operator_link", "task.skipped", "plan.aborted"):
         assert kind in kinds, kind
     # the safety envelope latched its hold on the lost link, and the acknowledgement released it
-    assert kinds.index("danger.operator_link") < kinds.index("safety.operator_link") < kinds.index("safety.acknowledged")
+    # (the envelope answers within the interface agent's publication, so its event is recorded first)
+    lost = next(e for e in events if e["kind"] == "danger.operator_link")
+    held = next(e for e in events if e["kind"] == "safety.operator_link")
+    assert held["t"] == lost["t"] and kinds.index("safety.operator_link") < kinds.index("safety.acknowledged")
     changes = [(e["data"]["previous"], e["data"]["authority"]) for e in events if e["kind"] == "operator.authority"]
     assert changes == [("autonomy", "operator"), ("operator", "autonomy"), ("autonomy", "operator"),
                        ("operator", "failsafe"), ("failsafe", "autonomy")], changes
