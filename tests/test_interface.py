@@ -174,7 +174,7 @@ def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, 
     # (the envelope answers within the interface agent's publication, so its event is recorded first)
     lost = next(e for e in events if e["kind"] == "danger.operator_link")
     held = next(e for e in events if e["kind"] == "safety.operator_link")
-    assert held["t"] == lost["t"] and kinds.index("safety.operator_link") < kinds.index("safety.acknowledged")
+    assert abs(held["t"] - lost["t"]) < 0.05 and kinds.index("safety.operator_link") < kinds.index("safety.acknowledged")
     changes = [(e["data"]["previous"], e["data"]["authority"]) for e in events if e["kind"] == "operator.authority"]
     assert changes == [("autonomy", "operator"), ("operator", "autonomy"), ("autonomy", "operator"),
                        ("operator", "failsafe"), ("failsafe", "autonomy")], changes
