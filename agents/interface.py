@@ -52,7 +52,7 @@ from typing import Any, Literal
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from eaauvs.agent import Agent, Params
-from eaauvs.commands import COMMAND_MODELS, Commander, CommandRefused, CommandVerifier
+from eaauvs.commands import Commander, CommandRefused, CommandVerifier
 from eaauvs.messages import (Decision, Event, OperatorReply, Representation, SafetyState, SignedCommand,
                              make_setpoint)
 from eaauvs.operator_messages import Authority, AuthorityState, Axes, CameraImage, Telemetry
@@ -128,8 +128,9 @@ class Interface(Agent):
         ctx.subscribe("behaviour/decision", Decision, callback=self._on_decision)
         ctx.subscribe("safety/state", SafetyState, callback=self._on_safety)
         ctx.subscribe("event/plan", Event, callback=self._on_plan_event)
-        for name in COMMAND_MODELS:
-            ctx.subscribe(f"operator/{name}", SignedCommand, callback=self._on_command)
+        # one subscription for every command key: one signer's commands are taken in the order they were
+        # sent, whatever the key, so that their sequence numbers rise (one inlet per key could reorder them)
+        ctx.subscribe("operator/*", SignedCommand, callback=self._on_command)
         ctx.bus.watch_liveliness(ctx.key("operator/alive/*"), self._on_console)
         self._publish_authority()
 
@@ -138,6 +139,8 @@ class Interface(Agent):
     def _on_command(self, key: str, cmd: SignedCommand) -> None:
         ctx = self.ctx
         name = key.rsplit("/", 1)[-1]
+        if name == "reply":
+            return  # the vehicle's own answers' key
         now = ctx.now()
         try:
             accepted = self.verifier.check(cmd, name)

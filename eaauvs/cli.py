@@ -45,6 +45,16 @@ def _seed(text: str) -> int:
     return value
 
 
+def _port(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port from 0 to 65535, got {text!r}")
+    return value
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="eaauvs", description="EAAUVS: multi-agent control for underwater vehicles.")
     p.add_argument("-v", "--verbose", action="store_true", help="debug logging, with tracebacks of agent crashes")
@@ -100,6 +110,24 @@ def build_parser() -> argparse.ArgumentParser:
     ak.add_argument("--text", default="", help="a note kept with the acknowledgement")
     ak.add_argument("--timeout", type=_positive_seconds, default=10.0, metavar="SECONDS",
                     help="how long to wait for the mission, then for its answer (default 10)")
+
+    co = sub.add_parser("console", help="serve the web operator console on 127.0.0.1: watch and command vehicles "
+                                        "over Zenoh, or replay a recording")
+    co.add_argument("--connect", action="append", metavar="ENDPOINT",
+                    help="a Zenoh endpoint of the mission or a router (repeatable; default tcp/127.0.0.1:7447)")
+    co.add_argument("--vehicle", action="append", metavar="ID", default=[],
+                    help="show this vehicle (repeatable; default: every vehicle that appears)")
+    co.add_argument("--port", type=_port, default=8470, metavar="N",
+                    help="the web page's port on 127.0.0.1 (default 8470; 0 picks a free one)")
+    co.add_argument("--keys", type=Path, metavar="DIR",
+                    help="the keys from 'eaauvs keys init': DIR/<role>.sign.key signs the commands; DIR/ca.pem, "
+                         "DIR/<role>.pem and DIR/<role>.key secure a tls/ endpoint (without: watch only)")
+    co.add_argument("--role", choices=("operator", "viewer"), default="operator",
+                    help="whose keys in DIR to use (default: operator; a viewer only watches)")
+    co.add_argument("--as", dest="signer", metavar="NAME",
+                    help="the signer's name, as the mission's network.commanders gives it (default: the role)")
+    co.add_argument("--replay", type=Path, metavar="FILE.mcap", help="show a recording instead of live vehicles")
+    co.add_argument("--no-browser", action="store_true", help="do not open a browser")
 
     ks = sub.add_parser("keys", help="make and read the certificates and signing keys of a secure deployment")
     ksub = ks.add_subparsers(dest="keys_command", required=True, metavar="ACTION")
@@ -158,6 +186,11 @@ def _dispatch(args: argparse.Namespace) -> int:
                              signer_name=args.signer, role=args.role)
         print(result.text, file=sys.stdout if result.ok else sys.stderr)
         return EXIT_OK if result.ok else EXIT_FAILED
+    if args.command == "console":
+        from .operator_console import ConsoleOptions, serve
+        return serve(ConsoleOptions(connect=args.connect or ["tcp/127.0.0.1:7447"], vehicles=args.vehicle,
+                                    port=args.port, keys=args.keys, role=args.role, name=args.signer,
+                                    replay=args.replay, browser=not args.no_browser))
     if args.command == "keys":
         return _keys(args)
     if args.command == "log":

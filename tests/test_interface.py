@@ -267,3 +267,20 @@ def test_a_tunable_parameter_changes_within_its_bounds_and_nothing_else_changes(
         "depth-hold.target takes a number in [0, 100]"]
     changed = [d for topic, _, d in read_json(record) if topic == f"{ROOT}/event/agent"]
     assert [(d["kind"], d["data"]["old"], d["data"]["new"]) for d in changed] == [("agent.param_changed", 4.0, 4.6)]
+
+
+def test_commands_on_different_keys_are_taken_in_the_order_they_were_sent(tmp_path, keys, registry):
+    """Axes and heartbeats back to back, on two keys: every one accepted (their sequence numbers rise in the
+    order sent; a vehicle that took each key on its own could see a later one first and refuse the other)."""
+    from eaauvs.operator_messages import Heartbeat
+
+    listen = endpoint()
+    with LiveMission(station_mission(listen, keys, tmp_path / "order.mcap", until=60), registry):
+        with OperatorClient("rov1", [listen], keys, signer="pilot") as op:
+            assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
+            seqs = [op.post("axes" if k % 2 else "heartbeat", Axes(t=0.0, surge=0.1) if k % 2 else Heartbeat(t=0.0))
+                    for k in range(60)]
+            op.wait_for(lambda c: {r.seq for r in c.replies} >= set(seqs), what="every answer")
+            answers = {r.seq: r for r in op.replies}
+    refused = [answers[s].reason for s in seqs if not answers[s].accepted]
+    assert refused == []
