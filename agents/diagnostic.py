@@ -132,7 +132,7 @@ class Diagnostic(Agent):
         ctx = self.ctx
         p: DiagnosticParams = self.params  # type: ignore[assignment]
         self.dt = ctx.period or 0.5
-        self.inbox: deque[tuple[float, Any]] = deque(maxlen=p.inbox)
+        self.inbox: deque[tuple[float, Any, str]] = deque(maxlen=p.inbox)  # (arrival, message, key)
         self.dropped = self.dropped_reported = 0
         self.alarms: list[Alarm] = []
         self.reasons: dict[Target, set[str]] = {}
@@ -215,7 +215,7 @@ class Diagnostic(Agent):
         inbox = self.inbox
         if len(inbox) == inbox.maxlen:
             self.dropped += 1
-        inbox.append((self.ctx.now(), msg))
+        inbox.append((self.ctx.now(), msg, key))
 
     def _alarm(self, event: str, subject: str, on: float, off: float, **kw: Any) -> Alarm:
         p: DiagnosticParams = self.params  # type: ignore[assignment]
@@ -248,7 +248,7 @@ class Diagnostic(Agent):
         now = ctx.now()
         items = list(self.inbox)
         self.inbox.clear()
-        for arrival, msg in items:
+        for arrival, msg, key in items:
             if isinstance(msg, Representation):
                 self._on_rep(arrival, msg)
             elif isinstance(msg, Prediction):
@@ -262,7 +262,7 @@ class Diagnostic(Agent):
                 if msg.kind in ERROR_EVENTS and msg.source != ctx.name:
                     self.errors.setdefault(msg.source, deque(maxlen=50)).append(msg.t)
             else:
-                self._on_sample(arrival, msg)
+                self._on_sample(arrival, msg, key)
         if self.dropped > self.dropped_reported:
             ctx.event("diagnostic.overflow", f"{self.dropped - self.dropped_reported} samples were dropped from "
                       f"the diagnostic's inbox since the last step (it holds {self.inbox.maxlen})", "warning",
@@ -364,9 +364,9 @@ class Diagnostic(Agent):
                                 "theta_surface_rad": theta}
         self.adhesion.update(t, height > attached + p.adhesion_margin_m)
 
-    def _on_sample(self, arrival: float, msg: Any) -> None:
-        name = _SENSOR_OF.get(type(msg))
-        mon = self.raw.get(name) if name else None
+    def _on_sample(self, arrival: float, msg: Any, key: str) -> None:
+        # by the sensor's key, not its message type: the altimeter and the forward sonar send one model
+        mon = self.raw.get(key.rsplit("/", 1)[-1])
         if mon is None:
             return
         read = mon.read
@@ -672,7 +672,6 @@ class Diagnostic(Agent):
                                stream=f"{kind}/{source}", trust=round(trust, 3))
 
 
-_SENSOR_OF: dict[type, str] = {model: name for name, model in SENSOR_MODELS.items()}
 
 
 def _since(samples: deque[tuple[float, float]], t0: float) -> list[tuple[float, float]]:

@@ -142,3 +142,19 @@ def test_an_enormous_spike_is_reported_in_a_short_sentence(tmp_path):
     assert spikes, sorted({e["kind"] for e in events})
     assert all(len(e["text"]) < 120 for e in events), max((e["text"] for e in events), key=len)
     assert "e+" in spikes[0]["text"]
+
+
+def test_a_stuck_altimeter_is_blamed_on_the_altimeter_not_the_forward_sonar(tmp_path):
+    """The altimeter ``sonar`` and the obstacle sonar ``sonar_forward`` send the same sample model; the
+    diagnostic agent tells them apart by their keys."""
+    path = tmp_path / "sonar.yaml"
+    path.write_text(MISSION.format(faults="    - {sensor: sonar, type: stuck, start: 6}").replace(
+        "  type: torpedo\n", "  type: torpedo\n  params: {initial: {position: [0, 0, 10]}}\n")
+        + "environment: {bottom_depth: 25}\n"
+        + "agents:\n  - {type: altitude-from-sonar}\n  - {type: obstacle-from-sonar}\n  - {type: diagnostic}\n")
+    record = tmp_path / "sonar.mcap"
+    proc = run_cli("run", str(path), "--until", "10", "--listen", endpoint(), "--record", str(record), "--no-progress")
+    assert proc.returncode in (0, 1) and "Traceback" not in proc.stderr, proc.stderr
+    stuck = [d for topic, _, d in read_json(record) if "/event/" in topic and d["kind"] == "sensor.stuck"]
+    assert stuck and all("sonar_forward" not in e["text"] for e in stuck), [e["text"] for e in stuck]
+    assert any(e["text"].startswith("sensor sonar") for e in stuck), [e["text"] for e in stuck]
