@@ -356,6 +356,8 @@ class Interface(Agent):
             self._teleoperate(now)
         if now + 1e-9 >= self.next_authority:
             self._publish_authority()
+            if self.decision is not None:  # the decision agent publishes on change only: a console that joins
+                ctx.publish("telemetry/decision", self.decision)  # late sees the choice within a second
         if now + 1e-9 >= self.next_telemetry:
             self.next_telemetry = now + 1.0 / p.telemetry_hz
             ctx.publish("telemetry", self._telemetry(now))

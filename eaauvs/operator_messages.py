@@ -6,6 +6,9 @@ From the vehicle (written by its interface agent only; remote participants canno
 - ``eaauvs/<vehicle>/telemetry/camera``: :class:`CameraImage`, a JPEG with the detected hull edges drawn,
   2 Hz and 320 px wide by default;
 - ``eaauvs/<vehicle>/telemetry/authority``: :class:`AuthorityState`, on every change and once a second;
+- ``eaauvs/<vehicle>/telemetry/decision``: the decision agent's latest
+  :class:`~eaauvs.messages.Decision` again, once a second (it publishes ``behaviour/decision`` on change
+  only), so that a console that joins late shows the choice;
 - ``eaauvs/<vehicle>/operator/reply``: :class:`~eaauvs.messages.OperatorReply`, one per command.
 
 To the vehicle: ``eaauvs/<vehicle>/operator/<command>``, each a :class:`~eaauvs.messages.SignedCommand`

@@ -284,3 +284,21 @@ def test_commands_on_different_keys_are_taken_in_the_order_they_were_sent(tmp_pa
             answers = {r.seq: r for r in op.replies}
     refused = [answers[s].reason for s in seqs if not answers[s].accepted]
     assert refused == []
+
+
+def test_a_console_that_joins_late_gets_the_decision_within_a_second(tmp_path, keys, registry):
+    from eaauvs.messages import Decision
+
+    listen = endpoint()
+    with LiveMission(station_mission(listen, keys, tmp_path / "late.mcap", until=60), registry) as live:
+        with OperatorClient("rov1", [listen], keys, role="viewer", signer="deck") as late:
+            got: list[Decision] = []
+            arrived = threading.Event()
+            late.session.declare_subscriber(f"{ROOT}/telemetry/decision", lambda s: (
+                got.append(Decision.model_validate_json(s.payload.to_bytes())), arrived.set()))
+            late.wait_for(lambda c: c.telemetry is not None, what="telemetry")
+            joined = live.runtime.clock.now()
+            assert arrived.wait(3), "no decision"
+    assert got[0].task == "hold" and got[0].active == ["station-keep"]
+    assert got[0].scores and got[0].scores[0].terms  # every candidate's score terms, as published on change
+    assert got[0].t < joined  # it was decided before this console joined

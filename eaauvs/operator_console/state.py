@@ -52,6 +52,8 @@ def route(key: str) -> tuple[str, type[Message]] | None:
             return "camera", CameraImage
         if rest == ["authority"]:
             return "authority", AuthorityState
+        if rest == ["decision"]:  # the latest decision again, once a second, for a console that joins late
+            return "decision", Decision
         return None
     if cat == "rep" and len(rest) == 2:
         return "rep", Representation
