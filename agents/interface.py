@@ -29,7 +29,10 @@ tracks and the safety envelope still overrides.
 **Teleoperation** (``axes``, each in [-1, 1]) on a swimming vehicle: ``surge`` is the speed
 (x ``max_speed_m_s``), ``heave`` the depth rate (x ``max_depth_rate_m_s``, + down) and ``yaw`` the
 heading rate (x ``max_heading_rate_rad_s``, + starboard), integrated into depth and heading setpoints
-at ``rate`` Hz. No axes for ``deadman_s`` means zero. A paused mission holds its depth and heading, with
+at ``rate`` Hz. On the Searazor: ``surge`` is the wheels' speed along the hull (``hull_speed``),
+``yaw`` the differential of the wheels (``turn_rate``), and ``heave`` the rate of the attitude target
+(``theta_surface``) that the vectored thruster's angle holds; paused, it stops its wheels and holds its
+attitude. No axes for ``deadman_s`` means zero. A paused mission holds its depth and heading, with
 ``pause_speed_m_s`` (a torpedo keeps way on to steer; an ROV stops and holds its position).
 
 **Telemetry** (:class:`~eaauvs.operator_messages.Telemetry` on ``telemetry``, ``telemetry_hz``) from the
@@ -86,6 +89,11 @@ class InterfaceParams(Params):
     max_speed_m_s: PositiveFloat = Field(1.0, description="m/s at surge = 1")
     max_depth_rate_m_s: PositiveFloat = Field(0.3, description="m/s at heave = 1")
     max_heading_rate_rad_s: PositiveFloat = Field(0.3, description="rad/s at yaw = 1")
+    max_hull_speed_m_s: PositiveFloat = Field(0.1, description="m/s along the hull at surge = 1 (Searazor)")
+    max_turn_rate_rad_s: PositiveFloat = Field(0.3, description="rad/s on the hull at yaw = 1 (Searazor)")
+    max_attitude_rate_rad_s: PositiveFloat = Field(0.1, description="rad/s of the attitude target at heave = 1, "
+                                                   "which the vectored thruster's angle holds (Searazor)")
+    max_theta_surface_rad: PositiveFloat = Field(0.6, description="rad, the attitude target's bound (Searazor)")
     pause_speed_m_s: NonNegativeFloat | None = Field(
         None, description="m/s while paused or in failsafe; none: 0.5 for a torpedo or REMUS (it steers only with "
                           "way on), 0 otherwise")
@@ -288,6 +296,14 @@ class Interface(Agent):
         p: InterfaceParams = self.params  # type: ignore[assignment]
         reps = self.ctx.reps
         hold: dict[str, float] = {}
+        if p.vehicle_type == "searazor":  # on the hull: stop the wheels, hold the attitude the thruster keeps
+            hold = {"hull_speed": 0.0, "turn_rate": 0.0}
+            theta = _value(reps.best("hull_attitude"), "theta_surface")
+            if theta is not None:
+                hold["theta_surface"] = theta
+            self.hold = hold
+            self.teleop_t = self.ctx.now()
+            return
         depth = _value(reps.best("depth"), "depth")
         heading = _value(reps.best("heading"), "heading")
         if heading is None:
@@ -316,7 +332,15 @@ class Interface(Agent):
         self.teleop_t = now
         if hold is None:
             return
-        if self.authority == "operator":
+        if self.authority == "operator" and p.vehicle_type == "searazor":
+            axes = self.axes if (self.axes is not None and now - self.axes_t <= p.deadman_s) else None
+            surge, heave, yaw = (axes.surge, axes.heave, axes.yaw) if axes is not None else (0.0, 0.0, 0.0)
+            hold["hull_speed"] = surge * p.max_hull_speed_m_s
+            hold["turn_rate"] = yaw * p.max_turn_rate_rad_s
+            if "theta_surface" in hold:
+                theta = hold["theta_surface"] + heave * p.max_attitude_rate_rad_s * dt
+                hold["theta_surface"] = min(p.max_theta_surface_rad, max(-p.max_theta_surface_rad, theta))
+        elif self.authority == "operator":
             axes = self.axes if (self.axes is not None and now - self.axes_t <= p.deadman_s) else None
             surge, heave, yaw = (axes.surge, axes.heave, axes.yaw) if axes is not None else (0.0, 0.0, 0.0)
             hold["speed"] = surge * p.max_speed_m_s

@@ -24,7 +24,7 @@ vehicle    ``surge``                    ``heave``                        ``yaw``
 openrov    surge thrust                 heave thrust (+ down)            yaw moment (+ starboard)
 torpedo    speed (0 to its max)         depth rate (+ down)              heading rate (+ starboard)
 remus100   speed (0 to its max)         depth rate (+ down)              heading rate (+ starboard)
-searazor   wheel speed, both wheels     thruster angle                   differential wheel speed
+searazor   wheel speed along the hull   attitude target (thruster angle) differential wheel speed
 ========== ============================ ================================ ============================
 
 No axes for ``deadman_s`` (0.5 s) means all axes zero.

@@ -302,3 +302,42 @@ def test_a_console_that_joins_late_gets_the_decision_within_a_second(tmp_path, k
     assert got[0].task == "hold" and got[0].active == ["station-keep"]
     assert got[0].scores and got[0].scores[0].terms  # every candidate's score terms, as published on change
     assert got[0].t < joined  # it was decided before this console joined
+
+
+def test_teleoperating_the_searazor_drives_its_wheels_along_the_hull(tmp_path, keys, registry):
+    """On the hull, surge drives both wheels (hull_speed) and yaw turns the crawler (turn_rate)."""
+    listen = endpoint()
+    record = tmp_path / "crawler.mcap"
+    mission = Mission.model_validate({
+        "name": "crawler", "clock": {"until": 60},
+        "vehicle": {"type": "searazor", "name": "rov1", "params": {
+            "initial": {"position": [2.0, 0.0, 6.0]}, "thrust": 0.0, "sensors": {"camera": {"enabled": False}}}},
+        "environment": {"seed": 14, "hull": {"inclination_deg": 90, "origin": [2.0, 0.0, 0.0]}},
+        "agents": [{"type": "hull-attitude", "params": {"hull_inclination_deg": 90}}, {"type": "wheel-odometry"},
+                   {"type": "searazor-wheels", "params": {"kp": 0.4, "ki": 2.0}}],
+        "safety": {"adhesion": True},
+        "network": {"listen": [listen], "commanders": [
+            {"name": "pilot", "role": "operator", "public_key": str(keys / "operator.sign.pub")}]},
+        "record": str(record)})
+    with LiveMission(mission, registry) as live:
+        truth = TruthWatch(live)
+        with OperatorClient("rov1", [listen], keys, signer="pilot") as op:
+            op.wait_for(lambda c: c.telemetry is not None, what="telemetry")
+            assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
+            start = truth.now()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 3.0:
+                op.post("axes", Axes(t=0.0, surge=1.0))
+                time.sleep(0.05)
+            moved = truth.now()
+            t0 = time.monotonic()
+            while time.monotonic() - t0 < 2.0:
+                op.post("axes", Axes(t=0.0, surge=0.5, yaw=1.0))
+                time.sleep(0.05)
+            turned = truth.now()
+            assert op.send("control", ControlRequest(t=0.0, action="release")).accepted
+    assert moved.state["attached"] == 1.0 and turned.state["attached"] == 1.0
+    travelled = math.dist(moved.eta[:3], start.eta[:3])
+    assert 0.15 < travelled < 0.45, travelled  # about 0.1 m/s for 3 s, the wheels spinning up first
+    dh = turned.state["heading_surface_rad"] - moved.state["heading_surface_rad"]
+    assert dh > 0.2, dh  # 0.3 rad/s for 2 s, to the right
