@@ -341,3 +341,36 @@ def test_teleoperating_the_searazor_drives_its_wheels_along_the_hull(tmp_path, k
     assert 0.15 < travelled < 0.45, travelled  # about 0.1 m/s for 3 s, the wheels spinning up first
     dh = turned.state["heading_surface_rad"] - moved.state["heading_surface_rad"]
     assert dh > 0.2, dh  # 0.3 rad/s for 2 s, to the right
+
+
+def test_camera_images_for_consoles_are_small_jpegs_with_the_hull_edges_drawn(tmp_path, keys, registry):
+    """hull-inspection with an operator named: the interface agent sends the camera at 2 Hz, 320 px wide, as
+    JPEG with the detected weld drawn (and no edges while the lamps are out, 12 to 20 s)."""
+    import base64
+
+    import cv2
+    import numpy as np
+
+    from eaauvs import load_mission
+    from conftest import MISSIONS
+
+    base = load_mission(MISSIONS / "hull-inspection.yaml", registry)
+    record = tmp_path / "hull.mcap"
+    from eaauvs.mission import CommanderSpec
+    network = base.network.model_copy(update={"listen": [endpoint()], "commanders": [
+        CommanderSpec(name="pilot", role="operator", public_key=keys / "operator.sign.pub")]})
+    mission = base.model_copy(update={"network": network, "clock": base.clock.model_copy(update={"until": 30.0}),
+                                      "success": []})
+    from eaauvs import Runtime
+    import asyncio
+    result = asyncio.run(Runtime(mission, registry, record=record, handle_signals=False).run())
+    assert result.status == "succeeded", result.reasons
+    images = [d for topic, _, d in read_json(record) if topic == "eaauvs/crawler1/telemetry/camera"]
+    stamps = [d["t"] for d in images]
+    assert 50 <= len(images) <= 62  # 2 Hz over 30 s
+    assert all(b - a >= 0.45 for a, b in zip(stamps, stamps[1:]))
+    img = cv2.imdecode(np.frombuffer(base64.b64decode(images[-1]["jpeg"]), np.uint8), cv2.IMREAD_COLOR)
+    assert img.shape[1] == 320 == images[-1]["width"] and img.shape[0] == images[-1]["height"]
+    lit = [d["edges"] for d in images if 2.0 < d["t"] < 11.0]
+    dark = [d["edges"] for d in images if 13.0 < d["t"] < 19.0]
+    assert min(lit) >= 1 and max(dark) == 0, (lit, dark)  # the weld drawn while lit; nothing in the dark
