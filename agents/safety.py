@@ -667,6 +667,14 @@ class SafetyEnvelope(Agent):
             hit = limit.events.get(event.kind) or limit.events.get(f"{event.kind}/{event.severity}")
             if hit is not None:
                 index, hold_s = hit
+                value = event.data.get("soc") if limit.name == "battery" else None
+                if isinstance(value, (int, float)) and not isinstance(value, bool):
+                    # one set of battery thresholds, the envelope's: the event's state of charge says which of
+                    # its stages it reaches, whatever level the diagnostic agent raised it at
+                    reached = [i for i, st in enumerate(limit.stages) if st.exceeded(float(value))]
+                    if not reached:
+                        continue
+                    index = min(index, max(reached))
                 limit.stages[index].force(now, hold_s)
                 limit.source = f"{event.kind} from {event.source}"
         self._publish(now, tick=False)

@@ -355,6 +355,21 @@ def test_battery_grades_on_state_of_charge(tmp_path, safety_registry):
     assert [e["data"]["level"] for e in run.safety("safety.battery")] == ["warn", "surface", "all_stop"]
 
 
+def test_the_diagnostic_agents_battery_alarm_does_not_move_the_envelopes_thresholds(tmp_path, safety_registry):
+    """The diagnostic agent raises danger.low_battery below its own 0.25; the envelope surfaces below its 0.2
+    all the same (the event's state of charge is read against the envelope's stages), not at 0.25."""
+    # soc(t) = 0.325 - 0.005 t: below 0.25 from 15 s (the diagnostic's alarm 5 s later, at soc 0.22), at the
+    # envelope's 0.2 at 25 s: it surfaces after its own 5 s (it did at the diagnostic's alarm, 21 s, before)
+    run = run_mission(tmp_path, safety_registry, {
+        "vehicle": rov(sensors={"battery": {"initial_soc": 0.325, "capacity_wh": 60.0 / 18.0, "soc_noise": 0.0}}),
+        "clock": {"until": 40},
+        "agents": [{"type": "depth-from-pressure"}, {"type": "diagnostic"}],
+        "safety": {"battery": {}}}, "battery")
+    alarm = next(e for e in run.events if e["kind"] == "danger.low_battery")
+    assert 21.0 <= alarm["t"] <= 22.0 and 0.21 < alarm["data"]["soc"] < 0.225
+    assert run.transitions() == [(0.0, "nominal"), (10.0, "warn"), (30.0, "surface")]
+
+
 # -- an action agent obeys the override and all_stop end to end -----------------------------------------
 
 def test_an_action_agent_surfaces_on_the_override_and_stops_at_all_stop(tmp_path, safety_registry):
