@@ -540,7 +540,13 @@ def make_console_screenshots(browser: Any, tmp: Path, keys: Path, out: Path = FI
 
 
 def test_screenshots_of_the_console_for_each_vehicle_type(browser, tmp_path, keys):
-    files = make_console_screenshots(browser, tmp_path, keys)
+    """The README's figures: written to docs/figures with EAAUVS_UPDATE_FIGURES=1, else to a temporary folder
+    (a test run leaves the repository as it found it)."""
+    import os
+
+    out = FIGURES if os.environ.get("EAAUVS_UPDATE_FIGURES") == "1" else tmp_path / "figures"
+    out.mkdir(parents=True, exist_ok=True)
+    files = make_console_screenshots(browser, tmp_path, keys, out)
     assert [f.name for f in files] == [f"console-{t}.png" for t in SCREENSHOT_MISSIONS]
     for f in files:
         assert f.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f.stat().st_size > 20_000
