@@ -1,0 +1,257 @@
+"""The adversarial scenario suite (bench/adversarial.py, issue 17 item 7): its judge on hand-made event lists
+whose verdicts are known, its generator, and a few real runs asserting what the diagnostic agent holds today.
+
+The full suite runs from bench/ (see BENCHMARKS.md); here only a fixed subset, each run a few seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import pytest
+
+from eaauvs.mission import Mission
+
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO / "bench"))
+
+import adversarial as A  # noqa: E402
+
+
+# -- the judge on synthetic events ---------------------------------------------------------------------
+
+def ev(t: float, kind: str, severity: str = "warning", source: str = "diagnostic", **data) -> dict:
+    return {"t": t, "kind": kind, "severity": severity, "source": source, "text": data.pop("text", f"{kind}"),
+            "data": data}
+
+
+def stuck_depth(t: float) -> dict:
+    return ev(t, "sensor.stuck", subject="depth/depth-from-pressure", targets=["depth/depth-from-pressure"])
+
+
+def invalid(t: float, kind: str, source: str, by: str = "diagnostic") -> dict:
+    return {"t": t, "kind": kind, "source": source, "valid": False, "reason": "x", "by": by}
+
+
+PRESSURE_STUCK = A.Truth("pressure", "stuck", "stuck", 50.0, 80.0)
+
+
+def test_a_right_alarm_is_a_detection_with_its_latency_and_no_false_alarm():
+    rows, false, _ = A.judge([PRESSURE_STUCK], [stuck_depth(51.0)], [invalid(51.0, "depth", "depth-from-pressure")],
+                             until=120.0)
+    (r,) = rows
+    assert r.detected and r.latency == pytest.approx(1.0) and r.blame_right is True
+    assert r.bound == 2.0 and r.within_bound is True  # the README's 2 s for a stuck depth
+    assert false == []  # the invalidation at the same instant is the same alarm, not a second one
+
+
+def test_a_late_alarm_misses_the_readme_bound():
+    rows, _, _ = A.judge([PRESSURE_STUCK], [stuck_depth(53.5)], [], until=120.0)
+    assert rows[0].detected and rows[0].latency == pytest.approx(3.5) and rows[0].within_bound is False
+
+
+def test_nothing_raised_is_a_miss():
+    rows, false, _ = A.judge([PRESSURE_STUCK], [ev(60.0, "diagnostic.trust", "info", stream="depth/x", trust=0.9)],
+                             [], until=120.0)
+    assert not rows[0].detected and rows[0].latency is None and rows[0].blame_right is None and false == []
+    assert rows[0].within_bound is False  # a bound with no detection is not met
+
+
+def test_blaming_a_healthy_sensor_is_wrong_blame_and_a_false_alarm():
+    wrong = ev(52.0, "sensor.spike", subject="heading/ahrs", targets=["heading/ahrs"])
+    rows, false, _ = A.judge([PRESSURE_STUCK], [wrong], [], until=120.0)
+    (r,) = rows
+    assert r.detected and r.latency is None and r.blame_right is False and r.wrong[0]["blamed"] == ["imu"]
+    assert [f["t"] for f in false] == [52.0]
+    # the right alarm too, then the wrong one: still wrong blame (the engineer is told a healthy sensor failed)
+    rows, false, _ = A.judge([PRESSURE_STUCK], [stuck_depth(51.0), wrong], [], until=120.0)
+    assert rows[0].latency == pytest.approx(1.0) and rows[0].blame_right is False and len(false) == 1
+
+
+def test_alarms_outside_the_window_and_grace_are_false():
+    before, in_grace, after = stuck_depth(49.0), stuck_depth(81.0), stuck_depth(84.0)
+    rows, false, _ = A.judge([PRESSURE_STUCK], [before, in_grace, after], [], until=120.0, grace=2.5)
+    assert rows[0].detected and rows[0].latency == pytest.approx(31.0)  # the first inside [50, 82.5]
+    assert sorted(f["t"] for f in false) == [49.0, 84.0]
+
+
+def test_a_permanent_fault_lasts_to_the_end():
+    drift = A.Truth("pressure", "drift_slow", "drift", 50.0, None, magnitude=0.005 * A.PA_PER_M)
+    rows, false, _ = A.judge([drift], [ev(199.0, "sensor.drift", subject="depth/depth-from-pressure vs DVL heave",
+                                          targets=["depth/depth-from-pressure"])], [], until=250.0)
+    assert rows[0].detected and rows[0].latency == pytest.approx(149.0) and false == []
+    assert rows[0].bound == pytest.approx(200.0) and rows[0].within_bound  # 1 m at 0.005 m/s
+
+
+def test_what_is_not_an_alarm():
+    events = [
+        stuck_depth(51.0) | {"severity": "info"},  # info
+        stuck_depth(52.0) | {"source": "depth-from-pressure"},  # not the diagnostic agent
+        ev(53.0, "danger.low_battery", subject="battery"),  # a danger, not a sensor fault
+        ev(54.0, "diagnostic.overflow"),  # the agent's own trouble
+    ]
+    rows, false, _ = A.judge([PRESSURE_STUCK], events, [invalid(55.0, "depth", "depth-from-pressure", by="operator")],
+                             until=120.0)
+    assert not rows[0].detected and false == []
+
+
+def test_an_invalidation_without_an_event_is_an_alarm():
+    rows, false, _ = A.judge([], [], [invalid(30.0, "velocity", "velocity-from-dvl")], until=120.0)
+    assert rows == [] and false[0]["blamed"] == ["dvl"] and false[0]["kind"] == "validity.invalidated"
+
+
+def test_two_faults_at_once_each_judged_and_neither_blamed_for_the_other():
+    dvl = A.Truth("dvl", "dropout", "dropout", 60.0, 70.0)
+    events = [stuck_depth(51.0), ev(61.0, "sensor.timeout", subject="velocity/velocity-from-dvl",
+                                    targets=["velocity/velocity-from-dvl"])]
+    rows, false, _ = A.judge([PRESSURE_STUCK, dvl], events, [], until=120.0)
+    assert [r.latency for r in rows] == [pytest.approx(1.0), pytest.approx(1.0)]
+    assert all(r.blame_right for r in rows) and false == []
+    # in the DVL's window, an alarm on the (also faulty) pressure sensor is not a wrong blame
+    rows, false, _ = A.judge([PRESSURE_STUCK, dvl], [stuck_depth(65.0)], [], until=120.0)
+    assert rows[1].detected and rows[1].blame_right is False and rows[1].wrong == [] and false == []
+
+
+def test_a_single_spike_is_detected_by_its_rejection():
+    spike = A.Truth("pressure", "spike", "spike", 100.0, 100.101, magnitude=201000.0)
+    note = ev(100.5, "sensor.spike", "info", stream="sensor pressure", rejected=True)
+    rows, false, _ = A.judge([spike], [note], [], until=120.0)
+    assert rows[0].detected and rows[0].latency == pytest.approx(0.5) and not rows[0].warned and false == []
+    rows, _, _ = A.judge([spike], [note | {"severity": "warning"}], [], until=120.0)
+    assert rows[0].warned
+    # the depth filter's own rejection counts too
+    rej = ev(100.0, "perception.rejected", "info", source="depth-from-pressure", agent="depth-from-pressure")
+    rows, _, _ = A.judge([spike], [rej], [], until=120.0)
+    assert rows[0].detected and rows[0].latency == pytest.approx(0.0)
+
+
+def test_alarms_the_plant_explains_are_neither_false_nor_wrong_blame():
+    odo = ev(81.5, "sensor.inconsistent", subject="odometry/wheel-odometry yaw rate vs gyro",
+             targets=["odometry/wheel-odometry"])
+    rows, false, explained = A.judge([], [odo], [], until=100.0, excuses={"encoders": [(79.0, 82.0)]})
+    assert false == [] and len(explained) == 1
+    rows, false, explained = A.judge([], [odo], [], until=100.0, excuses={"encoders": [(10.0, 12.0)]})
+    assert len(false) == 1 and explained == []
+    # an altimeter beyond its range during a pressure fault: not a wrong blame; the excuse of another sensor
+    # does not cover it
+    alt = ev(60.0, "sensor.timeout", subject="altitude/altitude-from-sonar", targets=["altitude/altitude-from-sonar"])
+    rows, false, explained = A.judge([PRESSURE_STUCK], [stuck_depth(51.0), alt], [], until=120.0,
+                                     excuses={"sonar": [(59.0, math.inf)]})
+    assert rows[0].blame_right is True and false == [] and len(explained) == 1
+    rows, false, explained = A.judge([PRESSURE_STUCK], [stuck_depth(51.0), alt], [], until=120.0,
+                                     excuses={"dvl": [(59.0, math.inf)]})
+    assert rows[0].blame_right is False and len(false) == 1 and explained == []
+
+
+def test_excuse_spells_from_the_truth():
+    spells = A._Spells()
+    for t, z in ((0.0, 10.0), (1.0, 5.0), (2.0, 0.5), (3.0, 10.0)):  # 35 m of water: beyond 29 m above 6 m
+        spells.truth({"t": t, "eta": [0, 0, z, 0, 0, 0], "state": {}}, bottom=35.0)
+    assert spells.close() == {"sonar": [(1.0, 3.0)]}
+    spells = A._Spells()
+    spells.truth({"t": 0.0, "eta": [0, 0, 5, 0, 0, 0], "state": {"attached": 1.0, "wheel_left_slipping": 1.0}}, None)
+    assert spells.close() == {"encoders": [(0.0, math.inf)]}
+
+
+@pytest.mark.parametrize("name, sensors", [
+    ("sensor pressure", {"pressure"}),
+    ("sensor sonar_forward", {"sonar_forward"}),
+    ("depth/depth-from-pressure", {"pressure"}),
+    ("depth/depth-from-pressure vs DVL heave", {"pressure"}),  # the DVL is the witness, not the accused
+    ("odometry/wheel-odometry yaw rate vs gyro", {"encoders"}),
+    ("navigation/navigation-from-ins", {"ins"}),
+    ("navigation/navigation", {"imu", "dvl", "pressure", "encoders"}),
+    ("altitude/altitude-from-sonar", {"sonar"}),
+    ("range/altitude-from-sonar", {"sonar"}),
+    ("camera coherence", {"camera"}),
+    ("dvl", {"dvl"}),
+    ("perception load", set()),
+])
+def test_blame_parsing(name, sensors):
+    assert A._sensors_of(name) == sensors
+
+
+def test_summary_goals_and_false_alarms_per_hour():
+    clean = A.Verdict("torpedo:level:none:1", "torpedo", "level", "none", 1, 1800.0, "succeeded", "", 1.0, [],
+                      [{"t": 5.0, "kind": "sensor.drift", "severity": "warning", "blamed": ["pressure"], "what": ""}], 0)
+    rows, false, _ = A.judge([PRESSURE_STUCK], [stuck_depth(51.0)], [], until=120.0)
+    faulty = A.Verdict("torpedo:level:stuck:1", "torpedo", "level", "stuck", 1, 120.0, "succeeded", "", 1.0, rows,
+                       false, 0)
+    s = A.summarise([clean, faulty])
+    (nf,) = s["no_fault"]
+    assert nf["hours"] == pytest.approx(0.5) and nf["false_alarms"] == 1 and nf["per_hour"] == pytest.approx(2.0)
+    (cell,) = s["faults"]
+    assert (cell["class"], cell["faults"], cell["detected"], cell["blame_right"]) == ("stuck", 1, 1, 1)
+    assert s["goals"]["blame_95"] is True and s["goals"]["zero_false_alarms_over_10_h"] is False
+    assert s["goals"]["latencies_met"] is True
+
+
+# -- the generator ---------------------------------------------------------------------------------------
+
+def test_every_generated_mission_is_valid_and_its_truth_matches_its_faults():
+    for vehicle in A.VEHICLES:
+        for i, manoeuvre in enumerate(A.MANOEUVRES):
+            for cls in ("none",) + A.FAULT_CLASSES:
+                scn = A.generate(vehicle, manoeuvre, cls, 7 + i)
+                Mission.model_validate(scn.mission)  # the loader's own checks, faults on real sensors included
+                faults = scn.mission["vehicle"].get("faults", [])
+                assert (cls == "none") == (not faults) == (not scn.truth)
+                for row in scn.truth:
+                    assert row.sensor in A.FAULTABLE[vehicle]
+                    assert 0.0 < row.start < scn.until and (row.end is None or row.start < row.end < scn.until)
+                    mine = [f for f in faults if f["sensor"] == row.sensor]
+                    assert min(f["start"] for f in mine) == row.start
+                    if row.fault_class == "intermittent":
+                        assert [(f["start"], f["end"]) for f in mine] == row.segments and len(mine) >= 3
+                    if row.type == "drift" and row.sensor == "pressure":  # time to accumulate 1 m of error
+                        assert scn.until >= row.start + 1.0 / (abs(row.magnitude) / A.PA_PER_M)
+                if cls == "double":
+                    assert len({r.sensor for r in scn.truth}) == 2
+
+
+def test_the_generator_is_deterministic_and_the_seed_matters():
+    a, b = A.generate("remus100", "pitch_reversals", "bias", 3), A.generate("remus100", "pitch_reversals", "bias", 3)
+    assert a.mission == b.mission and a.truth == b.truth
+    assert A.generate("remus100", "pitch_reversals", "bias", 4).mission != a.mission
+    forced = A.generate("torpedo", "level", "stuck", 1, sensor="pressure")
+    assert forced.truth[0].sensor == "pressure" and forced.key.startswith("torpedo:level:stuck:1")
+
+
+# -- real runs: what holds today -----------------------------------------------------------------------
+
+def run(tmp_path: Path, vehicle: str, manoeuvre: str, cls: str, seed: int, sensor: str | None = None) -> A.Verdict:
+    scn = A.generate(vehicle, manoeuvre, cls, seed, sensor=sensor)
+    out = A.run_scenario(scn, tmp_path)
+    assert out.error == "" and out.status in ("succeeded", "failed"), out.error
+    assert out.sim_time == pytest.approx(scn.until)
+    return A.judge_run(scn, out)
+
+
+def test_a_stuck_pressure_sensor_on_the_torpedo_is_caught_within_the_readme_bound(tmp_path):
+    v = run(tmp_path, "torpedo", "level", "stuck", 1, sensor="pressure")
+    (r,) = v.rows
+    assert r.detected and r.blame_right and r.latency is not None and r.latency <= 2.0, r
+    assert v.false_alarms == []
+
+
+def test_a_pressure_dropout_on_the_openrov_in_heave_reversals_is_caught_within_the_readme_bound(tmp_path):
+    v = run(tmp_path, "openrov", "pitch_reversals", "dropout", 2, sensor="pressure")
+    (r,) = v.rows
+    assert r.detected and r.blame_right and r.latency is not None and r.latency <= 1.0, r
+    assert v.false_alarms == []
+
+
+def test_a_fast_depth_drift_on_the_torpedo_diving_is_caught_before_1_m_of_error(tmp_path):
+    v = run(tmp_path, "torpedo", "diving", "drift_fast", 1, sensor="pressure")
+    (r,) = v.rows
+    assert r.detected and r.blame_right and r.within_bound, r
+    assert v.false_alarms == []
+
+
+@pytest.mark.xfail(strict=True, reason="issue 17: a healthy REMUS 100 reversing its stern planes has its depth "
+                   "invalidated as sensor.drift (depth rate vs DVL heave); remove this mark when it holds")
+def test_a_healthy_remus_reversing_its_stern_planes_raises_no_alarm(tmp_path):
+    v = run(tmp_path, "remus100", "pitch_reversals", "none", 1)
+    assert v.false_alarms == [], v.false_alarms
