@@ -130,8 +130,13 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
     assert attacker.sent > len(ATTACKS) * 20, attacker.sent
     assert clean.status == attacked.status == "succeeded", (clean.reasons, attacked.reasons)
 
-    def stream(path: Path) -> list[tuple[str, int, bytes]]:
-        return [(m.topic, m.log_time_ns, m.data) for m in iter_messages(path) if m.topic != f"{ROOT}/event/runtime"]
+    def stream(path: Path) -> list[tuple[int, str, bytes]]:
+        """Every message but the bus's reports, in a canonical order: by instant, then by topic and payload. The
+        reports arrive on the loop at wall-clock moments, which may reorder messages of one simulated instant
+        (never their content or their instant); the final instant, where the run stops, is left out."""
+        end = int(mission.clock.until * 1e9)
+        return sorted((m.log_time_ns, m.topic, m.data) for m in iter_messages(path)
+                      if m.topic != f"{ROOT}/event/runtime" and m.log_time_ns < end)
 
     # everything the vehicle did, saw and decided is the same, message for message
     assert stream(tmp_path / "attacked.mcap") == stream(tmp_path / "clean.mcap")
