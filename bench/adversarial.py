@@ -833,6 +833,7 @@ class RowVerdict:
     within_bound: bool | None
     lowered_at: float | None  # first trust < 0.5 of a stream the sensor produces (partial evidence)
     warned: bool = False  # for a spike: whether a warning (not only an info rejection) was raised
+    masked: bool = False  # at the onset, a representation of the sensor was already invalid (an earlier alarm)
 
 
 @dataclass
@@ -851,6 +852,7 @@ class Verdict:
     perception_warnings: int
     explained: list[dict[str, Any]] = field(default_factory=list)  # alarms the plant's truth explains
     excuses: dict[str, list[tuple[float, float]]] = field(default_factory=dict)
+    invalid_s: float | None = None  # s during which the diagnostic held some representation invalid
 
 
 # bounds from the README's latency table (missions/diagnostics-*.yaml) and issue 17's goals
@@ -858,12 +860,12 @@ README_BOUNDS = {("stuck", "pressure"): 2.0, ("dropout", "pressure"): 1.0, ("dro
                  ("dropout", "dvl"): 1.5}
 
 
-def bound_of(row: Truth) -> tuple[float | None, str]:
+def bound_of(row: Truth, vehicle: str | None = None) -> tuple[float | None, str]:
     b = README_BOUNDS.get((row.type if row.fault_class != "intermittent" else "", row.sensor))
     if b is not None:
         return b, "README"
     d = drift_bound(row)
-    if d is not None:
+    if d is not None and vehicle != "searazor":  # issue 17 asks it of the vehicles with a DVL
         return d, "issue 17: before 1 m of error"
     if row.sensor == "imu" and row.type == "bias" and abs(row.magnitude) >= 0.02:
         return 30.0, "issue 17: IMU bias within 30 s"
@@ -872,7 +874,7 @@ def bound_of(row: Truth) -> tuple[float | None, str]:
 
 def judge(truth: list[Truth], events: list[dict[str, Any]], validity: list[dict[str, Any]], until: float,
           grace: float = 2.5, excuses: dict[str, list[tuple[float, float]]] | None = None,
-          ) -> tuple[list[RowVerdict], list[dict[str, Any]], list[dict[str, Any]]]:
+          vehicle: str | None = None) -> tuple[list[RowVerdict], list[dict[str, Any]], list[dict[str, Any]]]:
     """Compare the diagnostic's alarms with the truth table: one verdict per row, the false alarms, and the
     alarms the plant explains (``excuses``: a healthy sensor really beyond its range, the Searazor's odometry
     really wrong while a wheel slips); these are neither false alarms nor wrong blame, and are listed apart."""
@@ -899,19 +901,35 @@ def judge(truth: list[Truth], events: list[dict[str, Any]], validity: list[dict[
             inside_all = inside
         mine = [a for a in inside_all if row.sensor in a.blamed]
         wrong = [a for a in inside if not (a.blamed & faulty_at(a.t)) and a not in explained]
-        detected = bool(inside_all)
+        # what this fault raised: alarms naming its sensor, or naming only healthy ones (a wrong attribution);
+        # not those about the other faulty sensor of a double fault, nor those the plant explains
+        relevant = [a for a in inside_all if row.sensor in a.blamed or a in wrong]
+        detected = bool(relevant)
         latency = mine[0].t - row.start if mine else None
         blame_right = (bool(mine) and not wrong) if detected else None
-        bound, source = bound_of(row)
+        bound, source = bound_of(row, vehicle)
         within = None if bound is None else (latency is not None and latency <= bound)
         lowered = _lowered(events, row)
+        masked = _invalid_at(validity, row.sensor, row.start)
         verdicts.append(RowVerdict(
             row.sensor, row.fault_class, row.type, row.channel, row.magnitude, row.start, row.end, detected,
-            latency, blame_right, inside_all[0].as_dict() if inside_all else None, [a.as_dict() for a in wrong],
-            bound, source, within, lowered, warned=any(a.severity in WARNING_OR_WORSE for a in mine)))
+            latency, blame_right, relevant[0].as_dict() if relevant else None, [a.as_dict() for a in wrong],
+            bound, source, within, lowered, warned=any(a.severity in WARNING_OR_WORSE for a in mine), masked=masked))
     unexplained = [a for a in alarms if not (a.blamed & faulty_at(a.t))]
     false = [a.as_dict() for a in unexplained if a not in explained]
     return verdicts, false, [a.as_dict() for a in explained if a in unexplained]
+
+
+def _invalid_at(validity: list[dict[str, Any]], sensor: str, t: float) -> bool:
+    """Whether the diagnostic agent held a representation of ``sensor`` invalid at ``t`` (a fault that starts
+    then raises no new alarm: it is masked, not missed)."""
+    state: dict[tuple[str, str], bool] = {}
+    for v in validity:
+        if v["t"] > t:
+            break
+        if v.get("by") == "diagnostic":
+            state[(v.get("kind", ""), v.get("source") or "*")] = bool(v.get("valid", True))
+    return any(not ok and sensor in _sensors_of(f"{k}/{src}") for (k, src), ok in state.items())
 
 
 def _lowered(events: list[dict[str, Any]], row: Truth) -> float | None:
@@ -926,9 +944,30 @@ def _lowered(events: list[dict[str, Any]], row: Truth) -> float | None:
 
 def judge_run(scn: Scenario, out: RunOutput, grace: float = 2.5) -> Verdict:
     until = out.sim_time if math.isfinite(out.sim_time) else scn.until
-    rows, false, explained = judge(scn.truth, out.events, out.validity, until, grace, out.excuses)
+    rows, false, explained = judge(scn.truth, out.events, out.validity, until, grace, out.excuses, scn.vehicle)
     return Verdict(scn.key, scn.vehicle, scn.manoeuvre, scn.fault_class, scn.seed, until, out.status, out.error,
-                   out.wall_s, rows, false, len(perception_warnings(out.events)), explained, out.excuses)
+                   out.wall_s, rows, false, len(perception_warnings(out.events)), explained, out.excuses,
+                   invalid_time(out.validity, until))
+
+
+def invalid_time(validity: list[dict[str, Any]], until: float) -> float:
+    """The time (s) during which the diagnostic agent held at least one representation invalid."""
+    state: dict[tuple[str, str], bool] = {}
+    since: float | None = None
+    total = 0.0
+    for v in validity:
+        if v.get("by") != "diagnostic":
+            continue
+        state[(v.get("kind", ""), v.get("source") or "*")] = bool(v.get("valid", True))
+        bad = not all(state.values())
+        if bad and since is None:
+            since = float(v["t"])
+        elif not bad and since is not None:
+            total += float(v["t"]) - since
+            since = None
+    if since is not None:
+        total += max(0.0, until - since)
+    return total
 
 
 # -- tables ------------------------------------------------------------------------------------------
@@ -958,6 +997,8 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
                 c["kinds"][name] = c["kinds"].get(name, 0) + 1
             c["runs"] += 1
             c["hours"] += v.until / 3600.0
+            if v.invalid_s is not None:
+                c["invalid_s"] = c.get("invalid_s", 0.0) + v.invalid_s
             c["false_alarms"] += len(v.false_alarms)
             c["perception_warnings"] += v.perception_warnings
             if v.false_alarms:
@@ -978,6 +1019,8 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
                 c["missed"].append((v.key, r.sensor, r.channel, r.magnitude))
                 if r.lowered_at is not None:
                     c["lowered"] += 1
+                if r.masked:
+                    c["masked"] = c.get("masked", 0) + 1
             if r.latency is not None:
                 c["latencies"].append((r.latency, v.key, r.sensor))
             if r.bound is not None:
@@ -1007,6 +1050,7 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
             "blame_right": c["blame_right"],
             "blame_accuracy": c["blame_right"] / c["detected"] if c["detected"] else None,
             "bounded": c["bounded"], "within_bound": c["within"], "lowered_not_detected": c["lowered"],
+            "masked_not_detected": c.get("masked", 0),
             "warned": c["warned"], "false_alarms": c.get("false", 0), "explained": c.get("explained", 0),
             "missed": c["missed"], "wrong_blame": c["wrong"], "over_bound": c["slow"],
             "false_alarm_examples": c.get("false_runs", [])[:5],
@@ -1041,6 +1085,7 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
                             "per_hour": c["false_alarms"] / c["hours"] if c["hours"] else None,
                             "perception_warnings": c["perception_warnings"], "explained": c["explained"],
                             "false_alarm_kinds": dict(sorted(c["kinds"].items(), key=lambda kv: -kv[1])),
+                            "invalid_share": (c["invalid_s"] / (3600.0 * c["hours"])) if "invalid_s" in c else None,
                             "worst_runs": [{"run": k, "alarms": n, "first": fa} for n, k, fa in c["worst"][:5]]})
     detected = sum(r["detected"] for r in table)
     right = sum(r["blame_right"] for r in table)
@@ -1056,6 +1101,14 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
         "bounded": bounded, "within_bound": within,
         "latencies_met": (within == bounded) if bounded else None,
     }
+    by_source: dict[str, list[int]] = {}
+    for v in verdicts:
+        for r in v.rows:
+            if r.bound is not None:
+                entry = by_source.setdefault(r.bound_source, [0, 0])
+                entry[0] += bool(r.within_bound)
+                entry[1] += 1
+    goals["bounds_by_source"] = by_source
     crashed = [{"run": v.key, "status": v.status, "error": v.error} for v in verdicts
                if v.status not in ("succeeded", "failed") or v.error]
     return {"faults": table, "by_sensor": sensor_table, "no_fault": clean_table, "goals": goals, "crashed": crashed}
@@ -1067,11 +1120,14 @@ def print_tables(summary: dict[str, Any], out: Any = sys.stdout) -> None:
     w("| class | vehicle | faults | detected | latency median (s) | worst (s) | blame right | within bound |"
       " false alarms | explained |\n|---|---|---|---|---|---|---|---|---|---|\n")
     for r in summary["faults"]:
-        acc = "-" if r["blame_accuracy"] is None else f"{r['blame_right']}/{r['detected']} ({100 * r['blame_accuracy']:.0f} %)"
+        acc = "-" if r["blame_accuracy"] is None else \
+            f"{r['blame_right']}/{r['detected']} ({100 * r['blame_accuracy']:.0f} %)"
         bound = "-" if not r["bounded"] else f"{r['within_bound']}/{r['bounded']}"
         det = f"{r['detected']}/{r['faults']}"
         if r["lowered_not_detected"]:
             det += f" (+{r['lowered_not_detected']} trust<0.5)"
+        if r.get("masked_not_detected"):
+            det += f" ({r['masked_not_detected']} masked)"
         if r["class"] == "spike":
             det += f", {r['warned']} warned"
         w(f"| {r['class']} | {r['vehicle']} | {r['faults']} | {det} | {_fmt(r['latency_median_s'])} | "
@@ -1084,13 +1140,15 @@ def print_tables(summary: dict[str, Any], out: Any = sys.stdout) -> None:
         w(f"| {r['class']} | {r['sensor']} | {r['faults']} | {r['detected']} | {r['blame_right']}/{r['detected']} | "
           f"{_fmt(r['latency_median_s'])} | {_fmt(r['latency_worst_s'])} | {instead} |\n")
     w("\nNo-fault runs (false alarms = every alarm of the diagnostic agent):\n\n")
-    w("| vehicle | runs | simulated h | false alarms | per hour | false alarms by kind | explained by the plant "
-      "(not counted) | perception agents' warnings |\n|---|---|---|---|---|---|---|---|\n")
+    w("| vehicle | runs | simulated h | false alarms | per hour | false alarms by kind | time with a healthy "
+      "representation invalid | explained by the plant (not counted) | perception agents' warnings |\n"
+      "|---|---|---|---|---|---|---|---|---|\n")
     for c in summary["no_fault"]:
         kinds = ", ".join(f"{k}: {n}" for k, n in c["false_alarm_kinds"].items()) or "-"
         explained = ", ".join(f"{EXCUSE_NAMES.get(k, k)}: {n}" for k, n in c["explained"].items()) or "-"
+        share = "-" if c.get("invalid_share") is None else f"{100 * c['invalid_share']:.1f} %"
         w(f"| {c['vehicle']} | {c['runs']} | {c['hours']:.2f} | {c['false_alarms']} | {_fmt(c['per_hour'])} | "
-          f"{kinds} | {explained} | {c['perception_warnings']} |\n")
+          f"{kinds} | {share} | {explained} | {c['perception_warnings']} |\n")
     g = summary["goals"]
     w("\nGoals:\n")
     if g["zero_false_alarms_over_10_h"] is not None:
@@ -1105,9 +1163,9 @@ def print_tables(summary: dict[str, Any], out: Any = sys.stdout) -> None:
     if g["blame_accuracy"] is not None:
         w(f"- the right sensor blamed in >= 95 % of detected faults: {'met' if g['blame_95'] else 'NOT met'} "
           f"({100 * g['blame_accuracy']:.1f} %)\n")
-    if g["latencies_met"] is not None:
-        w(f"- latencies within the README's table (and issue 17's drift and IMU-bias goals): "
-          f"{'met' if g['latencies_met'] else 'NOT met'} ({g['within_bound']}/{g['bounded']} within)\n")
+    for source, (within, n) in sorted(g.get("bounds_by_source", {}).items()):
+        what = "the latencies of the README's table" if source == "README" else source
+        w(f"- {what}: {'met' if within == n else 'NOT met'} ({within}/{n} within)\n")
     if summary["crashed"]:
         w(f"- runs that crashed or could not be read: {len(summary['crashed'])}\n")
 
@@ -1118,7 +1176,8 @@ def print_worst(summary: dict[str, Any], out: Any = sys.stdout, n: int = 3) -> N
     for r in summary["faults"]:
         lines = []
         for key, sensor, channel, mag in r["missed"][:n]:
-            lines.append(f"    missed: {key} ({sensor}{'' if channel is None else ' ' + channel}, magnitude {mag:g})")
+            lines.append(f"    missed (or masked): {key} ({sensor}{'' if channel is None else ' ' + channel}, "
+                         f"magnitude {mag:g})")
         for key, sensor, channel, mag, alarms in r["wrong_blame"][:n]:
             first = alarms[0] if alarms and alarms[0] else {}
             lines.append(f"    wrong blame: {key} ({sensor}{'' if channel is None else ' ' + channel}, magnitude "
@@ -1157,6 +1216,24 @@ def _machine() -> dict[str, Any]:
     return info
 
 
+def load_verdicts(path: Path) -> list[Verdict]:
+    """The verdicts of a --json file, with each row's bound computed again (as ``judge`` does today)."""
+    verdicts = []
+    for d in json.loads(path.read_text())["verdicts"]:
+        rows = []
+        for r in d["rows"]:
+            row = RowVerdict(**r)
+            if row.detected and row.latency is None and not row.wrong:  # raised only by alarms that are not this
+                row.detected, row.blame_right = False, None  # fault's (files written before judge() said so)
+            truth = Truth(row.sensor, row.fault_class, row.type, row.start, row.end, row.magnitude, row.channel)
+            row.bound, row.bound_source = bound_of(truth, d["vehicle"])
+            row.within_bound = None if row.bound is None else (row.latency is not None and row.latency <= row.bound)
+            rows.append(row)
+        d = dict(d, rows=rows, excuses={k: [tuple(x) for x in v] for k, v in d.get("excuses", {}).items()})
+        verdicts.append(Verdict(**d))
+    return verdicts
+
+
 def write_mission(scn: Scenario, directory: Path) -> Path:
     import yaml
 
@@ -1187,7 +1264,16 @@ def main(argv: list[str] | None = None) -> int:
                     "it (SENSOR forces the faulty sensor)")
     ap.add_argument("--write", metavar="DIR", help="with --one: write its mission as YAML into DIR")
     ap.add_argument("--keep", metavar="DIR", help="keep the recordings in DIR")
+    ap.add_argument("--summary-from", metavar="FILE", help="print the tables again from a --json FILE (the bounds "
+                    "recomputed from its truth rows), without running anything")
     args = ap.parse_args(argv)
+
+    if args.summary_from:
+        verdicts = load_verdicts(Path(args.summary_from))
+        summary = summarise(verdicts)
+        print_tables(summary)
+        print_worst(summary)
+        return 0
 
     workdir = Path(args.keep) if args.keep else Path(tempfile.mkdtemp(prefix="adversarial-"))
     workdir.mkdir(parents=True, exist_ok=True)
@@ -1226,6 +1312,7 @@ def main(argv: list[str] | None = None) -> int:
                  + (plan_clean(vehicles, hours, args.seed) if hours else []))
     print(f"{len(scenarios)} scenarios ({sum(s.until for s in scenarios) / 3600:.2f} simulated h); "
           f"recordings in {workdir}", flush=True)
+    machine = _machine()  # the commit the runs are made on
     verdicts: list[Verdict] = []
     wall0 = time.perf_counter()
     for i, scn in enumerate(scenarios, 1):
@@ -1244,12 +1331,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"[{i}/{len(scenarios)}] {scn.key} {scn.until:.0f} s sim in {out.wall_s:.1f} s{flag}", flush=True)
     summary = summarise(verdicts)
     wall = time.perf_counter() - wall0
-    print(f"\n{len(verdicts)} runs, {sum(v.until for v in verdicts) / 3600:.2f} simulated h in {wall / 60:.1f} min wall")
+    hours_run = sum(v.until for v in verdicts) / 3600
+    print(f"\n{len(verdicts)} runs, {hours_run:.2f} simulated h in {wall / 60:.1f} min wall")
     print_tables(summary)
     print_worst(summary)
     if args.json:
         Path(args.json).write_text(json.dumps({
-            "machine": _machine(), "date": time.strftime("%Y-%m-%d"), "argv": sys.argv[1:], "wall_s": wall,
+            "machine": machine, "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "argv": sys.argv[1:],
+            "wall_s": wall,
             "grace_s": args.grace, "summary": summary,
             "verdicts": [asdict(v) for v in verdicts],
         }, indent=1, default=str))

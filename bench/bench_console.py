@@ -20,7 +20,8 @@ in each session, and corrected by the offset found, reported).
    every 0.1 s (``server.FRAME_HZ``) with what changed; truth and frames are both at 10 Hz on their own
    monotonic clocks, so within one console process their phase barely moves and the latency is nearly a
    constant set by the console's start: the figures pool several console processes (sessions), each
-   started afresh, and give each session's median. A second variant (``push``: the console process of this
+   started afresh, and give each session's median. A first session of 30 s is a warm-up, not counted (the
+   mission and the browser start up: most outliers were there). A second variant (``push``: the console process of this
    script's ``--serve-push``, which wakes the frame loop when truth or telemetry arrives instead of waiting
    for the next 0.1 s tick) measures the proposal.
 2. **The page's key to the actuator** (the same mission): the page takes control (button, confirmed), then
@@ -41,7 +42,7 @@ in each session, and corrected by the offset found, reported).
 
 Usage::
 
-    python bench/bench_console.py [--quick] [--json FILE]
+    python bench/bench_console.py [--quick] [--json FILE] [--part all|latency|soak]
 """
 
 from __future__ import annotations
@@ -657,7 +658,8 @@ def main() -> None:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
             if args.part != "soak":
-                latency_part(results, browser, tmp, keys, vcore, rng, n_sessions, session_s, n_push, blocks, per_block)
+                latency_part(results, browser, tmp, keys, vcore, rng, n_sessions, session_s, n_push, blocks, per_block,
+                             5.0 if quick else 30.0)
             if args.part != "latency":
                 results["soak"] = {}
                 for with_console in (False, True):
@@ -672,13 +674,21 @@ def main() -> None:
 
 
 def latency_part(results: dict[str, Any], browser: Any, tmp: Path, keys: Path, vcore: int, rng: random.Random,
-                 n_sessions: int, session_s: float, n_push: int, blocks: int, per_block: int) -> None:
+                 n_sessions: int, session_s: float, n_push: int, blocks: int, per_block: int,
+                 warmup_s: float) -> None:
     # 1 and 2: one ROV holding station on the wall clock, consoles started and stopped against it
     ep = f"tcp/127.0.0.1:{free_port()}"
     path = mission_file(tmp, "openrov-station-keeping", keys, ep, 3600.0, hold_longer(3600.0))
     vehicle = start_vehicle(path, vcore)
     heard = Listener(ep, "rov1")
     try:
+        # warm-up, not counted: the first tens of seconds of the mission and of the browser had most of the
+        # outliers (both start up: the ROV dives, Chromium loads its components)
+        con, url = start_console(ep, keys)
+        try:
+            truth_session(browser, url, "rov1", warmup_s, heard)
+        finally:
+            con.stop()
         sessions: dict[str, list[dict[str, Any]]] = {"shipped": [], "push": []}
         plan = ["shipped"] * n_sessions + ["push"] * n_push
         rng.shuffle(plan)

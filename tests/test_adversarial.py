@@ -6,8 +6,10 @@ The full suite runs from bench/ (see BENCHMARKS.md); here only a fixed subset, e
 
 from __future__ import annotations
 
+import json
 import math
 import sys
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -97,6 +99,28 @@ def test_what_is_not_an_alarm():
     assert not rows[0].detected and false == []
 
 
+def test_a_fault_on_a_stream_already_invalid_is_masked():
+    drift = A.Truth("pressure", "drift_fast", "drift", 50.0, None, magnitude=1000.0)
+    early = [invalid(10.0, "depth", "depth-from-pressure")]
+    rows, false, _ = A.judge([drift], [], early, until=120.0)
+    assert not rows[0].detected and rows[0].masked and len(false) == 1  # the early invalidation was false
+    restored = early + [{"t": 20.0, "kind": "depth", "source": "depth-from-pressure", "valid": True, "reason": "",
+                         "by": "diagnostic"}]
+    rows, _, _ = A.judge([drift], [], restored, until=120.0)
+    assert not rows[0].masked
+    rows, _, _ = A.judge([A.Truth("dvl", "drift_fast", "drift", 50.0, None, magnitude=0.03)], [], early, until=120.0)
+    assert not rows[0].masked  # another sensor's stream
+
+
+def test_invalid_time():
+    valid = {"valid": True, "reason": "", "by": "diagnostic"}
+    changes = [invalid(10.0, "depth", "d"), invalid(12.0, "attitude", "a"),
+               dict(valid, t=15.0, kind="depth", source="d"), dict(valid, t=20.0, kind="attitude", source="a"),
+               invalid(90.0, "depth", "d"),
+               invalid(95.0, "velocity", "v", by="operator")]
+    assert A.invalid_time(changes, until=100.0) == pytest.approx(10.0 + 10.0)
+
+
 def test_an_invalidation_without_an_event_is_an_alarm():
     rows, false, _ = A.judge([], [], [invalid(30.0, "velocity", "velocity-from-dvl")], until=120.0)
     assert rows == [] and false[0]["blamed"] == ["dvl"] and false[0]["kind"] == "validity.invalidated"
@@ -109,9 +133,13 @@ def test_two_faults_at_once_each_judged_and_neither_blamed_for_the_other():
     rows, false, _ = A.judge([PRESSURE_STUCK, dvl], events, [], until=120.0)
     assert [r.latency for r in rows] == [pytest.approx(1.0), pytest.approx(1.0)]
     assert all(r.blame_right for r in rows) and false == []
-    # in the DVL's window, an alarm on the (also faulty) pressure sensor is not a wrong blame
+    # in the DVL's window, an alarm on the (also faulty) pressure sensor is not a wrong blame, nor a detection
     rows, false, _ = A.judge([PRESSURE_STUCK, dvl], [stuck_depth(65.0)], [], until=120.0)
-    assert rows[1].detected and rows[1].blame_right is False and rows[1].wrong == [] and false == []
+    assert not rows[1].detected and rows[1].blame_right is None and rows[1].wrong == [] and false == []
+    # an alarm blaming only a healthy sensor counts for both: a wrong attribution of either fault
+    rows, false, _ = A.judge([PRESSURE_STUCK, dvl], [ev(65.0, "sensor.timeout", subject="sensor imu")], [],
+                             until=120.0)
+    assert all(r.detected and r.blame_right is False for r in rows) and len(false) == 1
 
 
 def test_a_single_spike_is_detected_by_its_rejection():
@@ -140,6 +168,8 @@ def test_alarms_the_plant_explains_are_neither_false_nor_wrong_blame():
     rows, false, explained = A.judge([PRESSURE_STUCK], [stuck_depth(51.0), alt], [], until=120.0,
                                      excuses={"sonar": [(59.0, math.inf)]})
     assert rows[0].blame_right is True and false == [] and len(explained) == 1
+    rows, _, _ = A.judge([PRESSURE_STUCK], [alt], [], until=120.0, excuses={"sonar": [(59.0, math.inf)]})
+    assert not rows[0].detected  # an explained alarm detects nothing
     rows, false, explained = A.judge([PRESSURE_STUCK], [stuck_depth(51.0), alt], [], until=120.0,
                                      excuses={"dvl": [(59.0, math.inf)]})
     assert rows[0].blame_right is False and len(false) == 1 and explained == []
@@ -174,8 +204,9 @@ def test_blame_parsing(name, sensors):
 
 
 def test_summary_goals_and_false_alarms_per_hour():
+    alarm = {"t": 5.0, "kind": "sensor.drift", "severity": "warning", "blamed": ["pressure"], "what": ""}
     clean = A.Verdict("torpedo:level:none:1", "torpedo", "level", "none", 1, 1800.0, "succeeded", "", 1.0, [],
-                      [{"t": 5.0, "kind": "sensor.drift", "severity": "warning", "blamed": ["pressure"], "what": ""}], 0)
+                      [alarm], 0)
     rows, false, _ = A.judge([PRESSURE_STUCK], [stuck_depth(51.0)], [], until=120.0)
     faulty = A.Verdict("torpedo:level:stuck:1", "torpedo", "level", "stuck", 1, 120.0, "succeeded", "", 1.0, rows,
                        false, 0)
@@ -186,6 +217,21 @@ def test_summary_goals_and_false_alarms_per_hour():
     assert (cell["class"], cell["faults"], cell["detected"], cell["blame_right"]) == ("stuck", 1, 1, 1)
     assert s["goals"]["blame_95"] is True and s["goals"]["zero_false_alarms_over_10_h"] is False
     assert s["goals"]["latencies_met"] is True
+
+
+def test_bounds_per_vehicle_and_the_json_round_trip(tmp_path):
+    drift = A.Truth("pressure", "drift_medium", "drift", 50.0, None, magnitude=0.02 * A.PA_PER_M)
+    assert A.bound_of(drift, "torpedo") == (pytest.approx(50.0), "issue 17: before 1 m of error")
+    assert A.bound_of(drift, "searazor") == (None, "")  # issue 17 asks it of the vehicles with a DVL
+    assert A.bound_of(A.Truth("imu", "bias", "bias", 50.0, None, 0.01, "angular_rate[2]"))[0] is None  # < 0.02
+    assert A.bound_of(A.Truth("imu", "intermittent", "dropout", 50.0, 60.0))[0] is None  # not the README's case
+    rows, false, _ = A.judge([drift], [], [], until=200.0, vehicle="torpedo")
+    v = A.Verdict("torpedo:level:drift_medium:1", "torpedo", "level", "drift_medium", 1, 200.0, "succeeded", "", 1.0,
+                  rows, false, 0, excuses={"sonar": [(1.0, 2.0)]})
+    path = tmp_path / "v.json"
+    path.write_text(json.dumps({"verdicts": [asdict(v)]}))
+    (back,) = A.load_verdicts(path)
+    assert back == v and A.summarise([back]) == A.summarise([v])
 
 
 # -- the generator ---------------------------------------------------------------------------------------
