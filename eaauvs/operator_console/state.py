@@ -123,7 +123,7 @@ class VehicleState:
         self.latest: dict[str, Any] = {"reps": {}, "health": {}, "vehicle_type": ""}
         self.versions: dict[str, int] = {k: 0 for k in self.LATEST}
         self.hist = {k: _History(n) for k, n in HISTORY.items()}
-        self._last_sample_t: dict[str, float] = {}
+        self._last_sample_t: dict[str, int] = {}  # series -> the last slot kept
         self.counts: dict[str, int] = {}
 
     # -- ingestion ---------------------------------------------------------------------------------
@@ -161,10 +161,13 @@ class VehicleState:
         self._sample("truth", m.t, eta[:3], eta[3:], eta[2], math.hypot(nu[0], nu[1]))
 
     def _sample(self, series: str, t: float, pos: Any, att: Any, depth: float | None, speed: float | None) -> None:
+        # one sample per SAMPLE_DT_S slot: a wall-clock stream's times jitter about the period, and skipping
+        # every sample closer than the period to the last one kept dropped a third of them
+        slot = math.floor(t / SAMPLE_DT_S + 0.5)
         last = self._last_sample_t.get(series)
-        if last is not None and t < last + SAMPLE_DT_S - 1e-9 and t >= last:
+        if last is not None and slot == last:
             return
-        self._last_sample_t[series] = t
+        self._last_sample_t[series] = slot
         deg = 180.0 / math.pi
         item = {
             "t": round(t, 4),

@@ -697,11 +697,16 @@ function typing(ev) {
 document.addEventListener("keydown", (ev) => {
   if (typing(ev) || ev.ctrlKey || ev.metaKey || ev.altKey) return;
   if (ev.code in KEYMAP || ev.code === "Space") {
+    const fresh = !C.keys.has(ev.code);
     C.keys.add(ev.code);
     if (teleopTarget() || ev.code.startsWith("Arrow") || ev.code === "Space") ev.preventDefault();
+    if (fresh && teleopTarget()) teleopTick();  // a new key reaches the vehicle now, not at the next tick
   }
 });
-document.addEventListener("keyup", (ev) => { C.keys.delete(ev.code); });
+document.addEventListener("keyup", (ev) => {
+  const held = C.keys.delete(ev.code);
+  if (held && teleopTarget()) teleopTick();
+});
 window.addEventListener("blur", () => C.keys.clear());
 
 function readAxes(gain) {
