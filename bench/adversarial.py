@@ -1,4 +1,4 @@
-"""Adversarial scenario suite for the diagnostic agent (issue 17, item 7).
+"""Adversarial scenario suite for the diagnostic agent.
 
 A generator crosses vehicles (torpedo, remus100, openrov, searazor), manoeuvres
 (level, diving, pitch reversals, heading reversals, turns in a current,
@@ -108,7 +108,7 @@ PA_PER_M = 10070.0
 MAGNITUDES: dict[str, list[tuple[str | None, dict[str, tuple[float, float]]]]] = {
     "pressure": [(None, {
         "bias": (0.3 * PA_PER_M, 3.0 * PA_PER_M),
-        "drift_slow": (0.005 * PA_PER_M, 0.01 * PA_PER_M),  # m/s: issue 17 asks for 0.005 and up
+        "drift_slow": (0.005 * PA_PER_M, 0.01 * PA_PER_M),  # m/s: the diagnostic goal starts at 0.005
         "drift_medium": (0.01 * PA_PER_M, 0.03 * PA_PER_M),
         "drift_fast": (0.05 * PA_PER_M, 0.2 * PA_PER_M),
         "noise_burst": (0.05 * PA_PER_M, 0.5 * PA_PER_M),
@@ -241,7 +241,7 @@ def _manoeuvre(vehicle: str, manoeuvre: str, until: float, rng: random.Random) -
                 mid = min(max(depth0, dmin + amp), dmax - amp)
                 prof["depth"] = {"steps": _alternating(0.0, until, 3.0, 7.0, (mid + amp, mid - amp), rng)}
                 prof["heading"] = _wrap(hrad)
-            elif vehicle == "remus100":  # no pitch setpoint: the stern planes reversed open loop, as issue 17 did
+            elif vehicle == "remus100":  # no pitch setpoint: the stern planes reversed open loop, the manoeuvre that once raised false drifts
                 amp = rng.uniform(0.03, 0.08)  # rad of stern plane: pitch about +-0.2 rad at 2.4 m/s
                 out["stern_steps"] = _alternating(0.0, until, 3.0, 7.0, (amp, -amp), rng)
                 prof["heading"] = _wrap(hrad)
@@ -548,7 +548,7 @@ def plan(vehicles: Iterable[str], classes: Iterable[str], runs: int, seed: int) 
     return out
 
 
-# The README's latency table and issue 17's goals name these (class, sensor) pairs: each gets runs of its own, on
+# The README's latency table and the diagnostic goals name these (class, sensor) pairs: each gets runs of its own, on
 # every vehicle that has the sensor, so that its bound is checked whatever the random draws give.
 TARGETED = (("stuck", "pressure"), ("dropout", "pressure"), ("dropout", "imu"), ("dropout", "dvl"),
             ("drift_slow", "pressure"), ("drift_medium", "pressure"), ("bias", "imu"))
@@ -562,7 +562,7 @@ def plan_targeted(vehicles: Iterable[str], runs: int, seed: int, classes: Iterab
             if cls not in classes or sensor not in FAULTABLE[vehicle]:
                 continue
             if cls.startswith("drift") and vehicle == "searazor":
-                continue  # issue 17's drift goal is for the vehicles with a DVL
+                continue  # the drift goal is for the vehicles with a DVL
             rng = _rng("targeted", seed, vehicle, cls, sensor)
             for i in range(runs):
                 scn = generate(vehicle, rng.choice(MANOEUVRES), cls, seed * 1000 + 500 + i, sensor=sensor)
@@ -828,7 +828,7 @@ class RowVerdict:
     blame_right: bool | None  # None when not detected
     first_alarm: dict[str, Any] | None
     wrong: list[dict[str, Any]]  # alarms in the window blaming only healthy sensors
-    bound: float | None  # the latency the README's table or issue 17 asks for, when one does
+    bound: float | None  # the latency the README's table or the diagnostic goals ask for, when one does
     bound_source: str
     within_bound: bool | None
     lowered_at: float | None  # first trust < 0.5 of a stream the sensor produces (partial evidence)
@@ -855,7 +855,7 @@ class Verdict:
     invalid_s: float | None = None  # s during which the diagnostic held some representation invalid
 
 
-# bounds from the README's latency table (missions/diagnostics-*.yaml) and issue 17's goals
+# bounds from the README's latency table (missions/diagnostics-*.yaml) and the diagnostic goals
 README_BOUNDS = {("stuck", "pressure"): 2.0, ("dropout", "pressure"): 1.0, ("dropout", "imu"): 0.75,
                  ("dropout", "dvl"): 1.5}
 
@@ -865,10 +865,10 @@ def bound_of(row: Truth, vehicle: str | None = None) -> tuple[float | None, str]
     if b is not None:
         return b, "README"
     d = drift_bound(row)
-    if d is not None and vehicle != "searazor":  # issue 17 asks it of the vehicles with a DVL
-        return d, "issue 17: before 1 m of error"
+    if d is not None and vehicle != "searazor":  # the goal is for the vehicles with a DVL
+        return d, "goal: before 1 m of error"
     if row.sensor == "imu" and row.type == "bias" and abs(row.magnitude) >= 0.02:
-        return 30.0, "issue 17: IMU bias within 30 s"
+        return 30.0, "goal: IMU bias within 30 s"
     return None, ""
 
 
@@ -1253,7 +1253,7 @@ def main(argv: list[str] | None = None) -> int:
                     "--quick 0.5)")
     ap.add_argument("--runs", type=int, default=None, help="runs per (vehicle, fault class) (default 6; --quick 1)")
     ap.add_argument("--targeted", type=int, default=None, help="extra runs per vehicle of each (class, sensor) "
-                    "that the README's table or issue 17 bounds (default 2; --quick 0)")
+                    "that the README's table or the diagnostic goals bound (default 2; --quick 0)")
     ap.add_argument("--seed", type=int, default=1, help="the base seed of the scenario generator")
     ap.add_argument("--json", metavar="FILE", help="write every verdict, the tables and the machine to FILE")
     ap.add_argument("--only", metavar="VEHICLE", action="append", choices=VEHICLES, help="only this vehicle "

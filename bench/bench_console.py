@@ -1,4 +1,4 @@
-"""Benchmark of the web operator console (issue 13): plant truth to the page, the page's keys to the
+"""Benchmark of the web operator console: plant truth to the page, the page's keys to the
 actuators, and a soak of the vehicle process with the console attached.
 
 Everything on loopback: a vehicle process (``python -m eaauvs run MISSION --realtime``, pinned to one core),

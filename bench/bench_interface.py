@@ -1,4 +1,4 @@
-"""Benchmark of the interface agent (issue 13): operator command to actuator command, and its own cost.
+"""Benchmark of the interface agent: operator command to actuator command, and its own cost.
 
 A vehicle process (an OpenROV holding station on the wall clock, on one pinned core) and this process (the
 operator, an :class:`~eaauvs.operator_client.OperatorClient`, on the other core) on loopback TCP. The

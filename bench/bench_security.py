@@ -1,4 +1,4 @@
-"""Benchmark of the security layer (issue 14): what signing and checking a command costs, and what TLS adds.
+"""Benchmark of the security layer: what signing and checking a command costs, and what TLS adds.
 
 1. In this process, per operation (median over interleaved rounds, CPU on one pinned core):
    - the anchor: pydantic reading the command's body (an ``Acknowledge``) from JSON;

@@ -29,6 +29,7 @@ class Fault:
     start: float
     end: float | None = None
     magnitude: float = 0.0
+    channel: str | None = None
 
 
 def bits(v: Any) -> Any:

@@ -1,4 +1,4 @@
-"""The adversarial scenario suite (bench/adversarial.py, issue 17 item 7): its judge on hand-made event lists
+"""The adversarial scenario suite (bench/adversarial.py): its judge on hand-made event lists
 whose verdicts are known, its generator, and a few real runs asserting what the diagnostic agent holds today.
 
 The full suite runs from bench/ (see BENCHMARKS.md); here only a fixed subset, each run a few seconds.
@@ -221,8 +221,8 @@ def test_summary_goals_and_false_alarms_per_hour():
 
 def test_bounds_per_vehicle_and_the_json_round_trip(tmp_path):
     drift = A.Truth("pressure", "drift_medium", "drift", 50.0, None, magnitude=0.02 * A.PA_PER_M)
-    assert A.bound_of(drift, "torpedo") == (pytest.approx(50.0), "issue 17: before 1 m of error")
-    assert A.bound_of(drift, "searazor") == (None, "")  # issue 17 asks it of the vehicles with a DVL
+    assert A.bound_of(drift, "torpedo") == (pytest.approx(50.0), "goal: before 1 m of error")
+    assert A.bound_of(drift, "searazor") == (None, "")  # the goal is for the vehicles with a DVL
     assert A.bound_of(A.Truth("imu", "bias", "bias", 50.0, None, 0.01, "angular_rate[2]"))[0] is None  # < 0.02
     assert A.bound_of(A.Truth("imu", "intermittent", "dropout", 50.0, 60.0))[0] is None  # not the README's case
     rows, false, _ = A.judge([drift], [], [], until=200.0, vehicle="torpedo")
@@ -296,7 +296,7 @@ def test_a_fast_depth_drift_on_the_torpedo_diving_is_caught_before_1_m_of_error(
     assert v.false_alarms == []
 
 
-@pytest.mark.xfail(strict=True, reason="issue 17: a healthy REMUS 100 reversing its stern planes has its depth "
+@pytest.mark.xfail(strict=True, reason="a healthy REMUS 100 reversing its stern planes has its depth "
                    "invalidated as sensor.drift (depth rate vs DVL heave); remove this mark when it holds")
 def test_a_healthy_remus_reversing_its_stern_planes_raises_no_alarm(tmp_path):
     v = run(tmp_path, "remus100", "pitch_reversals", "none", 1)

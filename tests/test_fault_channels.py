@@ -7,8 +7,6 @@ that the sensor lacks, or a bias of zero is a positioned sentence from ``eaauvs 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
@@ -20,19 +18,9 @@ from vehicles.sensors.sonar import Sonar, SonarParams
 
 from eaauvs.recording import read_json
 
-from conftest import endpoint, run_cli
+from conftest import Fault, endpoint, run_cli
 
 BODY = RigidBody(50.0, (0.0, 0.0, 0.02), np.diag((1.0, 5.0, 5.0)), np.diag((5.0, 40.0, 40.0, 0.5, 5.0, 5.0)))
-
-
-@dataclass
-class Fault:
-    sensor: str
-    type: str
-    start: float
-    end: float | None = None
-    magnitude: float = 0.0
-    channel: str | None = None
 
 
 def run(sensor, faults, env, n=400, dt=0.05, position=(0.0, 0.0, 5.0), euler=(0.0, 0.1, 0.7)):

@@ -56,6 +56,7 @@ class TruthWatch:
 
     def __init__(self, live: LiveMission) -> None:
         self.latest: Truth | None = None
+        self.arrived = threading.Condition()
         self.north: list[Setpoint] = []
         self.got_north = threading.Event()
 
@@ -65,29 +66,26 @@ class TruthWatch:
         live.box["loop"].call_soon_threadsafe(subscribe)
 
     def _on(self, key: str, truth: Truth) -> None:
-        self.latest = truth
+        with self.arrived:
+            self.latest = truth
+            self.arrived.notify_all()
 
     def _on_north(self, key: str, sp: Setpoint) -> None:
         self.north.append(sp)
         self.got_north.set()
 
     def now(self) -> Truth:
-        deadline = time.monotonic() + 10
-        while self.latest is None:
-            assert time.monotonic() < deadline, "no truth"
-            time.sleep(0.05)
-        return self.latest
+        with self.arrived:
+            assert self.arrived.wait_for(lambda: self.latest is not None, 10), "no truth"
+            return self.latest  # type: ignore[return-value]
 
 
 def wait_truth(watch: TruthWatch, predicate, timeout: float, what: str) -> Truth:
-    """Poll the newest truth (published at the plant's rate) until ``predicate`` holds."""
-    deadline = time.monotonic() + timeout
-    while True:
-        t = watch.now()
-        if predicate(t):
-            return t
-        assert time.monotonic() < deadline, f"{what}: last truth {t.eta}"
-        time.sleep(0.05)
+    """Wait, truth by truth as the plant publishes it, until ``predicate`` holds."""
+    with watch.arrived:
+        ok = watch.arrived.wait_for(lambda: watch.latest is not None and predicate(watch.latest), timeout)
+        assert ok, f"{what}: last truth {watch.latest.eta if watch.latest else None}"
+        return watch.latest  # type: ignore[return-value]
 
 
 def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, keys, registry: Registry):
