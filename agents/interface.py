@@ -58,7 +58,7 @@ from eaauvs.agent import Agent, Params
 from eaauvs.commands import Commander, CommandRefused, CommandVerifier
 from eaauvs.messages import (Decision, Event, OperatorReply, Representation, SafetyState, SignedCommand,
                              make_setpoint)
-from eaauvs.operator_messages import Authority, AuthorityState, Axes, CameraImage, Telemetry
+from eaauvs.operator_messages import Authority, AuthorityState, Axes, CameraImage, PlanChart, Telemetry
 from eaauvs.pki import load_verify_key
 from eaauvs.sensor_messages import BatterySample, CameraFrame
 
@@ -79,6 +79,9 @@ class InterfaceParams(Params):
     tunables: dict[str, dict[str, tuple[float, float]]] = Field(
         default_factory=dict, description="agent -> parameter -> [low, high] tunable at run time (the runtime gives them)")
     start: Literal["auto", "operator"] = Field("auto", description="the plan starts by itself, or on an operator's start")
+    chart: dict[str, Any] | None = Field(None, description="the plan view's chart, a PlanChart without 't' "
+                                         "(the runtime gives it from the mission: eaauvs.chart)")
+    chart_period_s: PositiveFloat = Field(5.0, description="s between two publications of the chart")
     telemetry_hz: PositiveFloat = Field(5.0, description="Hz")
     camera_hz: NonNegativeFloat = Field(2.0, description="Hz; 0: no camera images")
     camera_width_px: int = Field(320, ge=32, le=1920, description="pixels")
@@ -131,6 +134,8 @@ class Interface(Agent):
         self.next_telemetry = ctx.now()
         self.next_camera = ctx.now()
         self.next_authority = ctx.now()
+        self.next_chart = ctx.now()
+        self.chart = PlanChart.model_validate({**p.chart, "t": 0.0}) if p.chart is not None else None
         self.battery = ctx.subscribe("sensor/battery", BatterySample, latest_only=True)
         self.camera = ctx.subscribe("sensor/camera", CameraFrame, latest_only=True) if p.camera_hz > 0 else None
         ctx.subscribe("behaviour/decision", Decision, callback=self._on_decision)
@@ -382,6 +387,9 @@ class Interface(Agent):
             self._publish_authority()
             if self.decision is not None:  # the decision agent publishes on change only: a console that joins
                 ctx.publish("telemetry/decision", self.decision)  # late sees the choice within a second
+        if self.chart is not None and now + 1e-9 >= self.next_chart:
+            self.next_chart = now + p.chart_period_s
+            ctx.publish("telemetry/chart", self.chart.model_copy(update={"t": now}))
         if now + 1e-9 >= self.next_telemetry:
             self.next_telemetry = now + 1.0 / p.telemetry_hz
             ctx.publish("telemetry", self._telemetry(now))

@@ -17,21 +17,20 @@ in each session, and corrected by the offset found, reported).
    start on the wall clock; the start's epoch is the minimum over samples of arrival - t, so this figure
    is from the publication minus the fastest transit). Also the arrival in the page (the hidden truth
    track table's rows are added when the WebSocket frame is read). The console pushes a frame to each page
-   every 0.1 s (``server.FRAME_HZ``) with what changed; truth and frames are both at 10 Hz on their own
-   monotonic clocks, so within one console process their phase barely moves and the latency is nearly a
-   constant set by the console's start: the figures pool several console processes (sessions), each
-   started afresh, and give each session's median. A first session of 30 s is a warm-up, not counted (the
-   mission and the browser start up: most outliers were there). A second variant (``push``: the console process of this
-   script's ``--serve-push``, which wakes the frame loop when truth or telemetry arrives instead of waiting
-   for the next 0.1 s tick) measures the proposal.
+   as soon as truth or telemetry arrives (``server.PUSHED``, at most one every ``server.MIN_FRAME_GAP_S``).
+   The figures pool several console processes (sessions), each started afresh, and give each session's
+   median. A first session of 30 s is a warm-up, not counted (the mission and the browser start up: most
+   outliers were there). The baseline, in the same run (``tick``: the console process of this script's
+   ``--serve-tick``, with nothing in ``server.PUSHED``), sends frames only on the 10 Hz tick
+   (``server.FRAME_HZ``); truth and frames are then both at 10 Hz on their own monotonic clocks, so within
+   one console process the latency is nearly a constant set by the console's start.
 2. **The page's key to the actuator** (the same mission): the page takes control (button, confirmed), then
    this process holds and releases W (surge 0.6 at the default gain, 0) at random intervals of 0.15 to
    0.3 s. Latency from the key event's time stamp in the page to (a) the page's WebSocket send of the axes
    that carry it, (b) the ``setpoint/speed`` with the new value, published by the interface agent, and (c)
    the first ``actuator/thruster_port_n`` that moved by more than 1 N the way the axis did (the step is
-   about 3 N or more), each received here. The page sends the axes on its own 20 Hz tick (console.js
-   ``teleopTick``); the variant ``on change`` (a key listener this script adds to the page, calling
-   ``teleopTick()`` at once) measures the proposal. Blocks of 20 changes alternate between the two.
+   about 3 N or more), each received here. The page sends the axes as soon as a key changes them, and on
+   its 20 Hz tick (console.js ``teleopTick``).
 3. **Soak** (torpedo-survey with its depth-sensor fault removed, so that it runs the whole survey rather
    than surfacing at about 300 s; on the wall clock for 600 s, 60 s with ``--quick``): the same mission
    without, then with, a console attached (a commanding console, its page open in Chromium, at the
@@ -228,49 +227,21 @@ def start_vehicle(path: Path, core: int) -> Proc:
     return proc
 
 
-def start_console(ep: str, keys: Path, push: bool = False) -> tuple[Proc, str]:
+def start_console(ep: str, keys: Path, tick: bool = False) -> tuple[Proc, str]:
     args = ["console", "--connect", ep, "--port", "0", "--no-browser", "--keys", str(keys), "--as", SIGNER]
-    argv = [sys.executable, str(Path(__file__).resolve()), "--serve-push", *args] if push else \
+    argv = [sys.executable, str(Path(__file__).resolve()), "--serve-tick", *args] if tick else \
         [sys.executable, "-m", "eaauvs", *args]
     proc = Proc(argv)
     m = proc.wait_for_line(r"eaauvs console: (http://127\.0\.0\.1:\d+/)")
     return proc, m.group(1)
 
 
-def serve_push(argv: list[str]) -> int:
-    """The console with the proposed change: the frame loop wakes when truth or telemetry arrives (and at
-    least every 1 / FRAME_HZ s for the rest), instead of only on its 10 Hz tick. Live consoles only."""
-    import asyncio
-
+def serve_tick(argv: list[str]) -> int:
+    """The baseline console: frames on the 10 Hz tick only, none pushed when something arrives."""
     from eaauvs.cli import main as cli_main
     from eaauvs.operator_console import server
 
-    deliver = server.Console._deliver
-
-    def _deliver(self: Any, what: str, key: str, msg: Any, at: float | None = None) -> None:
-        deliver(self, what, key, msg, at)
-        wake = getattr(self, "_wake", None)
-        if wake is not None and what in ("truth", "telemetry"):
-            wake.set()
-
-    async def _frames(self: Any) -> None:
-        self._wake = asyncio.Event()
-        while True:
-            try:
-                await asyncio.wait_for(self._wake.wait(), 1.0 / server.FRAME_HZ)
-            except TimeoutError:
-                pass
-            self._wake.clear()
-            for page in list(self.pages.values()):
-                if page.ws.closed:
-                    continue
-                try:
-                    await page.ws.send_str(json.dumps(self.frame(page), separators=(",", ":")))
-                except (ConnectionError, RuntimeError):
-                    pass
-
-    server.Console._deliver = _deliver  # type: ignore[method-assign]
-    server.Console._frames = _frames  # type: ignore[method-assign]
+    server.PUSHED = frozenset()  # type: ignore[misc]
     return cli_main(argv)
 
 
@@ -350,7 +321,7 @@ TRUTH_HOOK_JS = """(vehicle) => {
 }"""
 
 COMMAND_HOOK_JS = """() => {
-  const B = window.__benchCmd = {keys: [], sends: [], immediate: false};
+  const B = window.__benchCmd = {keys: [], sends: []};
   const wall = (ms) => performance.timeOrigin + ms;
   window.addEventListener("keydown", (ev) => {
     if (ev.code === "KeyW" && !ev.repeat) B.keys.push(["down", wall(ev.timeStamp), wall(performance.now())]);
@@ -358,10 +329,6 @@ COMMAND_HOOK_JS = """() => {
   window.addEventListener("keyup", (ev) => {
     if (ev.code === "KeyW") B.keys.push(["up", wall(ev.timeStamp), wall(performance.now())]);
   }, true);
-  // the proposal: send the axes as soon as a key changes them (console.js sends them on its 20 Hz tick);
-  // these run after console.js's own document listeners, which have updated the keys held
-  document.addEventListener("keydown", () => { if (B.immediate) teleopTick(); });
-  document.addEventListener("keyup", () => { if (B.immediate) teleopTick(); });
   const ws = window.eaauvs.ws, send = ws.send.bind(ws);
   ws.send = (data) => {
     if (data.includes('"command":"axes"')) {
@@ -370,7 +337,7 @@ COMMAND_HOOK_JS = """() => {
     }
     return send(data);
   };
-  return typeof teleopTick === "function";
+  return true;
 }"""
 
 
@@ -476,29 +443,24 @@ def command_session(browser: Any, url: str, vehicle: str, blocks: int, per_block
         page.click("#confirm-ok")
         page.wait_for_selector(f'{panel} [data-role="authority"][data-authority="operator"]', timeout=WAIT_MS)
         page.wait_for_selector(f'{panel} [data-role="teleop"][data-active="true"]', timeout=WAIT_MS)
-        if not page.evaluate(COMMAND_HOOK_JS):
-            raise SystemExit("console.js has no global teleopTick: the 'on change' variant cannot be injected")
+        page.evaluate(COMMAND_HOOK_JS)
         page.focus("body")
         page.wait_for_timeout(500)
         before = clock_offset(page)
         changes: list[dict[str, Any]] = []
         held = False
-        order = ["tick", "change"]
-        for b in range(blocks):
-            for variant in (order if b % 2 == 0 else order[::-1]):
-                page.evaluate("(on) => { window.__benchCmd.immediate = on; }", variant == "change")
-                for _ in range(per_block):
-                    with heard.cond:
-                        n0 = len(heard.stream)
-                    held = not held
-                    if held:
-                        page.keyboard.down("w")
-                    else:
-                        page.keyboard.up("w")
-                    target = GAIN if held else 0.0
-                    hit = wait_for_effect(heard, n0, target, up=held, timeout=2.0)
-                    changes.append({"variant": variant, "held": held, "target": target, **hit})
-                    page.wait_for_timeout(rng.uniform(150, 300))
+        for _ in range(blocks * per_block):
+            with heard.cond:
+                n0 = len(heard.stream)
+            held = not held
+            if held:
+                page.keyboard.down("w")
+            else:
+                page.keyboard.up("w")
+            target = GAIN if held else 0.0
+            hit = wait_for_effect(heard, n0, target, up=held, timeout=2.0)
+            changes.append({"held": held, "target": target, **hit})
+            page.wait_for_timeout(rng.uniform(150, 300))
         if held:
             page.keyboard.up("w")
         data = page.evaluate("() => window.__benchCmd")
@@ -549,20 +511,17 @@ def wait_for_effect(heard: Listener, n0: int, target: float, up: bool, timeout: 
 
 
 def summarize_commands(session: dict[str, Any]) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for variant in ("tick", "change"):
-        cs = [c for c in session["changes"] if c["variant"] == variant]
-        ok = [c for c in cs if c["actuator_t"] is not None]
-        row: dict[str, Any] = {"changes": len(cs), "measured": len(ok)}
-        for name, field in (("key_to_page_send", "send_t"), ("key_to_setpoint", "setpoint_t"),
-                            ("key_to_actuator", "actuator_t")):
-            xs = [c[field] - c["key_t"] for c in ok if c[field] is not None]
-            row[name] = {"n": len(xs), "median_ms": median(xs) * 1000, "p99_ms": quantile(xs, 0.99) * 1000,
-                         "max_ms": max(xs) * 1000 if xs else float("nan")}
-        out[variant] = row
+    cs = session["changes"]
+    ok = [c for c in cs if c["actuator_t"] is not None]
+    out: dict[str, Any] = {"changes": len(cs), "measured": len(ok)}
+    for name, field in (("key_to_page_send", "send_t"), ("key_to_setpoint", "setpoint_t"),
+                        ("key_to_actuator", "actuator_t")):
+        xs = [c[field] - c["key_t"] for c in ok if c[field] is not None]
+        out[name] = {"n": len(xs), "median_ms": median(xs) * 1000, "p99_ms": quantile(xs, 0.99) * 1000,
+                     "max_ms": max(xs) * 1000 if xs else float("nan")}
     rel = lambda c, f: None if c[f] is None else round((c[f] - c["key_t"]) * 1000, 3)  # noqa: E731
-    out["samples"] = {"fields": ["variant", "held", "key_handler_ms", "page_send_ms", "setpoint_ms", "actuator_ms"],
-                      "rows": [[c["variant"], c["held"], round(c["handler_after_stamp_ms"], 3), rel(c, "send_t"),
+    out["samples"] = {"fields": ["held", "key_handler_ms", "page_send_ms", "setpoint_ms", "actuator_ms"],
+                      "rows": [[c["held"], round(c["handler_after_stamp_ms"], 3), rel(c, "send_t"),
                                 rel(c, "setpoint_t"), rel(c, "actuator_t")] for c in session["changes"]]}
     hs = [c["handler_after_stamp_ms"] for c in session["changes"]]
     out["key_handler_after_event_stamp_ms"] = {"median": median(hs), "max": max(hs) if hs else float("nan")}
@@ -636,7 +595,7 @@ def main() -> None:
                     help="the latencies (1 and 2), the soak (3), or both (default)")
     args = ap.parse_args()
     quick = args.quick
-    n_sessions, session_s, n_push = (3, 6.0, 1) if quick else (12, 6.0, 3)
+    n_sessions, session_s, n_tick = (3, 6.0, 1) if quick else (12, 6.0, 3)
     blocks, per_block = (2, 10) if quick else (10, 20)
     soak_s = 60.0 if quick else 600.0
     if not CHROMIUM.exists():
@@ -658,7 +617,7 @@ def main() -> None:
         browser = pw.chromium.launch(executable_path=str(CHROMIUM), args=CHROMIUM_ARGS)
         try:
             if args.part != "soak":
-                latency_part(results, browser, tmp, keys, vcore, rng, n_sessions, session_s, n_push, blocks, per_block,
+                latency_part(results, browser, tmp, keys, vcore, rng, n_sessions, session_s, n_tick, blocks, per_block,
                              5.0 if quick else 30.0)
             if args.part != "latency":
                 results["soak"] = {}
@@ -674,7 +633,7 @@ def main() -> None:
 
 
 def latency_part(results: dict[str, Any], browser: Any, tmp: Path, keys: Path, vcore: int, rng: random.Random,
-                 n_sessions: int, session_s: float, n_push: int, blocks: int, per_block: int,
+                 n_sessions: int, session_s: float, n_tick: int, blocks: int, per_block: int,
                  warmup_s: float) -> None:
     # 1 and 2: one ROV holding station on the wall clock, consoles started and stopped against it
     ep = f"tcp/127.0.0.1:{free_port()}"
@@ -689,11 +648,11 @@ def latency_part(results: dict[str, Any], browser: Any, tmp: Path, keys: Path, v
             truth_session(browser, url, "rov1", warmup_s, heard)
         finally:
             con.stop()
-        sessions: dict[str, list[dict[str, Any]]] = {"shipped": [], "push": []}
-        plan = ["shipped"] * n_sessions + ["push"] * n_push
+        sessions: dict[str, list[dict[str, Any]]] = {"shipped": [], "tick": []}
+        plan = ["shipped"] * n_sessions + ["tick"] * n_tick
         rng.shuffle(plan)
         for variant in plan:
-            con, url = start_console(ep, keys, push=variant == "push")
+            con, url = start_console(ep, keys, tick=variant == "tick")
             try:
                 sessions[variant].append(truth_session(browser, url, "rov1", session_s, heard))
             finally:
@@ -724,7 +683,7 @@ def report_latency(r: dict[str, Any]) -> None:
     t = r["truth"]
     print("\nPlant truth to the page (ms; per truth sample the page drew)")
     rows = []
-    for variant, label in (("shipped", "shipped (frames every 0.1 s)"), ("push", "push on arrival (proposal)")):
+    for variant, label in (("shipped", "shipped (frames pushed on arrival)"), ("tick", "baseline (frames every 0.1 s)")):
         x = t[variant]
         rows.append([label, x["drawn_minus_received"]["n"], x["drawn_minus_received"]["median_ms"],
                      x["drawn_minus_received"]["p99_ms"], x["drawn_minus_published"]["median_ms"],
@@ -740,13 +699,10 @@ def report_latency(r: dict[str, Any]) -> None:
           f"(round trips {min(t['shipped']['clock_rtts_ms']):.2f} ms and up)")
     c = r["commands"]
     print("\nThe page's key to the actuator (ms)")
-    rows = []
-    for variant, label in (("tick", "shipped (axes on the 20 Hz tick)"), ("change", "sent on change (proposal)")):
-        x = c[variant]
-        rows.append([label, f"{x['measured']}/{x['changes']}", x["key_to_page_send"]["median_ms"],
-                     x["key_to_setpoint"]["median_ms"], x["key_to_actuator"]["median_ms"],
-                     x["key_to_actuator"]["p99_ms"], x["key_to_actuator"]["max_ms"]])
-    print(table(["page", "measured", "to send med", "to setpoint med", "to actuator med", "p99", "max"], rows))
+    rows = [[f"{c['measured']}/{c['changes']}", c["key_to_page_send"]["median_ms"], c["key_to_page_send"]["p99_ms"],
+             c["key_to_setpoint"]["median_ms"], c["key_to_setpoint"]["p99_ms"], c["key_to_actuator"]["median_ms"],
+             c["key_to_actuator"]["p99_ms"], c["key_to_actuator"]["max_ms"]]]
+    print(table(["measured", "to send med", "p99", "to setpoint med", "p99", "to actuator med", "p99", "max"], rows))
     k = c["key_handler_after_event_stamp_ms"]
     print(f"the page's key handler ran {k['median']:.1f} ms after the key event's stamp (median), "
           f"{k['max']:.1f} ms at most")
@@ -772,6 +728,6 @@ def report_soak(r: dict[str, Any]) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) > 1 and sys.argv[1] == "--serve-push":
-        sys.exit(serve_push(sys.argv[2:]))
+    if len(sys.argv) > 1 and sys.argv[1] == "--serve-tick":
+        sys.exit(serve_tick(sys.argv[2:]))
     main()

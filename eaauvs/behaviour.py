@@ -126,6 +126,12 @@ class Behaviour:
         self.ctx = ctx
         self.params = params
 
+    @classmethod
+    def chart(cls, params: Any) -> list[tuple[float, float]]:
+        """The [north, east] points (m) this behaviour will go to, in order, known from its parameters alone:
+        what an operator's plan view draws for it before it runs. None by default."""
+        return []
+
     def start(self) -> None:
         """Called when the behaviour is first activated in its task."""
 

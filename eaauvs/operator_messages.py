@@ -9,6 +9,9 @@ From the vehicle (written by its interface agent only; remote participants canno
 - ``eaauvs/<vehicle>/telemetry/decision``: the decision agent's latest
   :class:`~eaauvs.messages.Decision` again, once a second (it publishes ``behaviour/decision`` on change
   only), so that a console that joins late shows the choice;
+- ``eaauvs/<vehicle>/telemetry/chart``: :class:`PlanChart`, what the plan view draws besides the track: the
+  plan's waypoints per task, the safety envelope's region and depth limit, the obstacles the mission
+  declares; once at the start and every few seconds (for consoles that join late);
 - ``eaauvs/<vehicle>/operator/reply``: :class:`~eaauvs.messages.OperatorReply`, one per command.
 
 To the vehicle: ``eaauvs/<vehicle>/operator/<command>``, each a :class:`~eaauvs.messages.SignedCommand`
@@ -39,7 +42,8 @@ from pydantic import Field
 from .messages import Message, SafetyLevel
 
 __all__ = [
-    "Authority", "Telemetry", "CameraImage", "AuthorityState",
+    "Authority", "Telemetry", "CameraImage", "AuthorityState", "PlanChart", "ChartRoute", "ChartRegion",
+    "ChartObstacle",
     "MissionCommand", "SkipTask", "BehaviourCommand", "ParamChange", "ControlRequest", "Heartbeat", "Axes",
 ]
 
@@ -94,6 +98,47 @@ class AuthorityState(Message):
     since: float = Field(description="s, mission time of the last change")
     reason: str = ""
     lease_s: float = Field(description="s without a heartbeat before the failsafe takes over")
+
+
+class ChartRoute(Message):
+    """The points one behaviour of a plan task will go to, [north, east] m, in order."""
+
+    task: str
+    behaviour: str
+    points: list[tuple[float, float]]
+    contingency: bool = Field(False, description="a contingency's task, run only on its events")
+
+
+class ChartRegion(Message):
+    """The safety envelope's operating region: a box (``north_m``, ``east_m``: (min, max) m, either may be
+    unbounded) or a circle (``centre_m`` [north, east], ``radius_m``)."""
+
+    north_m: tuple[float, float] | None = None
+    east_m: tuple[float, float] | None = None
+    centre_m: tuple[float, float] | None = None
+    radius_m: float | None = Field(None, gt=0.0)
+
+
+class ChartObstacle(Message):
+    """An obstacle the mission declares, seen from above: a circle (a sphere's or a vertical cylinder's
+    ``centre`` [north, east] m and ``radius`` m) or a wall's segment (``start``, ``end``)."""
+
+    type: Literal["sphere", "cylinder", "wall"]
+    centre: tuple[float, float] | None = None
+    radius: float | None = Field(None, gt=0.0)
+    start: tuple[float, float] | None = None
+    end: tuple[float, float] | None = None
+
+
+class PlanChart(Message):
+    """What the plan view draws besides the track (``telemetry/chart``); NED, m."""
+
+    t: float
+    routes: list[ChartRoute] = Field(default_factory=list)
+    region: ChartRegion | None = None
+    max_depth_m: float | None = None
+    bottom_depth_m: float | None = None
+    obstacles: list[ChartObstacle] = Field(default_factory=list)
 
 
 class MissionCommand(Message):

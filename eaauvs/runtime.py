@@ -27,6 +27,7 @@ import zenoh
 
 from .agent import Agent, AgentContext, AgentStats, Vehicle
 from .bus import Bus
+from .chart import mission_chart
 from .clock import NS_PER_S, Clock, SimClock, WallClock, to_ns
 from .criteria import CriteriaEvaluator, CriterionResult
 from .errors import EaauvsError
@@ -316,6 +317,7 @@ class Runtime:
                        "behaviours": sorted({b.behaviour_name for t in m.plan.tasks for b in t.behaviours}),
                        "tunables": {sp[0]: {k: list(v) for k, v in getattr(sp[1], "tunable", {}).items()}
                                     for sp in specs if getattr(sp[1], "tunable", None)}}
+            iparams["chart"] = mission_chart(m, self.registry).model_dump(exclude={"t"})
             if isinstance(m.safety, dict) and m.safety.get("operator_link_timeout") is not None:
                 iparams["lease_s"] = m.safety["operator_link_timeout"]
             specs.append((INTERFACE_AGENT, icls, icls.Params.model_validate(iparams),

@@ -47,9 +47,11 @@ pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
 class Proc:
     """A CLI process whose standard error is read line by line, so a test can wait for a line."""
 
-    def __init__(self, *args: str) -> None:
+    def __init__(self, *args: str, script: Path | None = None) -> None:
+        """``python -m eaauvs ARGS``, or ``python SCRIPT ARGS``."""
         self.args = args
-        self.popen = subprocess.Popen([sys.executable, "-m", "eaauvs", *args], cwd=REPO, stdin=subprocess.DEVNULL,
+        head = [str(script)] if script is not None else ["-m", "eaauvs"]
+        self.popen = subprocess.Popen([sys.executable, *head, *args], cwd=REPO, stdin=subprocess.DEVNULL,
                                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                                       env={**os.environ, "PYTHONUNBUFFERED": "1"})
         self.lines: queue.Queue[str] = queue.Queue()
@@ -121,7 +123,7 @@ def mission_file(tmp: Path, base: str, keys: Path, *, name: str | None = None, r
         data["clock"]["until"] = until
     if edit is not None:
         edit(data)
-    path = tmp / f"{base}.yaml"
+    path = tmp / f"{name or base}.yaml"
     path.write_text(yaml.safe_dump(data, sort_keys=False))
     return path
 
@@ -130,20 +132,26 @@ class Live:
     """A mission on the wall clock and a console watching it."""
 
     def __init__(self, tmp: Path, keys: Path | None, base: str = "torpedo-survey", *, console_args: tuple[str, ...] = (),
-                 record: bool = True, until: float | None = None, edit: Any = None) -> None:
-        self.ep = endpoint()
-        self.record = tmp / f"{base}.mcap" if record else None
-        self.mission_path = mission_file(tmp, base, keys or tmp, record=self.record, until=until, edit=edit)
+                 record: bool = True, until: float | None = None, edit: Any = None, name: str | None = None,
+                 run_args: tuple[str, ...] = (), console: bool = True, ep: str | None = None) -> None:
+        self.ep = ep or endpoint()
+        self.record = tmp / f"{name or base}.mcap" if record else None
+        self.mission_path = mission_file(tmp, base, keys or tmp, record=self.record, until=until, edit=edit,
+                                         name=name)
         data = yaml.safe_load(self.mission_path.read_text())
         self.vehicle = data["vehicle"]["name"]
         self.vehicle_type = data["vehicle"]["type"]
-        self.mission = Proc("run", str(self.mission_path), "--realtime", "--listen", self.ep, "--no-progress")
+        self.mission = Proc("run", str(self.mission_path), "--realtime", "--listen", self.ep, "--no-progress",
+                            *run_args)
         self.mission.wait_for_line(r"mission '.*' started")
-        self.console = start_console("--connect", self.ep, *(("--keys", str(keys), "--as", SIGNER) if keys else ()),
-                                     *console_args)
+        self.console: Proc | None = None
+        if console:
+            self.console = start_console("--connect", self.ep, *(("--keys", str(keys), "--as", SIGNER) if keys else ()),
+                                         *console_args)
 
     def stop(self) -> None:
-        self.console.stop()
+        if self.console is not None:
+            self.console.stop()
         self.mission.stop()
 
 
@@ -256,6 +264,117 @@ def test_the_page_shows_the_vehicles_telemetry_plots_health_and_representations(
     truths = {round(d["t"], 4): d for topic, _, d in read_json(run.record, [f"eaauvs/{run.vehicle}/truth"])}
     for s in truth:
         assert math.isclose(s["n"], truths[s["t"]]["eta"][0], abs_tol=1e-4)
+
+
+def test_the_plan_view_draws_the_plans_waypoints_the_region_and_the_declared_obstacles(page, live, keys):
+    from agents.behaviours.marine import lawnmower_points
+
+    def obstacles(data: dict[str, Any]) -> None:
+        data.setdefault("environment", {})["obstacles"] = [
+            {"type": "sphere", "center": [120.0, 40.0, 10.0], "radius": 3.0},
+            {"type": "wall", "start": [250.0, -20.0], "end": [250.0, 80.0], "top": 0.0, "bottom": 40.0}]
+    run = live(keys, record=False, edit=obstacles)
+    panel = open_live(page, run)
+    canvas = f"{panel} canvas.plan"
+    page.wait_for_selector(f'{canvas}[data-region="box"]', timeout=WAIT_MS)
+    survey = yaml.safe_load(run.mission_path.read_text())["plan"]["tasks"]
+    lawn = next(b["params"] for t in survey for b in t["behaviours"] if b["type"] == "lawnmower")
+    expected = lawnmower_points(lawn["origin"], lawn["length"], lawn["width"], lawn["spacing"],
+                                math.radians(lawn.get("heading_deg", 0.0)), lawn.get("turn", "starboard") == "starboard")
+    chart = page.evaluate(f"() => window.eaauvs.vehicles['{run.vehicle}'].chart")
+    routes = [r for r in chart["routes"] if r["behaviour"] == "lawnmower"]
+    assert len(routes) == 1 and routes[0]["task"] == "survey" and not routes[0]["contingency"]
+    assert [tuple(p) for p in routes[0]["points"]] == [tuple(p) for p in expected]
+    assert int(page.get_attribute(canvas, "data-route-points")) == sum(len(r["points"]) for r in chart["routes"])
+    assert float(page.get_attribute(canvas, "data-max-depth")) == 30.0
+    assert page.get_attribute(f'{panel} [data-role="plot-depth"]', "data-limits") == "max depth=30,sea floor=40"
+    assert chart["region"]["north_m"] == [-50.0, 300.0] and chart["region"]["east_m"] == [-50.0, 150.0]
+    assert page.get_attribute(canvas, "data-obstacles") == "2"
+    assert chart["obstacles"][0] == {"type": "sphere", "centre": [120.0, 40.0], "radius": 3.0, "start": None, "end": None}
+    assert chart["obstacles"][1]["start"] == [250.0, -20.0] and chart["obstacles"][1]["end"] == [250.0, 80.0]
+
+
+def test_one_console_through_a_zenoh_router_shows_two_vehicles_each_in_its_tab(page, live, keys, tmp_path):
+    router_ep = endpoint()
+    router = Proc(router_ep, script=REPO / "tests" / "zenoh_router.py")
+    try:
+        router.wait_for_line(r"router on ")
+        a = live(keys, record=False, name="auv-a", run_args=("--connect", router_ep), console=False)
+        b = live(keys, "openrov-station-keeping", record=False, name="rov-b", run_args=("--connect", router_ep),
+                 console=False)
+        console = start_console("--connect", router_ep, "--keys", str(keys), "--as", SIGNER)
+        try:
+            page.goto(console.url)  # type: ignore[attr-defined]
+            for run in (a, b):
+                p = vehicle_panel(page, run.vehicle)
+                page.wait_for_selector(f'#tabs button[data-vehicle="{run.vehicle}"]', timeout=WAIT_MS, state="attached")
+                page.click(f'#tabs button[data-vehicle="{run.vehicle}"]')
+                page.wait_for_selector(f'{p}[data-link="ok"]', timeout=WAIT_MS)
+                assert page.inner_text(f"{p} .vtype") == run.vehicle_type
+                page.wait_for_function(f"() => window.eaauvs.vehicles['{run.vehicle}'].est.length >= 5", timeout=WAIT_MS)
+            assert page.is_hidden(vehicle_panel(page, a.vehicle)) and page.is_visible(vehicle_panel(page, b.vehicle))
+            types = page.evaluate("() => Object.fromEntries(Object.entries(window.eaauvs.vehicles).map(([k, v]) => [k, v.vehicleType]))")
+            assert types == {a.vehicle: "torpedo", b.vehicle: "openrov"}
+            # commands reach the vehicle of the tab they were pressed in: abort the ROV, the torpedo goes on
+            pb = vehicle_panel(page, b.vehicle)
+            page.click(f'{pb} button[data-cmd="abort"]')
+            confirm(page)
+            assert b.mission.wait(60) in (0, 1)
+            page.wait_for_selector(f'{pb}[data-link="lost"]', timeout=WAIT_MS)
+            page.click(f'#tabs button[data-vehicle="{a.vehicle}"]')
+            pa = vehicle_panel(page, a.vehicle)
+            t_a = float(page.evaluate(f"() => window.eaauvs.vehicles['{a.vehicle}'].t"))
+            page.wait_for_function(f"() => window.eaauvs.vehicles['{a.vehicle}'].t > {t_a + 1.0}", timeout=WAIT_MS)
+            assert page.get_attribute(f'{pa} [data-role="plan-state"]', "data-state") == "running"
+        finally:
+            console.stop()
+    finally:
+        router.stop()
+
+
+def test_the_console_watches_and_commands_a_vehicle_over_mutual_tls(page, live, keys):
+    """As on a ship's network: the vehicle listens on tls/ with its certificate and takes only peers whose
+    certificates its authority issued; the console connects with the operator's."""
+    def secure(data: dict[str, Any]) -> None:
+        data["network"]["tls"] = {"ca": str(keys / "ca.pem"), "certificate": str(keys / "vehicle.pem"),
+                                  "key": str(keys / "vehicle.key")}
+    run = live(keys, record=False, edit=secure, ep=f"tls/127.0.0.1:{endpoint().rsplit(':', 1)[1]}")
+    panel = open_live(page, run)
+    page.wait_for_function(f"() => window.eaauvs.vehicles['{run.vehicle}'].est.length >= 5", timeout=WAIT_MS)
+    page.click(f'{panel} button[data-cmd="pause"]')
+    page.wait_for_selector(f'{panel} .reply[data-command="mission"][data-accepted="true"]', timeout=WAIT_MS)
+    page.wait_for_selector(f'{panel} [data-role="plan-state"][data-state="paused"]', timeout=WAIT_MS)
+
+
+GAMEPAD_JS = """
+window.__pad = {id: "Test pad (STANDARD GAMEPAD)", index: 0, connected: true, mapping: "standard",
+                axes: [0, 0, 0, 0], buttons: [], timestamp: 0};
+navigator.getGamepads = () => [window.__pad];
+"""
+
+
+def test_a_gamepad_drives_the_vehicle_the_way_its_sticks_say(page, live, keys):
+    """The Gamepad API's standard mapping (a gamepad here is hardware: its state is given to the page through
+    ``navigator.getGamepads``): right stick up is surge, left stick right is yaw to starboard."""
+    page.add_init_script(GAMEPAD_JS)
+    run = live(keys, record=False)
+    panel = open_live(page, run)
+    take_control(page, panel)
+    assert "Test pad" in page.inner_text(f'{panel} [data-role="gamepad"]')
+    heading0 = float(page.get_attribute(f"{panel} canvas.plan", "data-truth-heading-deg"))
+    page.evaluate("() => { window.__pad.axes = [0.8, 0, 0, -1.0]; }")  # right stick up, left stick right
+    try:
+        page.wait_for_function(
+            f"() => {{ const h = +document.querySelector('{panel} canvas.plan').dataset.truthHeadingDeg; "
+            f"return ((h - {heading0} + 540) % 360) - 180 > 15; }}", timeout=WAIT_MS)
+        axes = page.evaluate("() => window.eaauvs.axes")
+        gain = float(page.input_value(f'{panel} [data-role="gain"]'))
+        assert axes["surge"] == pytest.approx(gain) and axes["yaw"] == pytest.approx(0.8 * gain) and axes["heave"] == 0
+    finally:
+        page.evaluate("() => { window.__pad.axes = [0.05, 0, 0, -0.1]; }")  # inside the dead zone
+    page.wait_for_function("() => window.eaauvs.axes.surge === 0 && window.eaauvs.axes.yaw === 0", timeout=WAIT_MS)
+    page.click(f'{panel} button[data-cmd="control-release"]')
+    page.wait_for_selector(f'{panel} [data-role="authority"][data-authority="autonomy"]', timeout=WAIT_MS)
 
 
 def test_abort_on_the_page_after_confirming_ends_the_mission(page, live, keys):

@@ -160,8 +160,12 @@ class Waypoints(Behaviour):
     uses = {"navigation": 1.0, "heading": 0.3}
     proposes = ("heading", "speed")
 
+    @classmethod
+    def chart(cls, params: WaypointsParams) -> list[tuple[float, float]]:
+        return [(float(n), float(e)) for n, e in params.points]
+
     def waypoints(self) -> list[tuple[float, float]]:
-        return [tuple(p) for p in self.params.points]  # type: ignore[misc]
+        return type(self).chart(self.params)
 
     def start(self) -> None:
         self.points = self.waypoints()
@@ -250,8 +254,9 @@ class GoToWaypoint(Waypoints):
 
     Params = GoToWaypointParams  # type: ignore[assignment]
 
-    def waypoints(self) -> list[tuple[float, float]]:
-        return [tuple(self.params.point)]  # type: ignore[list-item]
+    @classmethod
+    def chart(cls, params: GoToWaypointParams) -> list[tuple[float, float]]:  # type: ignore[override]
+        return [(float(params.point[0]), float(params.point[1]))]
 
 
 class LawnmowerParams(Params):
@@ -289,8 +294,9 @@ class Lawnmower(Waypoints):
 
     Params = LawnmowerParams  # type: ignore[assignment]
 
-    def waypoints(self) -> list[tuple[float, float]]:
-        p: LawnmowerParams = self.params  # type: ignore[assignment]
+    @classmethod
+    def chart(cls, params: LawnmowerParams) -> list[tuple[float, float]]:  # type: ignore[override]
+        p = params
         return lawnmower_points(p.origin, p.length, p.width, p.spacing, math.radians(p.heading_deg),
                                 p.turn == "starboard")
 
@@ -355,6 +361,10 @@ class StationKeep(Behaviour):
     Params = StationKeepParams
     uses = {"navigation": 1.0, "depth": 0.5}
     proposes = ("north", "east", "depth")
+
+    @classmethod
+    def chart(cls, params: StationKeepParams) -> list[tuple[float, float]]:
+        return [] if params.position is None else [(float(params.position[0]), float(params.position[1]))]
 
     def start(self) -> None:
         p: StationKeepParams = self.params

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import asyncio
 import logging
-import math
 import threading
 import time
 from collections import deque
@@ -43,7 +42,6 @@ log = logging.getLogger("eaauvs.console")
 
 REPLY_TIMEOUT_S = 3.0
 MATCH_WAIT_S = 2.0
-KEY_CHANGE_GAP_S = 0.025
 COMMAND_QUEUE = 256
 STREAM_BUFFER = 20000
 LOSSLESS_BUFFER = 100000
@@ -151,7 +149,6 @@ class Link:
         self._publishers: dict[str, _Outlet] = {}
         self._sn = 0
         self._pending: dict[int, _Pending] = {}
-        self._last_put: dict[str, tuple[str, float]] = {}
         self._queue: asyncio.Queue[tuple[str, str, Message, Any]] = asyncio.Queue(COMMAND_QUEUE)
         self._closed = False
 
@@ -321,16 +318,7 @@ class Link:
                             command, request, f"not sent: nothing subscribes to eaauvs/{vehicle}/operator/{command} "
                                               "(is the mission running, with an interface agent? is the link up?)"))
                     continue
-            # The vehicle takes one signer's commands in sequence-number order across every command key, but
-            # receives each key on a subscription of its own: two puts on different keys close together may be
-            # taken in the other order (and the later refused as "replayed or older"). A short gap when the
-            # key changes keeps them in order.
-            last_key, last_t = self._last_put.get(vehicle, ("", -math.inf))
-            gap = KEY_CHANGE_GAP_S - (time.monotonic() - last_t)
-            if last_key != command and gap > 0:
-                await asyncio.sleep(gap)
             signed = signer.sign(vehicle, command, msg)
-            self._last_put[vehicle] = (command, time.monotonic())
             self._sn += 1
             out.publisher.put(signed.model_dump_json(), source_info=zenoh.SourceInfo(out.publisher.id, self._sn))
             self._pending[signed.seq] = _Pending(vehicle, command, request, time.monotonic())

@@ -4,10 +4,11 @@ Server to page, JSON frames:
 
 - ``hello`` once: the mode (``live`` or ``replay``), who signs (``signer``, ``role``), whether this console
   can command and, if not, why (``why_not``: no keys, a viewer, a replay);
-- ``frame`` at :data:`FRAME_HZ`: the link (the Zenoh session, its peers; or the replay's play head) and,
-  per vehicle, what changed since the page's last frame: the latest telemetry, truth, representations,
-  health, decision, safety state, authority and camera frame, and the new plot samples, events, reached
-  waypoints and command replies. ``age_s`` is the time since anything last arrived from the vehicle;
+- ``frame`` as soon as telemetry, truth, an event, a decision, the safety state or the authority arrives
+  (at most one every :data:`MIN_FRAME_GAP_S`), and at least at :data:`FRAME_HZ`: the link (the Zenoh
+  session, its peers; or the replay's play head) and, per vehicle, what changed since the page's last
+  frame: the latest telemetry, truth, representations, health, decision, safety state, authority, chart
+  and camera frame, and the new plot samples, events, reached waypoints and command replies. ``age_s`` is the time since anything last arrived from the vehicle;
 - ``answer``: the vehicle's (or the console's own) answer to one of this page's commands, by its id;
 - ``reset``: a replay jumped back; the page clears its histories (the next frame refills them).
 
@@ -44,11 +45,14 @@ from .live import CommandAuth, Link, load_auth
 from .replay import Replay
 from .state import QUIET_COMMANDS, Cursor, VehicleState, vehicle_of
 
-__all__ = ["ConsoleOptions", "Console", "serve", "ConsoleError", "FRAME_HZ", "STATIC"]
+__all__ = ["ConsoleOptions", "Console", "serve", "ConsoleError", "FRAME_HZ", "MIN_FRAME_GAP_S", "STATIC"]
 
 log = logging.getLogger("eaauvs.console")
 
-FRAME_HZ = 10.0
+FRAME_HZ = 10.0  # Hz, the frames' least rate (the link's state, the replay's play head, representations)
+MIN_FRAME_GAP_S = 0.01  # s between two frames at least, however fast messages arrive
+#: what sends a frame at once rather than at the next 1 / FRAME_HZ: what an operator watches move, or must see now
+PUSHED = frozenset({"telemetry", "truth", "event", "decision", "safety", "authority", "chart"})
 STATIC = Path(__file__).parent / "static"
 HOST = "127.0.0.1"
 MAX_PAGE_MESSAGE = 64 * 1024
@@ -97,6 +101,7 @@ class Console:
         for v in options.vehicles or (self.replay.vehicles if self.replay else []):
             self._state(v)
         self.pages: dict[int, _Page] = {}
+        self._wake = asyncio.Event()  # something arrived that the pages should show at once
         self._ids = count(1)
         self.port = options.port
 
@@ -118,6 +123,8 @@ class Console:
         if not vehicle or (self.options.vehicles and vehicle not in self.options.vehicles):
             return
         self._state(vehicle).ingest(what, key, msg, at)
+        if what in PUSHED:
+            self._wake.set()
 
     def _answer(self, vehicle: str, answer: dict[str, Any]) -> None:
         request = answer.get("request") or {}
@@ -171,16 +178,23 @@ class Console:
         task.add_done_callback(self._sends.discard)
 
     async def _frames(self) -> None:
+        """Sends each page a frame when something in :data:`PUSHED` arrives, at most every
+        :data:`MIN_FRAME_GAP_S`, and otherwise every 1 / :data:`FRAME_HZ` s."""
         dt = 1.0 / FRAME_HZ
-        t0 = time.monotonic()
-        last = t0
-        k = 0
+        last = last_sent = time.monotonic()
         while True:
-            k += 1
+            try:
+                await asyncio.wait_for(self._wake.wait(), max(0.0, dt - (time.monotonic() - last_sent)))
+            except TimeoutError:
+                pass
+            gap = MIN_FRAME_GAP_S - (time.monotonic() - last_sent)
+            if gap > 0:
+                await asyncio.sleep(gap)
             now = time.monotonic()
             if self.replay is not None:
                 self.replay.advance(now - last, self._replay_feed)
             last = now
+            self._wake.clear()  # what the replay fed, and what came before, goes in this frame
             for page in list(self.pages.values()):
                 if page.ws.closed:
                     continue
@@ -188,12 +202,7 @@ class Console:
                     await page.ws.send_str(json.dumps(self.frame(page), separators=(",", ":")))
                 except (ConnectionError, RuntimeError):
                     pass
-            nxt = t0 + k * dt
-            delay = nxt - time.monotonic()
-            if delay < 0:  # overrun: skip the missed frames, keep the phase
-                k += int(-delay / dt) + 1
-                delay = t0 + k * dt - time.monotonic()
-            await asyncio.sleep(max(0.0, delay))
+            last_sent = time.monotonic()
 
     # -- the web side ------------------------------------------------------------------------------
 

@@ -20,14 +20,14 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, Iterator
 
 from ..messages import Decision, Event, Health, Message, OperatorReply, Representation, SafetyState, Truth
-from ..operator_messages import AuthorityState, CameraImage, Telemetry
+from ..operator_messages import AuthorityState, CameraImage, PlanChart, Telemetry
 
 __all__ = ["route", "VehicleState", "Cursor", "vehicle_of", "SAMPLE_DT_S", "HISTORY", "SUBSCRIBED"]
 
 SAMPLE_DT_S = 0.1  # s of vehicle time between two kept plot/track samples of one series
 HISTORY = {"est": 12000, "truth": 12000, "events": 2000, "replies": 500, "waypoints": 500}
-VALUE_CHARS = 400
-QUIET_COMMANDS = frozenset({"axes", "heartbeat"})  # a representation's value is shown when its JSON is at most this long
+VALUE_CHARS = 400  # a representation's value is shown when its JSON is at most this long
+QUIET_COMMANDS = frozenset({"axes", "heartbeat"})  # sent many times a second: not in the command log
 
 #: What the console subscribes to under ``eaauvs/<vehicle>/``.
 SUBSCRIBED = ("telemetry/**", "rep/**", "event/**", "health/**", "behaviour/decision", "safety/state", "truth",
@@ -52,6 +52,8 @@ def route(key: str) -> tuple[str, type[Message]] | None:
             return "camera", CameraImage
         if rest == ["authority"]:
             return "authority", AuthorityState
+        if rest == ["chart"]:
+            return "chart", PlanChart
         if rest == ["decision"]:  # the latest decision again, once a second, for a console that joins late
             return "decision", Decision
         return None
@@ -113,7 +115,8 @@ class VehicleState:
     """One vehicle as the console sees it. ``now`` is the console's clock (monotonic live, the replay's
     position in replay), used for the age of the last message (the link)."""
 
-    LATEST = ("telemetry", "truth", "reps", "health", "decision", "safety", "authority", "camera", "vehicle_type")
+    LATEST = ("telemetry", "truth", "reps", "health", "decision", "safety", "authority", "camera", "vehicle_type",
+              "chart")
 
     def __init__(self, name: str, now: Callable[[], float]) -> None:
         self.name = name
@@ -154,6 +157,11 @@ class VehicleState:
             speed = math.hypot(m.velocity[0], m.velocity[1])
         depth = m.depth if m.depth is not None else (pos[2] if pos is not None else None)
         self._sample("est", m.t, pos, att, depth, speed)
+
+    def _on_chart(self, key: str, m: PlanChart) -> None:
+        d = m.model_dump(mode="json", exclude={"t"})
+        if d != self.latest.get("chart"):  # the same chart again every few seconds: sent to pages once
+            self._set("chart", d)
 
     def _on_truth(self, key: str, m: Truth) -> None:
         self._set("truth", {"t": m.t, "eta": list(m.eta), "nu": list(m.nu)})

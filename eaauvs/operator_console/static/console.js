@@ -98,7 +98,7 @@ function vehicle(name) {
   const q = (role) => $(`[data-role="${role}"]`, node);
   v = C.vehicles[name] = {
     name, node, est: [], truthS: [], events: [], replies: [], waypoints: [], telemetry: null, truth: null,
-    reps: {}, health: {}, decision: null, safety: null, authority: null, camera: null, vehicleType: "",
+    reps: {}, health: {}, decision: null, safety: null, authority: null, camera: null, chart: null, vehicleType: "",
     age: null, t: null, eventsDirty: true, repliesDirty: true,
     dom: {
       link: q("link"), authority: q("authority"), safety: q("safety"), plan: q("plan-state"), clock: q("clock"),
@@ -146,7 +146,7 @@ function select(name) {
 
 function applyDelta(v, d) {
   v.age = d.age_s; v.t = d.t;
-  for (const k of ["telemetry", "truth", "reps", "health", "decision", "safety", "authority", "camera"])
+  for (const k of ["telemetry", "truth", "reps", "health", "decision", "safety", "authority", "camera", "chart"])
     if (k in d) { v[k] = d[k]; v[k + "Dirty"] = true; }
   if ("vehicle_type" in d) v.vehicleType = d.vehicle_type || "";
   const a = d.append || {};
@@ -297,7 +297,7 @@ function renderVehicle(v, link) {
   renderPlan(v, est);
   renderPlots(v);
   if (v.cameraDirty) renderCamera(v);
-  if (v.repsDirty || true) renderReps(v);
+  if (v.repsDirty || performance.now() - (v.repsAt || 0) > 500) renderReps(v);  // and twice a second: staleness
   if (v.decisionDirty) renderDecision(v);
   if (v.healthDirty) renderHealth(v);
   if (v.eventsDirty) renderEvents(v);
@@ -316,6 +316,7 @@ function renderCamera(v) {
 
 function renderReps(v) {
   v.repsDirty = false;
+  v.repsAt = performance.now();
   const reps = Object.values(v.reps || {}).sort((a, b) => (a.kind + a.source).localeCompare(b.kind + b.source));
   if (!reps.length) return;
   const now = v.t;
@@ -437,6 +438,17 @@ function renderPlan(v, est) {
   for (const s of v.est) if (s.n !== null) pts.push(s);
   for (const s of v.waypoints) pts.push(s);
   if (est && est.pos) pts.push({n: est.pos[0], e: est.pos[1]});
+  const chart = v.chart;
+  if (chart) {
+    for (const r of chart.routes) for (const [n, e] of r.points) pts.push({n, e});
+    for (const o of chart.obstacles) {
+      if (o.centre) { pts.push({n: o.centre[0] - o.radius, e: o.centre[1] - o.radius}); pts.push({n: o.centre[0] + o.radius, e: o.centre[1] + o.radius}); }
+      if (o.start) { pts.push({n: o.start[0], e: o.start[1]}); pts.push({n: o.end[0], e: o.end[1]}); }
+    }
+    const g = chart.region;
+    if (g && g.centre_m) { pts.push({n: g.centre_m[0] - g.radius_m, e: g.centre_m[1] - g.radius_m}); pts.push({n: g.centre_m[0] + g.radius_m, e: g.centre_m[1] + g.radius_m}); }
+    if (g && g.north_m && g.east_m) { pts.push({n: g.north_m[0], e: g.east_m[0]}); pts.push({n: g.north_m[1], e: g.east_m[1]}); }
+  }
   if (!pts.length) { ctx.fillStyle = "#8296a8"; ctx.fillText("no position yet", 10, 20); return; }
   let n0 = Infinity, n1 = -Infinity, e0 = Infinity, e1 = -Infinity;
   for (const p of pts) { n0 = Math.min(n0, p.n); n1 = Math.max(n1, p.n); e0 = Math.min(e0, p.e); e1 = Math.max(e1, p.e); }
@@ -463,8 +475,10 @@ function renderPlan(v, est) {
     for (const s of arr) { if (s.n === null) continue; if (first) { ctx.moveTo(X(s.e), Y(s.n)); first = false; } else ctx.lineTo(X(s.e), Y(s.n)); }
     ctx.stroke(); ctx.setLineDash([]);
   };
+  const routeCount = drawChart(ctx, v, X, Y, scale, w, h);
   line(v.truthS, "#a3a3a3", [5, 4]);
   line(v.est, "#38bdf8");
+  drawDetectedObstacle(ctx, v, est, X, Y);
   // waypoints reached
   ctx.fillStyle = "#facc15"; ctx.strokeStyle = "#facc15";
   v.waypoints.forEach((p, i) => {
@@ -491,14 +505,93 @@ function renderPlan(v, est) {
   if (lt) { cv.dataset.truthT = String(lt.t); cv.dataset.truthN = String(lt.n); cv.dataset.truthE = String(lt.e); }
   if (le) { cv.dataset.estT = String(le.t); cv.dataset.estN = String(le.n); cv.dataset.estE = String(le.e); }
   if (est && est.att) cv.dataset.headingDeg = wrap360(est.att[2] * DEG).toFixed(2);
+  cv.dataset.routePoints = String(routeCount);
+  cv.dataset.region = chart && chart.region ? (chart.region.centre_m ? "circle" : "box") : "";
+  cv.dataset.obstacles = String(chart ? chart.obstacles.length : 0);
+  cv.dataset.maxDepth = chart && chart.max_depth_m !== null ? String(chart.max_depth_m) : "";
   if (v.truth) cv.dataset.truthHeadingDeg = wrap360(v.truth.eta[5] * DEG).toFixed(2);
+}
+
+/* The chart: the safety region (orange, dashed; a box's open sides run to the edge), the obstacles the
+ * mission declares (red), and the plan's routes (the running task's bright, the others dim, contingencies
+ * dotted), each point numbered. Returns how many route points were drawn. */
+function drawChart(ctx, v, X, Y, scale, w, h) {
+  const chart = v.chart;
+  if (!chart) return 0;
+  const g = chart.region;
+  if (g) {
+    ctx.save();
+    ctx.strokeStyle = "#fb923c"; ctx.fillStyle = "rgba(251, 146, 60, 0.06)"; ctx.lineWidth = 1.5; ctx.setLineDash([8, 5]);
+    ctx.beginPath();
+    if (g.centre_m) {
+      ctx.arc(X(g.centre_m[1]), Y(g.centre_m[0]), g.radius_m * scale, 0, 2 * Math.PI);
+    } else {
+      const x0 = g.east_m ? X(g.east_m[0]) : -10, x1 = g.east_m ? X(g.east_m[1]) : w + 10;
+      const y0 = g.north_m ? Y(g.north_m[1]) : -10, y1 = g.north_m ? Y(g.north_m[0]) : h + 10;
+      ctx.rect(x0, y0, x1 - x0, y1 - y0);
+    }
+    ctx.fill(); ctx.stroke(); ctx.restore();
+    ctx.fillStyle = "#fb923c"; ctx.font = "10px sans-serif";
+    ctx.fillText("region", g.centre_m ? X(g.centre_m[1]) + 4 : (g.east_m ? X(g.east_m[0]) + 4 : 4),
+                 g.centre_m ? Y(g.centre_m[0]) - g.radius_m * scale + 12 : (g.north_m ? Y(g.north_m[1]) + 12 : 12));
+  }
+  ctx.save();
+  ctx.strokeStyle = "#f87171"; ctx.fillStyle = "rgba(248, 113, 113, 0.35)"; ctx.lineWidth = 2;
+  for (const o of chart.obstacles) {
+    ctx.beginPath();
+    if (o.centre) { ctx.arc(X(o.centre[1]), Y(o.centre[0]), Math.max(2, o.radius * scale), 0, 2 * Math.PI); ctx.fill(); ctx.stroke(); }
+    else if (o.start) { ctx.moveTo(X(o.start[1]), Y(o.start[0])); ctx.lineTo(X(o.end[1]), Y(o.end[0])); ctx.lineWidth = 4; ctx.stroke(); ctx.lineWidth = 2; }
+  }
+  ctx.restore();
+  const tm = v.telemetry;
+  const running = tm ? tm.task : (v.decision ? v.decision.task : "");
+  let n = 0;
+  ctx.save();
+  ctx.font = "10px sans-serif";
+  for (const r of chart.routes) {
+    const on = r.task === running;
+    const color = on ? "#a78bfa" : "rgba(167, 139, 250, 0.45)";
+    ctx.strokeStyle = color; ctx.fillStyle = color; ctx.lineWidth = on ? 1.5 : 1;
+    ctx.setLineDash(r.contingency ? [2, 4] : []);
+    ctx.beginPath();
+    r.points.forEach(([pn, pe], i) => { if (i === 0) ctx.moveTo(X(pe), Y(pn)); else ctx.lineTo(X(pe), Y(pn)); });
+    ctx.stroke(); ctx.setLineDash([]);
+    r.points.forEach(([pn, pe], i) => {
+      ctx.beginPath(); ctx.arc(X(pe), Y(pn), 3, 0, 2 * Math.PI); ctx.fill();
+      if (r.points.length <= 40) ctx.fillText(String(i + 1), X(pe) + 5, Y(pn) + 12);
+    });
+    n += r.points.length;
+  }
+  ctx.restore();
+  return n;
+}
+
+/* The forward sonar's obstacle, where the obstacle representation gives a range: a red cross that far
+ * ahead of the vehicle along its heading. */
+function drawDetectedObstacle(ctx, v, est, X, Y) {
+  const cv = v.dom.planCanvas;
+  cv.dataset.obstacleRange = "";
+  if (!est || !est.pos || !est.att) return;
+  const rep = Object.values(v.reps || {}).find((r) => r.kind === "obstacle" && r.valid && r.value && typeof r.value.range === "number");
+  if (!rep) return;
+  const r = rep.value.range, psi = est.att[2];
+  const n = est.pos[0] + r * Math.cos(psi), e = est.pos[1] + r * Math.sin(psi);
+  const x = X(e), y = Y(n);
+  ctx.save(); ctx.strokeStyle = "#f87171"; ctx.lineWidth = 2.5;
+  ctx.beginPath(); ctx.moveTo(x - 6, y - 6); ctx.lineTo(x + 6, y + 6); ctx.moveTo(x + 6, y - 6); ctx.lineTo(x - 6, y + 6); ctx.stroke();
+  ctx.fillStyle = "#f87171"; ctx.font = "10px sans-serif"; ctx.fillText(`${r.toFixed(1)} m`, x + 8, y - 6);
+  ctx.restore();
+  cv.dataset.obstacleRange = r.toFixed(2);
 }
 
 function renderPlots(v) {
   const win = +v.dom.window.value;
   const tEnd = v.t ?? 0, t0 = tEnd - win;
   const P = v.dom.plots;
-  drawPlot(P.depth, v, t0, tEnd, "depth (m, down is down)", [["d", "#38bdf8", "depth"]], {invert: true});
+  const limits = [];
+  if (v.chart && v.chart.max_depth_m !== null) limits.push([v.chart.max_depth_m, "#f87171", "max depth"]);
+  if (v.chart && v.chart.bottom_depth_m !== null) limits.push([v.chart.bottom_depth_m, "#b45309", "sea floor"]);
+  drawPlot(P.depth, v, t0, tEnd, "depth (m, down is down)", [["d", "#38bdf8", "depth"]], {invert: true, limits});
   drawPlot(P.attitude, v, t0, tEnd, "attitude (deg)", [["roll", "#f472b6", "roll"], ["pitch", "#34d399", "pitch"]], {});
   drawPlot(P.heading, v, t0, tEnd, "heading (deg)", [["yaw", "#facc15", "heading"]], {heading: true});
   drawPlot(P.speed, v, t0, tEnd, "speed (m/s)", [["u", "#a78bfa", "speed"]], {zero: true});
@@ -542,6 +635,22 @@ function drawPlot(cv, v, t0, t1, title, lines, opts) {
   const pad = (hi - lo) * 0.08; lo -= pad; hi += pad;
   const X = (t) => L + (t - t0) / (t1 - t0) * (w - L - R);
   const Y = opts.invert ? (x) => T + (x - lo) / (hi - lo) * (h - T - B) : (x) => h - B - (x - lo) / (hi - lo) * (h - T - B);
+  // limits (the envelope's maximum depth, the sea floor): a dashed line where they fall on the plot, else
+  // their value written at the edge they lie beyond
+  const offPlot = [];
+  for (const [y, color, label] of opts.limits || []) {
+    if (y >= lo && y <= hi) {
+      ctx.strokeStyle = color; ctx.setLineDash([6, 4]); ctx.lineWidth = 1.5;
+      ctx.beginPath(); ctx.moveTo(L, Y(y)); ctx.lineTo(w - R, Y(y)); ctx.stroke(); ctx.setLineDash([]);
+      ctx.fillStyle = color; ctx.fillText(`${label} ${y} m`, L + 4, Y(y) - 3);
+    } else offPlot.push([y, color, label]);
+  }
+  offPlot.forEach(([y, color, label], i) => {
+    ctx.fillStyle = color;
+    ctx.fillText(`${label} ${y} m ${(y > hi) === !!opts.invert ? "\u2193" : "\u2191"}`, L + 4 + i * 110, (y > hi) === !!opts.invert ? h - B - 3 : T + 9);
+  });
+  cv.dataset.limits = (opts.limits || []).map(([y, , label]) => `${label}=${y}`).join(",");
+  ctx.fillStyle = "#8296a8";
   ctx.strokeStyle = "#1c2b3a"; ctx.lineWidth = 1;
   const step = niceStep(hi - lo, 4);
   for (let y = Math.ceil(lo / step) * step; y <= hi; y += step) {
@@ -719,7 +828,9 @@ function readAxes(gain) {
     if (!p || !p.connected) continue;
     C.gamepad = p.id;
     const dz = (x) => (x === undefined || Math.abs(x) < 0.12) ? 0 : x;
-    a.surge += -dz(p.axes[1]) * gain; a.yaw += dz(p.axes[0]) * gain; a.heave += dz(p.axes[3]) * gain;
+    // ArduSub's and Cockpit's default layout (the standard mapping's axes): left stick up/down heave
+    // (down dives) and left/right yaw; right stick up/down surge
+    a.heave += dz(p.axes[1]) * gain; a.yaw += dz(p.axes[0]) * gain; a.surge += -dz(p.axes[3]) * gain;
     break;
   }
   if (C.keys.has("Space")) { a.surge = a.heave = a.yaw = 0; }
