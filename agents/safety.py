@@ -158,6 +158,13 @@ class Region(Params):
                 raise ValueError(f"{name}: (min, max) with min < max, got {bounds}")
         return self
 
+    def describe(self) -> str:
+        """The boundary in words, e.g. 'north -50 to 300 m, east -50 to 150 m'."""
+        if self.centre_m is not None and self.radius_m is not None:
+            return f"within {self.radius_m:g} m of N {self.centre_m[0]:g} m, E {self.centre_m[1]:g} m"
+        return ", ".join(f"{axis} {b[0]:g} to {b[1]:g} m" for axis, b in (("north", self.north_m), ("east", self.east_m))
+                         if b is not None)
+
     def distance(self, north: float, east: float) -> float:
         """Signed distance to the boundary, m: positive outside (the largest excess over a bound)."""
         if self.centre_m is not None and self.radius_m is not None:
@@ -246,17 +253,33 @@ class Adhesion(Params):
 _SHORTHAND = {"max_depth": "limit_m", "min_altitude": "limit_m", "mission_time": "limit_s"}
 
 
+def _or_number(schema: dict[str, Any]) -> None:
+    """The JSON Schema of a limit that a number stands for (its limit_m or limit_s), as ``_shorthand`` takes it."""
+    schema["anyOf"].insert(1, {"type": "number", "exclusiveMinimum": 0})
+
+
+def _or_bool(schema: dict[str, Any]) -> None:
+    """The JSON Schema of a limit that true (the defaults) or false (off) stands for, as ``_shorthand`` takes it."""
+    schema["anyOf"].insert(1, {"type": "boolean"})
+
+
 class SafetyParams(Params):
     """The limits (each optional) and how the overrides are made."""
 
-    max_depth: MaxDepth | None = Field(None, description="maximum depth, m (a number is limit_m)")
+    max_depth: MaxDepth | None = Field(None, description="maximum depth, m (a number is limit_m)",
+                                       json_schema_extra=_or_number)
     region: Region | None = Field(None, description="operating region, NED m")
-    min_altitude: MinAltitude | None = Field(None, description="minimum altitude, m (a number is limit_m)")
-    mission_time: MissionTime | None = Field(None, description="mission time, s (a number is limit_s)")
-    leak: Leak | None = Field(None, description="leak (true: the defaults)")
-    battery: Battery | None = Field(None, description="state of charge (true: the defaults)")
-    adhesion: Adhesion | None = Field(None, description="loss of hull adhesion (true: the defaults)")
-    operator_link: OperatorLink | None = Field(OperatorLink(), description="a lost operator link (false: off)")
+    min_altitude: MinAltitude | None = Field(None, description="minimum altitude, m (a number is limit_m)",
+                                             json_schema_extra=_or_number)
+    mission_time: MissionTime | None = Field(None, description="mission time, s (a number is limit_s)",
+                                             json_schema_extra=_or_number)
+    leak: Leak | None = Field(None, description="leak (true: the defaults)", json_schema_extra=_or_bool)
+    battery: Battery | None = Field(None, description="state of charge (true: the defaults)",
+                                    json_schema_extra=_or_bool)
+    adhesion: Adhesion | None = Field(None, description="loss of hull adhesion (true: the defaults)",
+                                      json_schema_extra=_or_bool)
+    operator_link: OperatorLink | None = Field(OperatorLink(), description="a lost operator link (false: off)",
+                                               json_schema_extra=_or_bool)
     operator_link_timeout: PositiveFloat = Field(2.0, description="s; an operator in control who sends no "
                                                  "heartbeat for this long loses control to the failsafe (the "
                                                  "interface agent's lease)")
@@ -455,6 +478,21 @@ class SafetyEnvelope(Agent):
     Params = SafetyParams
     loop = "slow"
     overrun = "skip"
+
+    @classmethod
+    def preflight_limits(cls, params: SafetyParams) -> list[Any]:
+        """The limits a mission's targets must keep within, for eaauvs.preflight."""
+        from eaauvs import preflight
+
+        out = []
+        if params.max_depth is not None:
+            out.append(preflight.Limit("max_depth", ("max_depth",), value=params.max_depth.limit_m))
+        if params.min_altitude is not None:
+            out.append(preflight.Limit("min_altitude", ("min_altitude",), value=params.min_altitude.limit_m))
+        if params.region is not None:
+            out.append(preflight.Limit("region", ("region",), distance=params.region.distance,
+                                       text=params.region.describe()))
+        return out
 
     async def setup(self) -> None:
         ctx = self.ctx

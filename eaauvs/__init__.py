@@ -2,19 +2,29 @@
 
 Agents are asyncio tasks that meet only on a typed Zenoh bus and share a
 replicated database of representations with confidence.
+
+The names in ``__all__`` are the public API, listed in ``docs/plugins.md``
+and versioned semantically: what a plug-in (an agent, a behaviour, a vehicle)
+needs, and what a program needs to run a mission. A plug-in imports them from
+``eaauvs`` alone; everything else is internal and may change in any release.
+Importing ``eaauvs`` loads neither OpenCV, numba nor the simulated plants.
 """
 
+from .action import ActionAgent, ActionParams, SetpointRange
 from .agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
+from .behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
 from .bus import Bus, Subscription
 from .clock import Clock, SimClock, WallClock
+from .control import PID, PIDGains, RateLimiter
 from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
 from .messages import (
     AcquisitionContext,
     Acknowledge,
     ActiveBehaviours,
     ActuatorCommand,
+    CandidateScore,
     Control,
-    Counter,
+    Counter,  # a benchmark message: importable for the benchmarks, not part of the public API
     Decision,
     Event,
     Health,
@@ -22,24 +32,57 @@ from .messages import (
     Prediction,
     ProcessReport,
     Representation,
+    SafetyLevel,
     SafetyState,
     ScalarSample,
     Setpoint,
+    Severity,
     Truth,
     Validity,
 )
 from .mission import Mission, load_mission
+from .perception import PerceptionAgent, PerceptionParams
 from .registry import Plugin, Registry
 from .representations import RepresentationDB
 from .runtime import MissionResult, Runtime, run_mission
+from .sensor_messages import (
+    SENSOR_MESSAGES,
+    BatterySample,
+    CameraFrame,
+    DvlSample,
+    EncoderSample,
+    ImuSample,
+    InsSample,
+    InternalPressureSample,
+    LeakSample,
+    PressureSample,
+    SonarSample,
+)
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "Acknowledge", "Decision", "SafetyState", "Setpoint",
-    "AcquisitionContext", "ActiveBehaviours", "ActuatorCommand", "Control", "Prediction", "ProcessReport", "Agent", "AgentContext", "AgentStats", "Bus", "BusError",
-    "Clock", "ClockError", "Counter", "EaauvsError", "Event", "Health", "Message", "Mission", "MissionError",
-    "MissionResult", "NetworkError", "NoParams", "Params", "Plugin", "PluginError", "Registry",
-    "Representation", "RepresentationDB", "Runtime", "ScalarSample", "SimClock", "Subscription", "Truth",
-    "Validity", "Vehicle", "WallClock", "load_mission", "run_mission",
+    # agents and their context
+    "Agent", "AgentContext", "AgentStats", "Params", "NoParams",
+    "PerceptionAgent", "PerceptionParams",
+    "ActionAgent", "ActionParams", "SetpointRange",
+    # behaviours
+    "Behaviour", "BehaviourContext", "Status", "RUNNING", "PredictionSpec", "Dwell",
+    # vehicles
+    "Vehicle",
+    # controllers
+    "PID", "PIDGains", "RateLimiter",
+    # messages
+    "Message", "Severity", "Event", "AcquisitionContext", "Representation", "Validity", "Health",
+    "ActuatorCommand", "ScalarSample", "Truth", "Control", "ProcessReport", "Prediction", "ActiveBehaviours",
+    "Setpoint", "SafetyLevel", "SafetyState", "Acknowledge", "CandidateScore", "Decision",
+    # sensor samples
+    "ImuSample", "PressureSample", "DvlSample", "SonarSample", "EncoderSample", "BatterySample", "LeakSample",
+    "InternalPressureSample", "InsSample", "CameraFrame", "SENSOR_MESSAGES",
+    # the bus, the clocks, the representation database
+    "Bus", "Subscription", "Clock", "SimClock", "WallClock", "RepresentationDB",
+    # missions, plug-ins, running
+    "Mission", "load_mission", "Plugin", "Registry", "Runtime", "MissionResult", "run_mission",
+    # errors
+    "EaauvsError", "MissionError", "PluginError", "NetworkError", "BusError", "ClockError",
 ]

@@ -55,6 +55,7 @@ class AgentStats:
     last_step_t: float | None = None
     step_wall_total_s: float = 0.0
     error: str = ""
+    stalls: int = 0  # times the watchdog found it stalled (eaauvs.watchdog)
 
 
 class AgentContext:

@@ -280,6 +280,7 @@ class _Sentinel:
 
 
 _REQUIRED_IF_DECLARED = ("unit", "source")
+_MAX_RECORDING_OWNERS = 4096  # remote keys whose recording inlet is remembered; forgotten all at once beyond
 _required_cache: dict[type[Message], tuple[str, ...]] = {}
 
 
@@ -323,6 +324,7 @@ class Bus:
         self._routes: dict[str, tuple[Subscription[Any], ...]] = {}
         self._outlets: dict[str, _Outlet | None] = {}
         self._inlets: dict[tuple[str, type[Message]], _Inlet] = {}
+        self._recording_owners: dict[str, _Inlet] = {}  # remote key -> the inlet that records its samples
         self._keyexprs: dict[str, zenoh.KeyExpr] = {}
         self._malformed_reported: dict[str, float] = {}
         self._closed = False
@@ -456,6 +458,7 @@ class Bus:
             inlet = self._inlets.get(ident)
             if inlet is None:
                 inlet = self._inlets[ident] = _Inlet(self, pattern, model, self.remote_capacity)
+                self._recording_owners.clear()
             inlet.subscriptions.append(sub)
             sub._inlet_ident = ident  # type: ignore[attr-defined]
         return sub
@@ -483,6 +486,7 @@ class Bus:
             inlet.subscriptions.remove(sub)
             if not inlet.subscriptions:
                 self._inlets.pop(ident).close()
+                self._recording_owners.clear()
 
     def _keyexpr(self, key: str) -> zenoh.KeyExpr:
         ke = self._keyexprs.get(key)
@@ -524,8 +528,27 @@ class Bus:
             return
         for sub in inlet.subscriptions:
             sub._deliver(key, msg)
-        if self.recorder is not None:
+        if self.recorder is not None and self._records(inlet, key):
             self.recorder.write(key, model, data, self.clock.now_ns(), origin=f"remote:{origin or 'unidentified'}")
+
+    def _records(self, inlet: _Inlet, key: str) -> bool:
+        """Whether ``inlet`` is the one that records the remote samples on ``key``.
+
+        Zenoh hands a sample to every subscriber whose pattern matches its key, so under overlapping
+        patterns (``rep/**`` and ``rep/depth/**``) several inlets receive the same sample. The oldest
+        open inlet whose pattern includes the key records it, so it is written once, with that inlet's
+        model (a sample that model refuses is reported as malformed and not recorded). An inlet closed
+        with samples still buffered records them only if no open inlet covers the key.
+        """
+        owners = self._recording_owners
+        owner = owners.get(key)
+        if owner is None:
+            ke = zenoh.KeyExpr(key)  # not cached in _keyexprs: remote peers choose these keys
+            owner = next((i for i in self._inlets.values() if self._keyexpr(i.pattern).includes(ke)), inlet)
+            if len(owners) >= _MAX_RECORDING_OWNERS:
+                owners.clear()
+            owners[key] = owner
+        return owner is inlet
 
     def _malformed(self, key: str, model: type[Message], where: str, what: str) -> None:
         stats = self.stats

@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--until", type=_positive_seconds, metavar="SECONDS", help="mission end time (overrides clock.until)")
     r.add_argument("--realtime", action="store_true", help="run on the wall clock instead of the simulated clock")
     r.add_argument("--listen", action="append", metavar="ENDPOINT",
-                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable; overrides network.listen)")
+                   help="Zenoh endpoint to listen on, e.g. tcp/127.0.0.1:7447, port 0 for a free one (repeatable; "
+                        "overrides network.listen; default: a free loopback port, printed at start)")
     r.add_argument("--connect", action="append", metavar="ENDPOINT",
                    help="Zenoh endpoint to connect to (repeatable; overrides network.connect)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -97,7 +98,8 @@ def build_parser() -> argparse.ArgumentParser:
                                     "envelope's answer (exit 0 acknowledged, 1 refused or no answer)")
     ak.add_argument("vehicle", help="the vehicle's name (the mission's vehicle.name)")
     ak.add_argument("--connect", action="append", metavar="ENDPOINT", required=True,
-                    help="a Zenoh endpoint of the mission, e.g. tcp/127.0.0.1:7447 (repeatable)")
+                    help="a Zenoh endpoint of the mission, as 'eaauvs run' prints it at start "
+                         "(listening on ...), e.g. tcp/127.0.0.1:7447 (repeatable)")
     ak.add_argument("--limit", action="append", metavar="NAME", default=[],
                     help="a latched limit to acknowledge, e.g. max_depth (repeatable; default: every latched "
                          "limit whose condition has cleared)")
@@ -114,7 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     co = sub.add_parser("console", help="serve the web operator console on 127.0.0.1: watch and command vehicles "
                                         "over Zenoh, or replay a recording")
     co.add_argument("--connect", action="append", metavar="ENDPOINT",
-                    help="a Zenoh endpoint of the mission or a router (repeatable; default tcp/127.0.0.1:7447)")
+                    help="a Zenoh endpoint of the mission, as 'eaauvs run' prints it at start (listening on ...), "
+                         "or of a router (repeatable; default tcp/127.0.0.1:7447, where only a mission that names "
+                         "that port listens)")
     co.add_argument("--vehicle", action="append", metavar="ID", default=[],
                     help="show this vehicle (repeatable; default: every vehicle that appears)")
     co.add_argument("--port", type=_port, default=8470, metavar="N",
@@ -142,12 +146,38 @@ def build_parser() -> argparse.ArgumentParser:
     kw = ksub.add_parser("show", help="what a PEM file holds, and when a certificate expires")
     kw.add_argument("files", type=Path, nargs="+", metavar="FILE")
 
+    nw = sub.add_parser("new", help="create an installable plug-in package (an agent, a behaviour or a vehicle) "
+                                    "with its entry point, a mission that uses it, a test and a README")
+    nw.add_argument("kind", choices=("agent", "behaviour", "vehicle"), help="the kind of plug-in")
+    nw.add_argument("name", help="its name in mission files, e.g. fouling-detector (the package: fouling_detector)")
+    nw.add_argument("--dir", type=Path, metavar="DIR", help="the directory to create (default: ./NAME); it must "
+                                                            "not exist yet, or be empty")
+
     pl = sub.add_parser("plot", help="write PNG figures from a recording (presets: the Searazor paper's figures)")
     pl.add_argument("recording", type=Path)
     pl.add_argument("--preset", action="append", metavar="NAME",
-                    help="figure13, figure14, figure15 or figure16 (repeatable); default: every overview figure")
+                    help="figure13, figure14, figure15 or figure16 (repeatable); default: the overview (track, "
+                         "depth, attitude, speed, actuators, events) and the Searazor's detail figures")
+    pl.add_argument("--mission", type=Path, metavar="FILE",
+                    help="the mission file, for the plan's waypoints and region in the plan view (default: the "
+                         "mission the recording holds)")
     pl.add_argument("--output", "-o", type=Path, default=Path("."), metavar="DIR",
                     help="directory for the PNG files (created if needed; default: the current directory)")
+
+    rp = sub.add_parser("replay", help="feed a recording's sensor samples to the agents of a mission file, open loop "
+                                       "on the simulated clock, and record what they publish (--compare: exit 0 "
+                                       "identical to the recording, 1 different)")
+    rp.add_argument("recording", type=Path)
+    rp.add_argument("--agents", type=Path, required=True, metavar="FILE",
+                    help="a mission file: its agents, plan and safety section are what is replayed")
+    rp.add_argument("--until", type=_positive_seconds, metavar="SECONDS", help="stop before the recording's end")
+    rp.add_argument("--record", type=Path, metavar="OUT.mcap",
+                    help="where to record the replay (default: beside the recording, NAME.replay.mcap)")
+    rp.add_argument("--compare", action="store_true",
+                    help="report per key where the outputs differ from the recorded ones")
+    rp.add_argument("--with-reps", action="store_true",
+                    help="also feed the recorded representations of the agents the file does not run")
+    rp.add_argument("--json", action="store_true", help="print the result as JSON")
     return p
 
 
@@ -193,6 +223,10 @@ def _dispatch(args: argparse.Namespace) -> int:
                                     replay=args.replay, browser=not args.no_browser))
     if args.command == "keys":
         return _keys(args)
+    if args.command == "new":
+        return _new(args)
+    if args.command == "replay":
+        return _replay(args)
     if args.command == "log":
         from .missionlog import print_log
         summarize(args.recording)  # a clear sentence for a missing or broken file
@@ -205,15 +239,10 @@ def _dispatch(args: argparse.Namespace) -> int:
     return _run(registry, args)
 
 
-def mission_schema() -> dict[str, Any]:
-    schema = Mission.model_json_schema()
-    schema["$schema"] = "http://json-schema.org/draft-07/schema#"
-    schema["title"] = "EAAUVS mission"
-    return schema
-
-
 def _schema(args: argparse.Namespace) -> int:
-    text = json.dumps(mission_schema(), indent=2) + "\n"
+    from .schema import mission_schema
+
+    text = json.dumps(mission_schema(Registry.from_entry_points()), indent=2) + "\n"
     if args.output is None:
         sys.stdout.write(text)
     else:
@@ -254,8 +283,28 @@ def _keys(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _new(args: argparse.Namespace) -> int:
+    from .scaffold import create
+
+    scaffold, files = create(args.kind, args.name, args.dir)
+    print(f"created the {scaffold.kind} plug-in {scaffold.name!r} ({scaffold.group}), class {scaffold.cls} of "
+          f"distribution {scaffold.dist}, in {scaffold.directory}:")
+    for f in files:
+        print(f"  {f}")
+    print(f"next: cd {scaffold.directory} && pip install -e . && pytest", file=sys.stderr)
+    return EXIT_OK
+
+
+def _replay(args: argparse.Namespace) -> int:
+    from .replay import replay_command
+
+    return replay_command(args.recording, args.agents, until=args.until, record=args.record, compare=args.compare,
+                          with_reps=args.with_reps, as_json=args.json)
+
+
 def _plot(args: argparse.Namespace) -> int:
-    from .plot import PRESETS, PlotError, load_signals, plot_preset, plot_recording, prepare_output
+    from .plot import (PRESETS, PlotError, chart_of, faults_of, load_signals, mission_of, plot_preset,
+                       plot_recording, prepare_output)
 
     try:
         unknown = [n for n in args.preset or [] if n not in PRESETS]
@@ -263,7 +312,24 @@ def _plot(args: argparse.Namespace) -> int:
             raise PlotError(f"there is no preset {unknown[0]!r}; the presets are: {', '.join(PRESETS)}")
         signals = load_signals(args.recording)
         out = prepare_output(args.output)
-        files = [plot_preset(signals, n, out) for n in args.preset] if args.preset else plot_recording(signals, out)
+        if args.preset:
+            files = [plot_preset(signals, n, out) for n in args.preset]
+        else:
+            registry = Registry.from_entry_points() if args.mission or "mission_json" in signals.metadata else None
+            try:
+                mission, source = mission_of(signals, args.mission, registry)
+            except MissionError as exc:
+                for line in exc.problems:
+                    print(line, file=sys.stderr)
+                return _fail(f"cannot draw the plan from {args.mission}: the mission file is invalid")
+            chart = chart_of(signals, mission, registry)
+            if chart is None:
+                print(f"eaauvs: note: the plan view shows the track only: {source}; give the mission with "
+                      f"--mission FILE for its waypoints and region", file=sys.stderr)
+            name = mission.name if mission is not None else signals.metadata.get("mission", "")
+            title = (f"{name} ({mission.vehicle.type}): {args.recording.name}" if mission is not None
+                     else f"{name}: {args.recording.name}" if name else args.recording.name)
+            files = plot_recording(signals, out, chart, title, faults_of(mission))
     except PlotError as exc:
         return _fail(str(exc))
     for f in files:
@@ -309,38 +375,73 @@ def _agents(registry: Registry, args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _agents_run(mission: Mission, registry: Registry) -> tuple[int, list[str]]:
+    """How many agents the mission runs, and the names of those it adds to the listed ones (as the runtime does:
+    a decision agent unless a listed one takes the plan, the interface and the safety envelope)."""
+    from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT
+
+    listed = {a.agent_name for a in mission.agents}
+    deciders = [a for a in mission.agents if (p := registry.get("agents", a.type)) is not None
+                and p.params_model is not None and "plan" in p.params_model.model_fields]
+    added = []
+    if (mission.plan.tasks or mission.plan.contingencies) and not deciders:
+        added.append(DECISION_AGENT)
+    if (mission.safety is not None or mission.network.commanders) and INTERFACE_AGENT not in listed:
+        added.append(INTERFACE_AGENT)
+    if mission.safety is not None:
+        added.append(SAFETY_AGENT)
+    return len(mission.agents) + len(added), added
+
+
+def _load(path: Path, registry: Registry) -> Mission:
+    """Load a mission; print the preflight warnings it allows, each a positioned sentence."""
+    warnings: list[str] = []
+    try:
+        return load_mission(path, registry, warnings)
+    finally:
+        for line in warnings:
+            print(line, file=sys.stderr)
+
+
 def _validate(registry: Registry, paths: list[Path]) -> int:
     bad = 0
     for path in paths:
         try:
-            mission = load_mission(path, registry)
+            mission = _load(path, registry)
         except MissionError as exc:
             bad += 1
             for line in exc.problems:
                 print(line, file=sys.stderr)
             continue
-        print(f"{path}: valid mission '{mission.name}' ({mission.vehicle.type}, {len(mission.agents)} agents)")
+        n, added = _agents_run(mission, registry)
+        extra = f", with {', '.join(added)}" if added else ""
+        print(f"{path}: valid mission '{mission.name}' ({mission.vehicle.type}, {n} agent{'s' if n != 1 else ''}"
+              f"{extra})")
     if bad:
-        return _fail(f"{bad} of {len(paths)} mission file{'s are' if bad != 1 else ' is'} invalid")
+        return _fail(f"{bad} of {len(paths)} mission file{'s' if len(paths) != 1 else ''} "
+                     f"{'are' if bad != 1 else 'is'} invalid")
     return EXIT_OK
 
 
 def _run(registry: Registry, args: argparse.Namespace) -> int:
     from .console import ProgressDisplay, format_result  # rich is only needed to run
 
-    mission = load_mission(args.mission, registry)
+    mission = _load(args.mission, registry)
     if args.record is not None and args.record.is_dir():
         return _fail(f"--record {args.record} is a directory; give a file path such as {args.record}/run.mcap")
     from .loop import run as run_loop
     from .runtime import Runtime
 
+    def started(rt: Runtime) -> None:
+        where = f", listening on {', '.join(rt.listening)}" if rt.listening else ""  # for a console or 'eaauvs ack'
+        print(f"eaauvs: mission '{mission.name}' started ({'wall' if rt.realtime else 'simulated'} clock){where}",
+              file=sys.stderr, flush=True)
+
     display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name)
     runtime = Runtime(mission, registry, seed=args.seed, until=args.until, realtime=args.realtime or None,
                       record=args.record, listen=args.listen, connect=args.connect,
                       on_progress=display.update if display.enabled else None,
-                      on_started=lambda rt: print(f"eaauvs: mission '{mission.name}' started "
-                                                  f"({'wall' if rt.realtime else 'simulated'} clock)",
-                                                  file=sys.stderr, flush=True))
+                      on_started=started)
     try:
         with display:
             result = run_loop(runtime.run())
@@ -358,10 +459,10 @@ def result_json(result: Any) -> dict[str, Any]:
         "mission": result.mission, "status": result.status, "reasons": result.reasons,
         "sim_time_s": result.sim_time, "wall_time_s": result.wall_time,
         "real_time_factor": result.real_time_factor, "deadline_misses": result.deadline_misses,
-        "events": result.events, "recorded": result.recorded,
+        "events": result.events, "recorded": result.recorded, "listen": result.listen,
         "record_path": str(result.record_path) if result.record_path else None,
         "criteria": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in result.criteria],
-        "agents": [vars(a) for a in result.agents],
+        "agents": [vars(a) for a in result.agents], "stalls": list(getattr(result, "stalls", [])),
     }
 
 

@@ -52,6 +52,8 @@ def format_result(result: Any) -> str:
         lines.append(f"criterion  [{'pass' if c.passed else 'FAIL'}] {c.name}: {c.detail}")
     for reason in result.reasons:
         lines.append(f"reason     {reason}")
+    for stall in getattr(result, "stalls", ()):
+        lines.append(f"stall      {stall}")
     crashed = [a for a in result.agents if a.restarts or a.error]
     for a in crashed:
         lines.append(f"agent      {a.name}: {a.state}, {a.restarts} restarts, last error: {a.error}")

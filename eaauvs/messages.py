@@ -214,7 +214,10 @@ class Validity(Message):
 
 
 class Health(Message):
-    """An agent's health, published by the supervisor once a second.
+    """An agent's health, published by the supervisor once a second, and at once when it stalls.
+
+    ``state`` is ``stalled`` while the watchdog finds the agent holding the event
+    loop, or in one step for longer than its bound (:mod:`eaauvs.watchdog`).
 
     Wall-clock costs (``step_wall_mean_s``) are present only on the wall clock
     or when the mission asks for them, so simulated recordings stay
@@ -224,13 +227,14 @@ class Health(Message):
     t: float
     agent: str
     type: str
-    state: Literal["starting", "running", "restarting", "crashed", "stopped", "failed"]
+    state: Literal["starting", "running", "stalled", "restarting", "crashed", "stopped", "failed"]
     steps: int
     restarts: int
     deadline_misses: int
     last_step_t: float | None
     error: str = ""
     step_wall_mean_s: float | None = None
+    stalls: int = 0  # times the watchdog found it holding the loop, or in one step beyond its bound
 
 
 class ActuatorCommand(Message):

@@ -20,14 +20,14 @@ from .registry import Registry
 from .yamlsource import MissionSourceError, SourceMap, format_validation_errors, load_yaml, render_loc
 
 __all__ = [
-    "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "AgentSpec",
+    "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "WatchdogSpec", "AgentSpec",
     "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "TlsSpec", "UserAuthSpec", "AccessSpec",
-    "CommanderSpec", "LimitsSpec", "load_mission", "INTERFACE_AGENT",
+    "CommanderSpec", "LimitsSpec", "PreflightSpec", "PreflightAllow", "load_mission", "INTERFACE_AGENT",
     "DEFAULT_LISTEN", "SAFETY_AGENT", "DECISION_AGENT",
 ]
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
-DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
+DEFAULT_LISTEN = "tcp/127.0.0.1:0"  # a free loopback port, chosen at start (eaauvs.network.open_bound_session)
 SAFETY_AGENT = "safety-envelope"  # the agent that enforces the mission's 'safety' section
 DECISION_AGENT = "decision"  # the agent that executes the mission's 'plan'
 INTERFACE_AGENT = "interface"  # the agent that verifies operator commands
@@ -166,6 +166,17 @@ class EnvironmentSpec(Strict):
                                       "sphere, cylinder (vertical), wall (vertical); the camera does not draw them")
 
 
+class WatchdogSpec(Strict):
+    """The watchdogs of the event loop, a thread outside it (eaauvs.watchdog)."""
+
+    stall_s: float | None = Field(0.5, ge=0.01, description="wall clock: s the event loop may go without running "
+                                  "before the watchdog puts the actuators to their safe values and names the agent "
+                                  "holding it; none: off")
+    no_progress_s: float | None = Field(10.0, ge=0.1, description="simulated clock: s of wall time without simulated "
+                                        "time advancing, the loop free, before the mission fails naming the agents "
+                                        "not waiting on the clock; none: off")
+
+
 class ClockSpec(Strict):
     mode: Literal["simulated", "realtime"] = "simulated"
     until: PositiveFloat = Field(60.0, description="mission end time (s)")
@@ -174,6 +185,7 @@ class ClockSpec(Strict):
     end_with_plan: bool = Field(True, description="end the mission when the plan ends (completed, failed or "
                                 "aborted), ``linger`` s later; otherwise run to ``until``")
     linger: float = Field(2.0, ge=0.0, description="s the mission goes on after the plan has ended")
+    watchdog: WatchdogSpec = WatchdogSpec()
 
 
 class AgentSpec(Strict):
@@ -395,7 +407,9 @@ class LimitsSpec(Strict):
 
 class NetworkSpec(Strict):
     mode: Literal["peer", "client", "router"] = "peer"
-    listen: list[str] = Field(default_factory=lambda: [DEFAULT_LISTEN])
+    listen: list[str] = Field(default_factory=lambda: [DEFAULT_LISTEN],
+                              description="endpoints to listen on; port 0 is a free port, chosen at start and "
+                              "printed (default: a free port on loopback)")
     connect: list[str] = Field(default_factory=list)
     multicast_scouting: bool = False
     tls: TlsSpec | None = Field(None, description="TLS (and by default mutual TLS) on tls/ endpoints")
@@ -419,6 +433,21 @@ class NetworkSpec(Strict):
         return None
 
 
+class PreflightAllow(Strict):
+    """A preflight finding the mission makes on purpose: a warning instead of a refusal (eaauvs.preflight)."""
+
+    check: str = Field(min_length=1, description="the check, as the finding's [preflight: ...] names it: max_depth, "
+                       "min_altitude, region, seabed, surface, obstacle, actuator_name, actuator_range, "
+                       "setpoint_name, setpoint_range")
+    at: str | None = Field(None, min_length=1, description="the field, as the finding gives it (e.g. "
+                           "plan.tasks[0].behaviours[0].params.depth), or a prefix of it; none: anywhere")
+    reason: str = Field(min_length=1, description="why the mission means it; printed with the warning")
+
+
+class PreflightSpec(Strict):
+    allow: list[PreflightAllow] = Field(default_factory=list, description="findings the mission makes on purpose")
+
+
 class Mission(Strict):
     """A mission: what runs, where, for how long, and what success means."""
 
@@ -434,13 +463,15 @@ class Mission(Strict):
                                           "the 'safety-envelope' agent, which runs whenever this is given")
     record: RecordSpec | None = None
     network: NetworkSpec = NetworkSpec()
+    preflight: PreflightSpec = Field(PreflightSpec(), description="checks against the safety envelope, the "
+                                     "vehicle and the environment before anything runs: what the mission allows")
 
-    @field_validator("plan", mode="before")
+    @field_validator("plan", mode="before", json_schema_input_type=Plan | list[PlanTask])
     @classmethod
     def _plan_shorthand(cls, v: Any) -> Any:
         return {"tasks": v} if isinstance(v, list) else v
 
-    @field_validator("record", mode="before")
+    @field_validator("record", mode="before", json_schema_input_type=RecordSpec | Path | None)
     @classmethod
     def _record_shorthand(cls, v: Any) -> Any:
         return {"path": v} if isinstance(v, str) else v
@@ -470,8 +501,10 @@ def _allowed_fields(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] |
     return [f.alias or n for n, f in current.model_fields.items()] if current is not None else None
 
 
-def load_mission(path: Path | str, registry: Registry) -> Mission:
-    """Read, validate and check a mission file; raise MissionError listing every problem."""
+def load_mission(path: Path | str, registry: Registry, warnings: list[str] | None = None) -> Mission:
+    """Read, validate and check a mission file (preflight included); raise MissionError listing every problem.
+
+    The preflight findings the mission allows are appended to ``warnings``, positioned as problems are."""
     path = Path(path)
     shown = str(path)
     try:
@@ -497,6 +530,12 @@ def load_mission(path: Path | str, registry: Registry) -> Mission:
             problems.append(_at(shown, source, ("network",) if mission.network.commanders else ("safety",),
                                 f"operator commands need the {INTERFACE_AGENT!r} agent to verify them, and none "
                                 "is installed"))
+        from .preflight import preflight
+
+        refused, allowed = preflight(mission, data, registry)
+        problems += [_at(shown, source, loc, text) for loc, text in refused]
+        if warnings is not None:
+            warnings += sorted((_at(shown, source, loc, text) for loc, text in allowed), key=_line_of)
     if problems:
         problems.sort(key=lambda line: _line_of(line))
         raise MissionError(problems)

@@ -1,7 +1,11 @@
 """Opening a Zenoh session from a mission's network section, locked down.
 
 Multicast scouting is off unless the mission turns it on, and the session
-listens only on the endpoints given (loopback by default). With ``tls``, the
+listens only on the endpoints given: by default ``tcp/127.0.0.1:0``, a free
+loopback port. Port 0 in a listening endpoint means a free port, which
+:func:`open_bound_session` chooses (it binds a socket to port 0 and closes it,
+then has Zenoh listen there, choosing again if another process took the port
+in between) and reports. With ``tls``, the
 links are TLS (mutual by default: a peer without a certificate from the
 mission's authority cannot join); with ``auth``, Zenoh's user-password
 authentication; with either, access control by role on this session
@@ -15,9 +19,12 @@ dropped).
 from __future__ import annotations
 
 import datetime as dt
+import errno
 import ipaddress
 import json
+import os
 import re
+import socket
 from pathlib import Path
 from typing import Any
 
@@ -26,8 +33,8 @@ import zenoh
 from .errors import EaauvsError, NetworkError
 from .mission import AccessSpec, NetworkSpec
 
-__all__ = ["zenoh_config", "open_session", "zenoh_sentence", "check_listening", "insecure_endpoints",
-           "network_problems", "endpoint_host", "access_control_config"]
+__all__ = ["zenoh_config", "open_session", "open_bound_session", "zenoh_sentence", "check_listening",
+           "insecure_endpoints", "network_problems", "endpoint_host", "access_control_config", "free_port_wanted"]
 
 _SOURCE_LOCATION = re.compile(r"\s+at\s+\S+\.rs:\d+\.?")
 
@@ -308,8 +315,78 @@ def _security_entries(spec: NetworkSpec) -> list[tuple[str, Any]]:
 def open_session(spec: NetworkSpec, guarded_roots: list[str] | tuple[str, ...] = ()) -> zenoh.Session:
     """A session for ``spec``; ``guarded_roots``: the vehicles (``eaauvs/<name>``) whose processes it serves,
     whose own keys the transport then guards (:func:`guard_downsampling`)."""
+    return open_bound_session(spec, guarded_roots)[0]
+
+
+_SOCKET_TYPES = {"tcp": socket.SOCK_STREAM, "tls": socket.SOCK_STREAM, "ws": socket.SOCK_STREAM,
+                 "udp": socket.SOCK_DGRAM, "quic": socket.SOCK_DGRAM}
+FREE_PORT_ATTEMPTS = 5
+_IN_USE = os.strerror(errno.EADDRINUSE)  # "Address already in use", as Zenoh quotes the system's error
+
+
+def _split_metadata(endpoint: str) -> tuple[str, str]:
+    """``("tcp/127.0.0.1:0", "?iface=lo")`` from ``tcp/127.0.0.1:0?iface=lo``."""
+    found = re.search(r"[?#]", endpoint)
+    return (endpoint[:found.start()], endpoint[found.start():]) if found else (endpoint, "")
+
+
+def free_port_wanted(endpoint: str) -> bool:
+    """Whether a listening endpoint asks for a free port: port 0 on a TCP or UDP based protocol."""
+    address, _ = _split_metadata(endpoint)
+    return address.partition("/")[0].lower() in _SOCKET_TYPES and address.endswith(":0")
+
+
+def _with_free_port(endpoint: str) -> str:
+    """``endpoint`` with its port 0 replaced by a port that is free on its host now."""
+    address, metadata = _split_metadata(endpoint)
+    protocol, host = endpoint_host(endpoint)
+    kind = _SOCKET_TYPES[protocol]
     try:
-        return zenoh.open(zenoh_config(spec, guarded_roots))
-    except zenoh.ZError as exc:
-        where = ", ".join([*(f"listen {ep}" for ep in spec.listen), *(f"connect {ep}" for ep in spec.connect)])
-        raise NetworkError(f"cannot open the Zenoh session ({where or 'no endpoint'}): {zenoh_sentence(exc)}") from None
+        family, _, _, _, sockaddr = socket.getaddrinfo(host or None, 0, type=kind, flags=socket.AI_PASSIVE)[0]
+        with socket.socket(family, kind) as probe:
+            probe.bind(sockaddr)
+            port = probe.getsockname()[1]
+    except OSError as exc:
+        raise NetworkError(f"cannot find a free port to listen on {endpoint}: {exc.strerror or exc}") from None
+    return f"{address[:-1]}{port}{metadata}"
+
+
+def _in_use(exc: zenoh.ZError, listen: list[str]) -> str | None:
+    """The endpoint of ``listen`` that Zenoh could not listen on because the address is taken, if that is the
+    error ("" when the error does not say which)."""
+    text = str(exc)
+    if _IN_USE not in text:
+        return None
+    for endpoint in listen:
+        address = _split_metadata(endpoint)[0].partition("/")[2]
+        if re.search(re.escape(address) + r"(?!\d)", text):
+            return endpoint
+    return ""
+
+
+def open_bound_session(spec: NetworkSpec,
+                       guarded_roots: list[str] | tuple[str, ...] = ()) -> tuple[zenoh.Session, list[str]]:
+    """A session for ``spec`` and the endpoints it listens on, each port 0 replaced by the free port chosen.
+
+    A named port that is taken is a :class:`~eaauvs.errors.NetworkError` saying so; a chosen one that another
+    process took before Zenoh listened is chosen again (up to :data:`FREE_PORT_ATTEMPTS` times).
+    """
+    wanted = [free_port_wanted(endpoint) for endpoint in spec.listen]
+    for attempt in range(FREE_PORT_ATTEMPTS):
+        listen = [_with_free_port(ep) if free else ep for ep, free in zip(spec.listen, wanted)]
+        actual = spec.model_copy(update={"listen": listen})
+        try:
+            return zenoh.open(zenoh_config(actual, guarded_roots)), listen
+        except zenoh.ZError as exc:
+            busy = _in_use(exc, listen)
+            chosen = busy is not None and any(wanted) and (busy == "" or wanted[listen.index(busy)])
+            if chosen and attempt + 1 < FREE_PORT_ATTEMPTS:
+                continue
+            if busy:
+                raise NetworkError(f"cannot listen on {busy}: the address is already in use (another mission "
+                                   "or program listens there); name a free port with --listen or "
+                                   "network.listen, or port 0 for any free one") from None
+            where = ", ".join([*(f"listen {ep}" for ep in listen), *(f"connect {ep}" for ep in spec.connect)])
+            raise NetworkError(f"cannot open the Zenoh session ({where or 'no endpoint'}): "
+                               f"{zenoh_sentence(exc)}") from None
+    raise AssertionError("unreachable")  # pragma: no cover

@@ -3,20 +3,23 @@
 :func:`load_signals` turns a recording into named time series:
 
 - ``truth.<x|y|z|phi|theta|psi|u|v|w|p|q|r>`` and ``state.<name>`` from ``truth``;
-- ``actuator.<name>`` from ``actuator/<name>`` (what the controllers commanded);
+- ``actuator.<name>`` from ``actuator/<name>`` (what the controllers commanded), with the unit each
+  command names;
 - ``setpoint.<variable>`` from ``setpoint/<variable>``;
-- ``rep.<kind>.<field>`` from every numeric field of ``rep/<kind>/<source>``.
+- ``rep.<kind>.<field>`` from every numeric field of ``rep/<kind>/<source>``;
 
-:func:`plot_recording` draws what the recording has (angles in degrees,
-thruster angle against the controller's output, wheel speeds, heading,
-depth, moments, setpoints); :func:`plot_preset` draws one of
-:data:`PRESETS`, which reproduce seed 000's figures from
-``missions/searazor-*.yaml``, in the paper's sign for theta, the thruster
-angle and the moments (minus ours, see ``vehicles/searazor.py``). The
-figures are drawn with matplotlib's Agg backend: no display is needed.
+and keeps the events (``event/...``), the mission's chart (``telemetry/chart``, when an interface agent
+published one) and the recording's metadata (the mission itself, ``mission_json``).
 
-:func:`settling_time` and :func:`lag` are the measures the README and the
-tests quote.
+:func:`plot_recording` draws the overview (:mod:`eaauvs.plot_overview`: the track in plan view beside
+depth, attitude, speed and the actuators, one axis per unit, angles in degrees and unwrapped, depth
+downwards, the events on the time axis) and, for a recording that has them, the Searazor's thruster,
+wheel and moment figures. :func:`plot_preset` draws one of :data:`PRESETS`, which reproduce seed 000's
+figures from ``missions/searazor-*.yaml``, in the paper's sign for theta, the thruster angle and the
+moments (minus ours, see ``vehicles/searazor.py``). The figures are drawn with matplotlib's Agg backend:
+no display is needed.
+
+:func:`settling_time` and :func:`lag` are the measures the README and the tests quote.
 """
 
 from __future__ import annotations
@@ -30,10 +33,10 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
-from .recording import RecordingError, iter_messages
+from .recording import RecordingError, iter_messages, read_metadata, summarize
 
-__all__ = ["PRESETS", "PlotError", "Signals", "lag", "load_signals", "plot_preset", "plot_recording",
-           "settling_time"]
+__all__ = ["EventMark", "PRESETS", "PlotError", "Signals", "chart_of", "faults_of", "lag", "load_signals",
+           "mission_of", "plot_preset", "plot_recording", "prepare_output", "settling_time"]
 
 TRUTH_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
 PAPER_THETA_DEG = -23.0  # seed 000: theta held at -23 deg
@@ -45,13 +48,29 @@ class PlotError(Exception):
     """A recording cannot be plotted as asked (a sentence for the user)."""
 
 
+@dataclass(frozen=True)
+class EventMark:
+    """One recorded event: its time (s), severity, kind, sentence and data."""
+
+    t: float
+    severity: str
+    kind: str
+    text: str
+    data: dict[str, Any] = field(default_factory=dict)
+
+
 @dataclass
 class Signals:
-    """Named time series (t in s since mission start, values in the unit of the name)."""
+    """Named time series (t in s since mission start, values in the unit of the name), the units the
+    actuator commands named, the events, the latest ``telemetry/chart`` and the recording's metadata."""
 
     path: Path
     vehicle: str = ""
     series: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
+    units: dict[str, str] = field(default_factory=dict)
+    events: list[EventMark] = field(default_factory=list)
+    chart: dict[str, Any] | None = None
+    metadata: dict[str, str] = field(default_factory=dict)
 
     def __contains__(self, name: str) -> bool:
         return name in self.series
@@ -63,24 +82,29 @@ class Signals:
         return sorted(n for n in self.series if n.startswith(prefix))
 
 
+def _plotted(topic: str) -> bool:
+    parts = topic.split("/")
+    return len(parts) >= 3 and parts[0] == "eaauvs" and (
+        parts[2] in ("truth", "actuator", "setpoint", "rep", "event") or parts[2:] == ["telemetry", "chart"])
+
+
 def load_signals(path: str | Path) -> Signals:
     """Read a recording into :class:`Signals` (RecordingError when it is missing or not MCAP)."""
     p = Path(path)
     if p.is_dir():
         raise RecordingError(f"{p} is a directory, not a recording")
     rows: dict[str, list[tuple[float, float]]] = defaultdict(list)
-    vehicle = ""
-    for m in iter_messages(p):
+    units: dict[str, str] = {}
+    events: list[EventMark] = []
+    chart: dict[str, Any] | None = None
+    topics = sorted({c.topic for c in summarize(p).channels if _plotted(c.topic)})
+    # one vehicle: the one with the truth, else the first named
+    vehicle = next((t.split("/")[1] for t in topics if t.split("/")[2] == "truth"),
+                   topics[0].split("/")[1] if topics else "")
+    wanted = [t for t in topics if t.split("/")[1] == vehicle]
+    for m in iter_messages(p, wanted, log_time_order=False):  # each series is sorted below
         parts = m.topic.split("/")
-        if len(parts) < 3 or parts[0] != "eaauvs":
-            continue
-        if not vehicle:
-            vehicle = parts[1]
-        if parts[1] != vehicle:
-            continue
         kind = parts[2]
-        if kind not in ("truth", "actuator", "setpoint", "rep"):
-            continue
         try:
             d = json.loads(m.data)
         except ValueError as exc:
@@ -93,6 +117,13 @@ def load_signals(path: str | Path) -> Signals:
                 rows[f"state.{name}"].append((t, float(value)))
         elif kind == "actuator" and len(parts) == 4:
             rows[f"actuator.{parts[3]}"].append((float(d["t"]), float(d["value"])))
+            if d.get("unit"):
+                units[f"actuator.{parts[3]}"] = str(d["unit"])
+        elif kind == "event":
+            events.append(EventMark(float(d["t"]), str(d.get("severity", "info")), str(d.get("kind", "")),
+                                    str(d.get("text", "")), dict(d.get("data") or {})))
+        elif kind == "telemetry" and (chart is None or float(d.get("t", 0.0)) >= float(chart.get("t", 0.0))):
+            chart = d
         elif kind == "setpoint" and len(parts) == 4:
             value = d["value"]
             if isinstance(value, (int, float)) and math.isfinite(value):
@@ -106,7 +137,8 @@ def load_signals(path: str | Path) -> Signals:
         pairs.sort(key=lambda tv: tv[0])
         a = np.array(pairs, dtype=float)
         series[name] = (a[:, 0], a[:, 1])
-    return Signals(p, vehicle, series)
+    events.sort(key=lambda e: e.t)
+    return Signals(p, vehicle, series, units, events, chart, read_metadata(p))
 
 
 # -- measures -----------------------------------------------------------------------------
@@ -182,48 +214,81 @@ def _need(sig: Signals, names: Iterable[str], what: str) -> None:
                         f"Searazor mission from missions/ with --record")
 
 
-def plot_recording(sig: Signals, out: Path) -> list[Path]:
-    """Every overview figure the recording has data for; returns the files written."""
-    written: list[Path] = []
+def mission_of(sig: Signals, mission_path: Path | None = None, registry: Any = None) -> tuple[Any, str]:
+    """The mission behind a recording and where it came from: ``mission_path`` when given (checked as
+    ``eaauvs validate`` checks it: MissionError), else the mission the recording holds (``mission_json``
+    in its metadata), else (None, why not)."""
+    from .mission import Mission, load_mission
+
+    if mission_path is not None:
+        return load_mission(mission_path, registry), str(mission_path)
+    text = sig.metadata.get("mission_json")
+    if not text:
+        return None, "the recording does not hold its mission"
+    try:
+        return Mission.model_validate_json(text), "the recording"
+    except ValueError:
+        return None, "the mission the recording holds is not one this version reads"
+
+
+def faults_of(mission: Any) -> list[tuple[str, str, float, float | None]]:
+    """The sensor faults a mission injects: (sensor, type, start s, end s or None)."""
+    return [] if mission is None else [(f.sensor, f.type, f.start, f.end) for f in mission.vehicle.faults]
+
+
+def chart_of(sig: Signals, mission: Any = None, registry: Any = None) -> dict[str, Any] | None:
+    """What the plan view draws besides the track: the mission's chart (waypoints, region, limits,
+    obstacles) from ``mission``, else the ``telemetry/chart`` the recording holds, else None."""
+    if mission is not None:
+        from .chart import mission_chart
+
+        return mission_chart(mission, registry).model_dump(exclude={"t"})
+    return sig.chart
+
+
+def plot_recording(sig: Signals, out: Path, chart: dict[str, Any] | None = None, title: str = "",
+                   faults: Any = ()) -> list[Path]:
+    """The overview, and the Searazor's detail figures where the recording has them; returns the files written.
+    ``faults``: the mission's injected sensor faults, (sensor, type, start s, end s or None)."""
+    from .plot_overview import overview_figure
+
+    if not any(n.startswith(("truth.", "actuator.", "setpoint.", "rep.")) for n in sig.series):
+        raise PlotError(f"{sig.path} has no truth, actuator, setpoint or representation messages to plot")
     stem = sig.path.stem
-    groups: list[tuple[str, str, list[tuple[str, str, Callable[[np.ndarray], np.ndarray]]]]] = []
-    att = [(f"truth.{n}", f"{n} (deg)", _deg) for n in ("phi", "theta", "psi") if f"truth.{n}" in sig]
-    if "state.theta_surface_rad" in sig:
-        att.append(("state.theta_surface_rad", "theta_surface (deg)", _deg))
-    groups.append(("attitude", "angle (deg)", att))
-    heading = [(n, label, _deg) for n, label in (("state.heading_surface_rad", "heading on the hull (deg)"),
-                                                  ("rep.hull_attitude.heading", "perceived heading on the hull (deg)"),
-                                                  ("rep.heading.psi", "perceived psi (deg)"))
-               if n in sig]
-    groups.append(("heading", "heading (deg)", heading))
-    groups.append(("depth", "depth z (m)", [("truth.z", "z (m)", lambda v: v)] if "truth.z" in sig else []))
-    thr = [(n, label, _deg) for n, label in (("state.thruster_angle_rad", "thruster angle (deg)"),
+    written = [_save_figure(overview_figure(sig, chart, title, faults), out / f"{stem}-overview.png")]
+    details: list[tuple[str, str, list[tuple[str, str, Callable[[np.ndarray], np.ndarray]]]]] = []
+    thr = [(n, label, _deg) for n, label in (("state.thruster_angle_rad", "thruster angle achieved (deg)"),
                                               ("actuator.thruster_angle_rad", "controller output (deg)"))
            if n in sig]
-    groups.append(("thruster", "thruster angle (deg)", thr))
+    details.append(("thruster", "thruster angle (deg)", thr))
     wheels = [(n, label, lambda v: v) for n, label in (("state.wheel_left_speed_rad_s", "left wheel (rad/s)"),
-                                                       ("state.wheel_right_speed_rad_s", "right wheel (rad/s)"))
+                                                       ("state.wheel_right_speed_rad_s", "right wheel (rad/s)"),
+                                                       ("setpoint.wheel_left_speed", "left wheel setpoint (rad/s)"),
+                                                       ("setpoint.wheel_right_speed",
+                                                        "right wheel setpoint (rad/s)"))
               if n in sig]
-    groups.append(("wheels", "wheel speed (rad/s)", wheels))
+    details.append(("wheels", "wheel speed (rad/s)", wheels))
     moments = [(n, n.removeprefix("state.").removesuffix("_nm").replace("_", " ") + " (N m)", lambda v: v)
                for n in sig.names("state.") if n.endswith("_moment_nm") and not n.startswith("state.wheel_")]
-    groups.append(("moments", "moment about y (N m)", moments))
-    acts = [(n, n.removeprefix("actuator."), lambda v: v) for n in sig.names("actuator.")]
-    groups.append(("actuators", "command (actuator unit)", acts))
-    sps = [(n, n.removeprefix("setpoint."), lambda v: v) for n in sig.names("setpoint.")]
-    groups.append(("setpoints", "setpoint (SI)", sps))
-    for name, ylabel, lines in groups:
+    details.append(("moments", "moment about y (N m)", moments))
+    for name, ylabel, lines in details:
         if not lines:
             continue
-        fig, (ax,) = _figure(1, f"{stem}: {name}")
+        fig, (ax,) = _figure(1, f"{title or stem}: {name}")
+        ax.set_label(name)
         for key, label, f in lines:
             t, v = sig.get(key)
-            ax.plot(t, f(v), label=label, lw=1.2)
+            ax.plot(t, f(v), label=label, lw=1.2, ls="--" if key.startswith("setpoint.") else "-")
         ax.set_ylabel(ylabel)
         written.append(_save(fig, out / f"{stem}-{name}.png"))
-    if not written:
-        raise PlotError(f"{sig.path} has no truth, actuator, setpoint or representation messages to plot")
     return written
+
+
+def _save_figure(fig: Any, path: Path) -> Path:
+    plt = _pyplot()
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
 
 
 def _figure13(sig: Signals, out: Path) -> Path:

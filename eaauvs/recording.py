@@ -27,7 +27,7 @@ from typing import IO, Any
 
 import pydantic
 from mcap.reader import SeekingReader
-from mcap.records import Channel, Footer, Message, Schema
+from mcap.records import Channel, Footer, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
@@ -42,6 +42,7 @@ __all__ = [
     "format_summary",
     "iter_messages",
     "read_json",
+    "read_metadata",
     "summarize",
 ]
 
@@ -354,9 +355,10 @@ def _name_of(schema: Schema | None) -> str:
 
 
 def iter_messages(
-    path: StrPath, topics: Iterable[str] | None = None
+    path: StrPath, topics: Iterable[str] | None = None, log_time_order: bool = True
 ) -> Iterator[RecordedMessage]:
-    """Yield the messages of a recording (optionally only ``topics``) in log-time order.
+    """Yield the messages of a recording (optionally only ``topics``) in log-time order, or in file order
+    with ``log_time_order=False`` (faster, for a reader that sorts what it keeps).
 
     The file is checked eagerly (RecordingError on a missing/non-MCAP file). An
     incomplete file yields its recoverable messages, in file order, and stops.
@@ -364,10 +366,10 @@ def iter_messages(
     p = Path(path)
     _open(p).close()
     wanted = None if topics is None else frozenset(topics)
-    return _iter_messages(p, wanted)
+    return _iter_messages(p, wanted, log_time_order)
 
 
-def _iter_messages(p: Path, wanted: frozenset[str] | None) -> Iterator[RecordedMessage]:
+def _iter_messages(p: Path, wanted: frozenset[str] | None, log_time_order: bool = True) -> Iterator[RecordedMessage]:
     with _open(p) as f:
         reader = _reader(f)
         summary = _read_summary(f, reader)  # cached by the reader for iter_messages
@@ -379,7 +381,7 @@ def _iter_messages(p: Path, wanted: frozenset[str] | None) -> Iterator[RecordedM
                         channel.metadata.get("origin", ""),
                     )
             return
-        it = reader.iter_messages(topics=wanted, log_time_order=True)
+        it = reader.iter_messages(topics=wanted, log_time_order=log_time_order)
         while True:
             try:
                 schema, channel, msg = next(it)
@@ -391,6 +393,30 @@ def _iter_messages(p: Path, wanted: frozenset[str] | None) -> Iterator[RecordedM
                 channel.topic, msg.log_time, msg.sequence, msg.data, _name_of(schema),
                 channel.metadata.get("origin", ""),
             )
+
+
+def read_metadata(path: StrPath) -> dict[str, str]:
+    """The recording's own metadata record (``eaauvs.recording``: the mission's name, the seed and the mission
+    as JSON, ``mission_json``), or {} when it has none. A file not closed properly is scanned for it."""
+    p = Path(path)
+    with _open(p) as f:
+        reader = _reader(f)
+        if _read_summary(f, reader) is not None:
+            try:
+                return next((dict(m.metadata) for m in reader.iter_metadata() if m.name == METADATA_NAME), {})
+            except Exception as exc:
+                raise RecordingError(f"{p} is corrupt: {exc}") from exc
+        f.seek(0)
+        records = StreamReader(f, validate_crcs=True, record_size_limit=_size(f)).records
+        while True:
+            try:
+                record = next(records)
+            except Exception:  # StopIteration, EOF, or a record cut short/corrupt
+                return {}
+            if isinstance(record, Metadata) and record.name == METADATA_NAME:
+                return dict(record.metadata)
+            if isinstance(record, (Message, Footer)):  # the recorder writes its metadata before any message
+                return {}
 
 
 def read_json(

@@ -18,7 +18,7 @@ import inspect
 import logging
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Literal
 
@@ -36,10 +36,11 @@ from .messages import Event, Health
 from .operator_messages import ParamChange
 from .inbound import InboundLimits, RemotePolicy
 from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, AgentSpec, Mission
-from .network import check_listening, insecure_endpoints, open_session
+from .network import check_listening, insecure_endpoints, open_bound_session
 from .recording import Recorder
 from .registry import Registry
 from .representations import RepresentationDB
+from .watchdog import Watchdog
 
 __all__ = ["Runtime", "MissionResult", "AgentReport"]
 
@@ -63,6 +64,7 @@ class AgentReport:
     restarts: int
     deadline_misses: int
     error: str
+    stalls: int = 0
 
 
 @dataclass
@@ -77,6 +79,8 @@ class MissionResult:
     criteria: list[CriterionResult]
     record_path: Path | None = None
     recorded: int | None = None
+    stalls: list[str] = field(default_factory=list)  # the watchdog's sentences, one per stall that ended
+    listen: list[str] | None = None  # the endpoints its session listened on; None when given a session
 
     @property
     def real_time_factor(self) -> float:
@@ -105,6 +109,8 @@ class _Slot:
         self.task: asyncio.Task[None] | None = None
         self.token: Any = None
         self.arrived = False  # has passed the first-setup barrier
+        self.step_w0 = 0.0  # perf_counter when its current periodic step began, 0.0 between steps (for the watchdog)
+        self.stalled = False  # its current step overran the watchdog's bound
 
     @property
     def policy(self) -> str:
@@ -162,6 +168,8 @@ class Runtime:
         self._own_session = session is None
         self.clock: Clock = clock if clock is not None else (WallClock() if self.realtime else SimClock())
         self.session: zenoh.Session | None = session
+        # the endpoints this runtime's own session listens on, each port 0 resolved (None when given a session)
+        self.listening: list[str] | None = None
         self.handle_signals = handle_signals
         self._end_t: float | None = None
         self.bus: Bus | None = None
@@ -179,6 +187,7 @@ class Runtime:
         self._plan_ended = False
         self._plan_failed = False
         self._end_task: asyncio.Task[None] | None = None
+        self._watchdog: Watchdog | None = None
 
     # -- public control ----------------------------------------------------
 
@@ -218,7 +227,8 @@ class Runtime:
         try:
             if self.session is None:
                 check_listening(self.network, self.until)  # --listen, --connect, --until may differ from the file
-                self.session = open_session(self.network, guarded_roots=[self.root])
+                self.session, self.listening = open_bound_session(self.network, guarded_roots=[self.root])
+                self.network = self.network.model_copy(update={"listen": self.listening})
             try:
                 await self._run_in_session()
             finally:
@@ -232,7 +242,10 @@ class Runtime:
     async def _run_in_session(self) -> None:
         if self.record_path is not None:
             self.recorder = Recorder(Path(self.record_path), profile="eaauvs",
-                                     metadata={"mission": self.mission.name, "seed": str(self.seed)})
+                                     metadata={"mission": self.mission.name, "seed": str(self.seed),
+                                               "until": repr(float(self.until)),  # the end in force (eaauvs.replay)
+                                               "mission_json": self.mission.model_dump_json(by_alias=True,
+                                                                                            exclude_defaults=True)})
         net = self.network
         limits = InboundLimits(payload_bytes=net.limits.payload_bytes, camera_bytes=net.limits.camera_bytes,
                                commands_per_s=net.limits.commands_per_s, command_burst=net.limits.command_burst)
@@ -246,6 +259,21 @@ class Runtime:
         self.bus.subscribe(f"{self.root}/command/param", ParamChange, owner="runtime", callback=self._on_param)
         self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
         self._build_slots()
+        wd = self.mission.clock.watchdog
+        self._watchdog = Watchdog(
+            clock=self.clock, session=self.session, root=self.root, slots=self._slots, stall_s=wd.stall_s,
+            no_progress_s=wd.no_progress_s if self._own_clock else None, publish=self.bus.publish,
+            health=self._health, on_event=self._on_event, fail=lambda text: self.request_stop(text, "failed"),
+            stopping=lambda: self._stopping, record=self.recorder.write if self.recorder is not None else None,
+            idle_codes=[Runtime._ticked.__code__], barrier_codes=[Runtime._barrier.__code__])
+        self._watchdog.start()
+        try:
+            await self._run_tasks()
+        finally:
+            self._watchdog.stop()
+
+    async def _run_tasks(self) -> None:
+        assert self.bus is not None
         async with asyncio.TaskGroup() as tg:
             if isinstance(self.clock, SimClock) and self._own_clock:
                 self.clock.external_pending = self.bus.remote_pending  # this bus is all that comes from outside
@@ -361,7 +389,8 @@ class Runtime:
                     if not await self._crashed(slot, exc):
                         return
         except asyncio.CancelledError:
-            slot.stats.state = "stopped" if slot.stats.state != "failed" else "failed"
+            if slot.stats.state not in ("failed", "stalled"):  # stalled: the watchdog's finding stands
+                slot.stats.state = "stopped"
             raise
         finally:
             activity.leave()
@@ -406,6 +435,7 @@ class Runtime:
         else:
             agent = slot.cls(ctx, slot.params)
         slot.instance = agent
+        slot.stalled = False
         stats = slot.stats
         stats.state = "starting"
         try:
@@ -432,6 +462,8 @@ class Runtime:
         self._set_up += 1
         if self._set_up == len(self._slots):
             self._all_set_up.set()
+            if self._watchdog is not None:
+                self._watchdog.arm()
             self._warn_if_insecure()
             if self.on_started is not None:
                 self.on_started(self)
@@ -469,11 +501,19 @@ class Runtime:
             if clock.now_ns() < target:
                 await clock.sleep_until_ns(target)
             w0 = perf()
-            if is_async:
-                await step()  # type: ignore[misc]
-            else:
-                step()
-            stats.step_wall_total_s += perf() - w0
+            slot.step_w0 = w0  # for the watchdog: a step that overruns its bound while the loop runs
+            try:
+                if is_async:
+                    await step()  # type: ignore[misc]
+                else:
+                    step()
+            finally:
+                slot.step_w0 = 0.0
+            took = perf() - w0
+            stats.step_wall_total_s += took
+            if slot.stalled:
+                assert self._watchdog is not None
+                self._watchdog.step_done(slot, took)
             stats.steps += 1
             k += 1
             now = clock.now_ns()
@@ -586,12 +626,16 @@ class Runtime:
         assert self.bus is not None
         now = self.clock.now()
         for s in self._slots:
-            st = s.stats
-            mean = (st.step_wall_total_s / st.steps) if (self.wall_stats and st.steps) else None
-            self.bus.publish(f"{self.root}/health/{s.name}", Health(
-                t=now, agent=s.name, type=s.ctx.type, state=st.state, steps=st.steps, restarts=st.restarts,
-                deadline_misses=st.deadline_misses, last_step_t=st.last_step_t, error=st.error,
-                step_wall_mean_s=mean))
+            self.bus.publish(f"{self.root}/health/{s.name}", self._health(s, now))
+
+    def _health(self, s: _Slot, now: float | None = None) -> Health:
+        """An agent's health now (also built by the watchdog's thread, which only reads)."""
+        st = s.stats
+        mean = (st.step_wall_total_s / st.steps) if (self.wall_stats and st.steps) else None
+        return Health(
+            t=self.clock.now() if now is None else now, agent=s.name, type=s.ctx.type, state=st.state,  # type: ignore[arg-type]
+            steps=st.steps, restarts=st.restarts, deadline_misses=st.deadline_misses, last_step_t=st.last_step_t,
+            error=st.error, step_wall_mean_s=mean, stalls=st.stalls)
 
     async def _progress(self) -> None:
         assert self.on_progress is not None
@@ -676,9 +720,11 @@ class Runtime:
             mission=self.mission.name, status=status, reasons=reasons,
             sim_time=self._end_t if self._end_t is not None else self.clock.now(), wall_time=wall,
             agents=[AgentReport(s.name, s.ctx.type, s.stats.state, s.stats.steps, s.stats.restarts,
-                                s.stats.deadline_misses, s.stats.error) for s in self._slots],
+                                s.stats.deadline_misses, s.stats.error, s.stats.stalls) for s in self._slots],
             events=dict(self._events), criteria=criteria, record_path=self.record_path,
             recorded=self.recorder.count if self.recorder is not None else None,
+            stalls=list(self._watchdog.stalls) if self._watchdog is not None else [],
+            listen=self.listening,
         )
 
 

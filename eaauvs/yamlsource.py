@@ -4,6 +4,7 @@ Mission files are plain YAML written by people, so every problem with them
 should be reported as ``file:line:column: message``.  This module provides:
 
 * :func:`load_yaml` -- parses a file with PyYAML's *safe* loader only, refuses
+  files larger than :data:`MAX_FILE_BYTES` (1 MiB) before reading them,
   duplicate keys, non-standard tags and merge keys (``<<``), and returns the
   data together with a :class:`SourceMap`;
 * :class:`SourceMap` -- maps a location path such as
@@ -16,13 +17,24 @@ should be reported as ``file:line:column: message``.  This module provides:
 Anchors and aliases are allowed.  Paths reached through an alias are mapped to
 the positions where the anchored value is written; expansion through aliases
 is capped so that a "billion laughs" file is refused instead of hanging.
+
+Parsing uses libyaml (PyYAML's C parser) where PyYAML was built with it, and
+the pure-Python parser otherwise; a file libyaml refuses is read again with the
+pure-Python parser, whose messages (and positions) the errors quote. Python's
+cyclic garbage collector is paused while a file is parsed: the node tree holds
+no cycles, and the collector's passes over the growing tree made composing a
+1 MiB file take 3.5 times as long.
 """
 
 from __future__ import annotations
 
+import contextlib
+import gc
+import os
 import pathlib
 import re
-from collections.abc import Callable, Mapping
+import stat
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any, Union
@@ -42,6 +54,9 @@ _ALLOWED_TAGS = frozenset(
 _MERGE_TAG = _YAML_TAG + "merge"
 _VALUE_TAG = _YAML_TAG + "value"
 _MAX_ALIAS_EXPANSION = 100_000
+MAX_FILE_BYTES = 1024 * 1024
+"""The largest mission file :func:`load_yaml` reads, in bytes (1 MiB)."""
+_FAST_LOADER: type[Any] | None = getattr(yaml, "CSafeLoader", None)  # libyaml's parser, the safe constructor
 _MAX_REPR = 40
 
 
@@ -102,8 +117,8 @@ class _Walker:
         self.path = path
         self.loader = loader
         self.positions: dict[Loc, tuple[int, int]] = {}
-        self.seen: set[int] = set()
-        self.ancestors: set[int] = set()
+        self.seen: set[yaml.Node] = set()  # nodes hash by identity
+        self.ancestors: set[yaml.Node] = set()
         self.expansion = 0
 
     def error(self, node: yaml.Node, message: str) -> MissionSourceError:
@@ -122,13 +137,14 @@ class _Walker:
 
     def walk(self, node: yaml.Node, loc: Loc) -> None:
         """Check ``node`` (tags, keys, aliases) and record positions below ``loc``."""
-        if id(node) in self.ancestors:
-            raise self.error(node, "an alias refers to a value that contains it")
-        if id(node) in self.seen:
+        if node in self.seen:  # reached again, through an alias
+            if node in self.ancestors:
+                raise self.error(node, "an alias refers to a value that contains it")
             self.expansion += 1
             if self.expansion > _MAX_ALIAS_EXPANSION:
                 raise self.error(node, "aliases expand to too many values")
-        self.seen.add(id(node))
+        else:
+            self.seen.add(node)
         if node.tag not in _ALLOWED_TAGS:
             if node.tag in (_VALUE_TAG, _MERGE_TAG):
                 raise self.error(node, f"the value {node.value!r} must be quoted")
@@ -137,11 +153,11 @@ class _Walker:
         if isinstance(node, yaml.ScalarNode):
             self.construct_scalar(node)
             return
-        self.ancestors.add(id(node))
+        self.ancestors.add(node)
         try:
             self.walk_children(node, loc)
         finally:
-            self.ancestors.discard(id(node))
+            self.ancestors.discard(node)
 
     def walk_children(self, node: yaml.Node, loc: Loc) -> None:
         """Walk the items of a sequence or the entries of a mapping."""
@@ -173,12 +189,38 @@ def _pos(node: yaml.Node) -> tuple[int, int]:
     return node.start_mark.line + 1, node.start_mark.column + 1
 
 
-def _read_text(path: pathlib.Path) -> str:
+def _size_text(n: int) -> str:
+    """``1 MiB``, ``5.2 MiB``, ``300 KiB``."""
+    if n >= 1024 * 1024:
+        return f"{n / (1024 * 1024):.1f}".removesuffix(".0") + " MiB"
+    return f"{n / 1024:.0f} KiB"
+
+
+def _read_bytes(path: pathlib.Path, max_bytes: int) -> bytes:
+    """The file's bytes; a file larger than ``max_bytes`` is refused without reading it."""
+    name = str(path)
+
+    def too_large(size: int | None) -> MissionSourceError:
+        what = f"{_size_text(size)} ({size} bytes)" if size is not None else f"more than {max_bytes} bytes"
+        return MissionSourceError(name, None, None, f"the file is {what}; a mission file may be at most "
+                                                    f"{_size_text(max_bytes)} ({max_bytes} bytes)")
+
     try:
-        raw = path.read_bytes()
+        with open(path, "rb") as f:
+            info = os.fstat(f.fileno())
+            if stat.S_ISREG(info.st_mode) and info.st_size > max_bytes:
+                raise too_large(info.st_size)
+            raw = f.read(max_bytes + 1)  # a pipe, or a file that grew: no more than one byte beyond the limit
     except OSError as exc:
         reason = exc.strerror or str(exc)
-        raise MissionSourceError(str(path), None, None, f"cannot read the file: {reason}") from None
+        raise MissionSourceError(name, None, None, f"cannot read the file: {reason}") from None
+    if len(raw) > max_bytes:
+        raise too_large(None)
+    return raw
+
+
+def _read_text(path: pathlib.Path, max_bytes: int) -> str:
+    raw = _read_bytes(path, max_bytes)
     try:
         return raw.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
@@ -200,25 +242,58 @@ def _reader_error(name: str, text: str, exc: yaml.reader.ReaderError) -> Mission
                               f"in YAML (#x{exc.character:04x})")
 
 
-def load_yaml(path: pathlib.Path) -> tuple[Any, SourceMap]:
-    """Parse a mission file safely; return its top-level value and source map.
-
-    Raises :class:`MissionSourceError` for unreadable, empty or invalid files,
-    duplicate keys, merge keys and any tag beyond the standard YAML ones.
-    """
-    name = str(path)
-    text = _read_text(path)
+@contextlib.contextmanager
+def _collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector (reference counting still frees everything)."""
+    enabled = gc.isenabled()
+    gc.disable()
     try:
-        loader = yaml.SafeLoader(text)
-    except yaml.reader.ReaderError as exc:
-        raise _reader_error(name, text, exc) from None
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _parse(name: str, text: str, loader_class: type[Any]) -> tuple[Any, dict[Loc, tuple[int, int]]]:
+    """Compose, check and construct the single document of ``text`` with ``loader_class``."""
+    loader = loader_class(text)
     try:
         node = loader.get_single_node()
         if node is None:
             raise MissionSourceError(name, None, None, "the file is empty")
         walker = _Walker(name, loader)
         walker.walk(node, ())
-        data = loader.construct_document(node)
+        return loader.construct_document(node), walker.positions
+    finally:
+        loader.dispose()
+
+
+def load_yaml(path: pathlib.Path, max_bytes: int = MAX_FILE_BYTES) -> tuple[Any, SourceMap]:
+    """Parse a mission file safely; return its top-level value and source map.
+
+    Raises :class:`MissionSourceError` for unreadable, empty or invalid files,
+    files larger than ``max_bytes``, duplicate keys, merge keys and any tag
+    beyond the standard YAML ones.
+    """
+    name = str(path)
+    text = _read_text(path, max_bytes)
+    with _collector_paused():
+        if _FAST_LOADER is not None:
+            try:
+                data, positions = _parse(name, text, _FAST_LOADER)
+            except yaml.YAMLError:
+                pass  # read again below, for the pure-Python parser's message and position
+            except RecursionError:
+                raise MissionSourceError(name, None, None, "the file is nested too deeply") from None
+            else:
+                return data, SourceMap(MappingProxyType(positions))
+        return _load_slowly(name, text)
+
+
+def _load_slowly(name: str, text: str) -> tuple[Any, SourceMap]:
+    """Parse with the pure-Python parser, turning every YAML error into a :class:`MissionSourceError`."""
+    try:
+        data, positions = _parse(name, text, yaml.SafeLoader)
     except yaml.MarkedYAMLError as exc:
         line, column = _mark_pos(exc.problem_mark or exc.context_mark)
         message = exc.problem or str(exc)
@@ -240,9 +315,7 @@ def load_yaml(path: pathlib.Path) -> tuple[Any, SourceMap]:
         raise MissionSourceError(name, None, None, f"YAML error: {exc}") from None
     except RecursionError:
         raise MissionSourceError(name, None, None, "the file is nested too deeply") from None
-    finally:
-        loader.dispose()
-    return data, SourceMap(MappingProxyType(walker.positions))
+    return data, SourceMap(MappingProxyType(positions))
 
 
 # ---------------------------------------------------------------------------

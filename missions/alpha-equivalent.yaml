@@ -65,4 +65,4 @@ success:
   - {name: holds its depth within 0.5 m once down, truth: z, min: 1.5, max: 2.5, from: 60}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

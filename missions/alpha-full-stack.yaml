@@ -61,4 +61,4 @@ success:
   - {name: ends at the return point (east), truth: y, min: -6, max: 6, final: true}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -140,4 +140,4 @@ success:
   - {name: perceived depth is used throughout, rep: depth, field: depth, min: 5.0, max: 28.0}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -33,4 +33,4 @@ success:
   - {name: holds 5 m before the faults, truth: z, min: 4.7, max: 5.3, from: 30, to: 40}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

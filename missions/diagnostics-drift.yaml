@@ -40,4 +40,4 @@ success:
   - {name: stays off the bottom, truth: z, min: 3.0, max: 28.0}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

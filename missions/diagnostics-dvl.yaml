@@ -37,4 +37,4 @@ success:
   - {name: stays submerged, truth: z, min: 1.0, max: 25.0}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -31,4 +31,4 @@ success:
   - {name: stops short of the wall, truth: x, max: 11.0}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -30,7 +30,7 @@ agents:
     params:
       commands: {n_rpm: 1500, rudder_rad: 0.0, stern_plane_rad: 0.0}
       steps:
-        - {at: 35.0, commands: {rudder_rad: 0.3}}
+        - {at: 35.0, commands: {rudder_rad: 0.2617993877991494}}   # 15 deg, the fins' limit
   - type: depth-from-pressure
   - type: ahrs
   - type: velocity-from-dvl
@@ -40,4 +40,4 @@ success:
   - {name: turns away to port, truth: psi, min: -3.2, max: 0.05}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

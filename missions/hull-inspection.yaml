@@ -67,4 +67,4 @@ success:
   - {name: within 3 cm of the weld from 15 s, truth: y, min: 1.97, max: 2.03, from: 15}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -49,4 +49,4 @@ success:
   - {name: within 0.5 m east, truth: y, min: -0.5, max: 0.5, from: 40}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -90,4 +90,4 @@ success:
   - {name: no safety limit was approached, event: safety., max: 0}
 network:
   mode: peer
-  listen: [tcp/127.0.0.1:7447]
+  listen: [tcp/127.0.0.1:0]       # port 0: a free loopback port, printed at start

@@ -308,7 +308,8 @@ def test_a_mission_whose_envelope_cannot_act_is_refused_at_load(tmp_path):
         "listed.yaml": base + "  - {type: safety-envelope, params: {max_depth: 3}}\n  - {type: open-loop}\n",
         "no-safety.yaml": base + "  - {type: open-loop}\n",
         "obeying.yaml": base + "  - {type: constant-commands, params: {commands: {heave: 4}}}\n"
-                               "  - {type: depth-hold}\n  - {type: heading-hold}\nsafety: {max_depth: 3}\n",
+                               "  - {type: depth-hold, params: {target: 2}}\n  - {type: heading-hold}\n"
+                               "safety: {max_depth: 3}\n",
     }
     for name, text in files.items():
         (tmp_path / name).write_text(text)

@@ -235,3 +235,84 @@ def test_format_summary(tmp_path: Path) -> None:
     for topic, count, schema in rows:
         assert int(count) == sum(1 for e in expected if e[0] == topic)
         assert schema == name(dict(TOPICS)[topic])
+
+
+def test_a_remote_message_under_overlapping_subscriptions_is_recorded_once(tmp_path: Path) -> None:
+    """Zenoh hands a remote sample to every subscriber whose pattern matches; under ``rep/**``,
+    ``rep/depth/**`` and ``rep/*/pressure`` (and ``rep/**`` again, for another owner) each subscription
+    still gets it, and the recording holds it once, for a vehicle's identified samples and a plain
+    client's unidentified ones alike."""
+    import asyncio
+
+    import zenoh
+
+    from eaauvs.bus import Bus
+    from eaauvs.clock import WallClock
+    from eaauvs.messages import Counter
+    from eaauvs.mission import NetworkSpec
+    from eaauvs.network import open_session
+
+    from conftest import endpoint
+
+    root = "eaauvs/t/rep"
+    sent = {f"{root}/depth/pressure": 5, f"{root}/nav/heading": 4, f"{root}/depth/sonar": 3}
+    plain_key, plain_count = f"{root}/depth/pressure", 2  # from a session without a bus: no source named
+    patterns = [f"{root}/**", f"{root}/depth/**", f"{root}/*/pressure", f"{root}/**"]
+    path = tmp_path / "b.mcap"
+    ep = endpoint()
+    published: list[tuple[str, int]] = []
+
+    async def main() -> str:
+        a = open_session(NetworkSpec(listen=[ep]))
+        b = open_session(NetworkSpec(listen=[], connect=[ep]))
+        c = open_session(NetworkSpec(listen=[], connect=[ep]))
+        recorder = Recorder(path)
+        try:
+            bus_a = Bus(a, WallClock(), event_key="eaauvs/t/event/bus", recorder=recorder)
+            bus_b = Bus(b, WallClock(), event_key="eaauvs/t/event/bus")
+            subs = [bus_a.subscribe(p, Counter, owner=f"sub{i}", maxlen=100) for i, p in enumerate(patterns)]
+            for key in sent:
+                assert await bus_b.wait_remote_subscriber(key, Counter, 10)
+            loop = asyncio.get_running_loop()
+            matched = asyncio.Event()
+            pub_c = c.declare_publisher(plain_key)
+            listener = pub_c.declare_matching_listener(
+                lambda status: status.matching and loop.call_soon_threadsafe(matched.set))
+            if not pub_c.matching_status.matching:
+                await asyncio.wait_for(matched.wait(), 10)
+            for key, count in sent.items():
+                for _ in range(count):
+                    n = len(published)
+                    bus_b.publish(key, Counter(t=float(n), n=n))
+                    published.append((key, n))
+            for _ in range(plain_count):
+                n = len(published)
+                pub_c.put(Counter(t=float(n), n=n).model_dump_json())
+                published.append((plain_key, n))
+            bus_a.publish("eaauvs/t/own", Counter(t=0.0, n=len(published)))
+            for pattern, sub in zip(patterns, subs):
+                expected = [n for key, n in published if zenoh.KeyExpr(pattern).includes(key)]
+                got = [(await asyncio.wait_for(sub.get(), 10))[1].n for _ in expected]
+                assert sorted(got) == expected, pattern
+            listener.undeclare()
+            pub_c.undeclare()
+            bus_a.close()
+            bus_b.close()
+            return str(b.zid())
+        finally:
+            recorder.close()
+            c.close()
+            b.close()
+            a.close()
+
+    zid = asyncio.run(main())
+    summary = summarize(path)
+    assert {(ch.topic, ch.origin): ch.count for ch in summary.channels} == {
+        **{(key, f"remote:{zid}"): count for key, count in sent.items()},
+        (plain_key, "remote:unidentified"): plain_count,
+        ("eaauvs/t/own", ""): 1,
+    }
+    recorded = sorted(json.loads(m.data)["n"] for m in iter_messages(path) if m.topic.startswith(root))
+    assert recorded == [n for _, n in published]
+    assert summary.message_count == len(published) + 1
+    assert f"messages:  {len(published) + 1}" in format_summary(summary).splitlines()

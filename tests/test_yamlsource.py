@@ -10,6 +10,7 @@ import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
 from eaauvs.yamlsource import (
+    MAX_FILE_BYTES,
     MissionSourceError,
     SourceMap,
     format_validation_errors,
@@ -252,6 +253,24 @@ def test_deep_nesting_refused(tmp_path: pathlib.Path) -> None:
     assert "nested too deeply" in err.message
 
 
+def test_libyaml_and_the_python_parser_agree_on_data_and_positions(tmp_path: pathlib.Path) -> None:
+    """The fast path (libyaml) gives the data and source map the pure-Python parser gives, on every
+    shipped mission and on flow and block styles, anchors and a byte-order mark."""
+    import yaml
+
+    from conftest import MISSIONS
+    from eaauvs.yamlsource import _parse
+
+    assert yaml.__with_libyaml__, "PyYAML was built without libyaml: large mission files load slowly"
+    bom = tmp_path / "bom.yaml"
+    bom.write_bytes("\ufeffname: é\nlist: [a, {b: c}]\n".encode())
+    paths = [*sorted(MISSIONS.glob("*.yaml")), write(tmp_path, MISSION),
+             write(tmp_path, "base: &b {kp: 1}\nother: *b\n", "alias.yaml"), bom]
+    for path in paths:
+        text = path.read_bytes().decode("utf-8-sig")
+        assert _parse(str(path), text, yaml.CSafeLoader) == _parse(str(path), text, yaml.SafeLoader), path
+
+
 def test_error_str_with_position() -> None:
     err = MissionSourceError("m.yaml", 3, 7, "boom")
     assert str(err) == "m.yaml:3:7: boom"
@@ -486,3 +505,122 @@ def test_render_loc() -> None:
     assert render_loc((0, "a")) == "[0].a"
     assert render_loc(("a b", "c")) == "['a b'].c"
     assert render_loc(()) == ""
+
+
+# ---------------------------------------------------------------- size
+
+
+def big_mission(size: int) -> str:
+    """A valid mission of about ``size`` bytes (at most): a waypoints task with as many points as fit."""
+    head = """\
+name: big
+vehicle: {type: openrov, name: rov1}
+clock: {mode: simulated, until: 60}
+agents:
+  - type: depth-from-pressure
+  - type: heading-from-imu
+plan:
+  tasks:
+    - name: survey
+      behaviours:
+        - type: waypoints
+          params:
+            speed: 1.0
+            points:
+"""
+    lines = [head]
+    total = len(head)
+    for i in range(size):
+        line = f"              - [{(i * 37) % 1000 / 10:.1f}, {(i * 53) % 1000 / 10:.1f}]\n"
+        if total + len(line) > size:
+            break
+        lines.append(line)
+        total += len(line)
+    return "".join(lines)
+
+
+def test_a_file_over_the_limit_is_refused_without_being_read(tmp_path: pathlib.Path) -> None:
+    assert MAX_FILE_BYTES == 1024 * 1024
+    sparse = tmp_path / "huge.yaml"
+    with open(sparse, "wb") as f:
+        f.truncate(8 * 1024 ** 3)  # 8 GiB of holes: reading it would take all the memory
+    err = load_error(sparse)
+    assert err.line is None
+    assert str(err) == (f"{sparse}: the file is 8192 MiB (8589934592 bytes); a mission file may be at most "
+                        "1 MiB (1048576 bytes)")
+    just = write(tmp_path, "name: x\n" + "#" * (MAX_FILE_BYTES - len("name: x\n") - 1) + "\n", "just.yaml")
+    assert just.stat().st_size == MAX_FILE_BYTES and load_yaml(just)[0] == {"name": "x"}
+    just.write_text(just.read_text() + "\n")
+    assert load_error(just).message == ("the file is 1 MiB (1048577 bytes); a mission file may be at most "
+                                        "1 MiB (1048576 bytes)")
+
+
+def test_a_pipe_is_read_no_further_than_the_limit(tmp_path: pathlib.Path) -> None:
+    import os
+    import threading
+
+    fifo = tmp_path / "mission.fifo"
+    os.mkfifo(fifo)
+    written: list[int] = []
+
+    def feed() -> None:
+        with open(fifo, "wb") as f:
+            try:
+                for _ in range(64):
+                    written.append(f.write(b"# " + b"x" * 65533 + b"\n"))
+            except BrokenPipeError:  # the loader stopped reading
+                pass
+
+    writer = threading.Thread(target=feed)
+    writer.start()
+    try:
+        err = load_error(fifo)
+    finally:
+        writer.join(10)
+    assert err.message == "the file is more than 1048576 bytes; a mission file may be at most 1 MiB (1048576 bytes)"
+    assert sum(written) < 64 * 65536
+
+
+def test_the_cli_refuses_an_oversized_mission_with_a_sentence(tmp_path: pathlib.Path) -> None:
+    from conftest import run_cli
+
+    path = tmp_path / "big.yaml"
+    path.write_text(big_mission(MAX_FILE_BYTES) + "# " + "x" * 1000 + "\n")
+    size = path.stat().st_size
+    for command in ("run", "validate"):
+        proc = run_cli(command, str(path))
+        assert proc.returncode == 2, proc.stderr
+        assert "Traceback" not in proc.stderr
+        assert proc.stderr.splitlines()[0] == (f"{path}: the file is 1 MiB ({size} bytes); a mission file may be "
+                                               "at most 1 MiB (1048576 bytes)")
+
+
+def test_a_1_mib_mission_loads_in_a_few_times_what_pure_python_yaml_takes_for_100_kib(
+        tmp_path: pathlib.Path, registry) -> None:
+    """The anchor is PyYAML's pure-Python safe loader on a 100 KiB mission of the same shape, measured here
+    (CPU time, best of three): the whole load of ten times as much (parse, positions, validation,
+    preflight) takes under 6 times as long: about 3 on the development machine, where it takes 1 s, while
+    the pure-Python parser with the collector running takes 11 to 15 times the anchor for the 1 MiB."""
+    import time
+
+    import yaml
+
+    from eaauvs.mission import load_mission
+
+    def cpu(f, times: int = 3):
+        best, result = float("inf"), None
+        for _ in range(times):
+            t0 = time.process_time()
+            result = f()
+            best = min(best, time.process_time() - t0)
+        return best, result
+
+    small = big_mission(100 * 1024)
+    path = tmp_path / "big.yaml"
+    path.write_text(big_mission(MAX_FILE_BYTES))
+    assert MAX_FILE_BYTES - 100 < path.stat().st_size <= MAX_FILE_BYTES
+    anchor, _ = cpu(lambda: yaml.load(small, Loader=yaml.SafeLoader))
+    took, mission = cpu(lambda: load_mission(path, registry), times=2)
+    points = mission.plan.tasks[0].behaviours[0].params["points"]
+    assert len(points) == path.read_text().count("- [")
+    assert took < 6 * anchor, f"a 1 MiB mission took {took:.2f} s of CPU, the anchor {anchor:.2f} s"

@@ -91,6 +91,26 @@ def _fault_problems(sensor: Any, override: dict[str, Any], fault: dict[str, Any]
     return []
 
 
+def _override_problems(sensor: Any, override: dict[str, Any]) -> list[tuple[tuple[Any, ...], str]]:
+    """The mission's overrides of one sensor's parameters, checked as the plant applies them (over its defaults)."""
+    from pydantic import ValidationError
+
+    try:
+        sensor.Params.model_validate({**sensor.params.model_dump(), **override})
+    except ValidationError as exc:
+        out = []
+        for err in exc.errors(include_url=False):
+            loc = ("vehicle", "params", "sensors", sensor.name, *err["loc"])
+            if err["type"] == "extra_forbidden":
+                text = f"unknown field {err['loc'][-1]!r}; expected one of: {', '.join(sensor.Params.model_fields)}"
+            else:
+                msg = str(err["msg"]).removeprefix("Value error, ").replace("Input should be", "must be", 1)
+                text = f"{msg}, got {err.get('input')!r}"
+            out.append((loc, text))
+        return out
+    return []
+
+
 class Plant(Vehicle):
     """Base of the simulated vehicles. Subclasses provide the body, contributors, actuators and sensors."""
 
@@ -124,6 +144,9 @@ class Plant(Vehicle):
                 problems.append((("vehicle", "params", "sensors", name), f"no sensor {name!r}; this vehicle has: {have}"))
         models = {s.name: s for s in probe.sensor_models()}
         overrides = params.get("sensors") or {}
+        for name, override in overrides.items():
+            if name in models and isinstance(override, dict):
+                problems += _override_problems(models[name], override)
         for i, f in enumerate(faults):
             sensor = f.get("sensor") if isinstance(f, dict) else None
             if not isinstance(sensor, str):
@@ -134,6 +157,17 @@ class Plant(Vehicle):
             problems += [(("vehicle", "faults", i) + loc, text)
                          for loc, text in _fault_problems(models[sensor], overrides.get(sensor) or {}, f)]
         return problems
+
+    @classmethod
+    def preflight_vehicle(cls, params: BaseModel, environment: Any) -> Any:
+        """Its actuators with their ranges and its initial position, from the parameters alone (eaauvs.preflight)."""
+        from eaauvs.preflight import ActuatorRange, VehicleFacts
+
+        probe = object.__new__(cls)
+        probe.params = params
+        actuators = tuple(ActuatorRange(a.name, a.unit, a.low, a.high) for a in probe.actuators())
+        return VehicleFacts(actuators, tuple(float(v) for v in params.initial.position),  # type: ignore[attr-defined]
+                            ("initial", "position"))
 
     def initial_state(self) -> np.ndarray:
         p: PlantParams = self.params  # type: ignore[assignment]

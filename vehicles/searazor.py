@@ -65,8 +65,9 @@ hash is of the content), as for the torpedo.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Callable, Iterable, Sequence
+from dataclasses import dataclass, field, replace
+from types import SimpleNamespace
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 from numba import njit
@@ -551,6 +552,15 @@ class Searazor(Plant):
         if env.hull is None:
             env.hull = WALL
         return build_searazor(self.params, env)  # type: ignore[arg-type]
+
+    @classmethod
+    def preflight_vehicle(cls, params: SearazorParams, environment: Any) -> Any:  # type: ignore[override]
+        """As a plant's, with the initial position where it starts: on the hull when ``on_hull``."""
+        facts = super().preflight_vehicle(params, environment)
+        h = getattr(environment, "hull", None)
+        hull = PlateHull(math.radians(h.inclination_deg), tuple(h.origin)) if h is not None else None
+        x0 = searazor_initial_state(params, SimpleNamespace(hull=hull))
+        return replace(facts, initial=tuple(float(v) for v in x0[0:3]))
 
     def actuators(self) -> list[ActuatorSpec]:
         p: SearazorParams = self.params  # type: ignore[assignment]

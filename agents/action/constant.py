@@ -38,6 +38,7 @@ from pydantic import Field, field_validator
 
 from eaauvs import Params
 from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs.preflight import Command
 
 
 def _finite(v: dict[str, float]) -> dict[str, float]:
@@ -71,6 +72,13 @@ class ConstantCommands(ActionAgent):
     """Publishes fixed actuator commands (and timed changes) on the fast loop; yields to the safety envelope."""
 
     Params = ConstantParams
+
+    @classmethod
+    def preflight_targets(cls, params: ConstantParams) -> list[Command]:
+        out = [Command(("commands", name), name, value) for name, value in params.commands.items()]
+        for i, step in enumerate(params.steps):
+            out += [Command(("steps", i, "commands", name), name, value) for name, value in step.commands.items()]
+        return out
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         return {}

@@ -21,6 +21,7 @@ from pydantic import Field, PositiveFloat, model_validator
 
 from eaauvs.action import ActionAgent, ActionParams, SetpointRange
 from eaauvs.control import PID, PIDGains
+from eaauvs.preflight import Command, Target
 
 
 class DepthHoldParams(ActionParams):
@@ -47,6 +48,10 @@ class DepthHold(ActionAgent):
     tunable = {"target": (0.0, 100.0)}  # m; read by default_setpoints at every step
     actuators = {"heave": 0.0}
     units = {"heave": "N"}
+
+    @classmethod
+    def preflight_targets(cls, params: DepthHoldParams) -> list[Target | Command]:
+        return [Target(("target",), depth=params.target, what="the depth target"), Command((), "heave")]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}  # type: ignore[attr-defined]

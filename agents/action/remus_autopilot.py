@@ -90,6 +90,7 @@ from typing import ClassVar
 from pydantic import ConfigDict, Field, PositiveFloat, model_validator
 
 from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs.preflight import Command, Target
 
 __all__ = ["DepthPitchLoop", "IntegralSMC", "ReferenceModel3", "RemusDepthAutopilot", "RemusDepthParams",
            "RemusHeadingAutopilot", "RemusHeadingParams", "RemusSpeedAutopilot", "RemusSpeedParams",
@@ -305,6 +306,10 @@ class RemusDepthAutopilot(_FinAutopilot):
     actuator = "stern_plane_rad"
     actuators = {"stern_plane_rad": 0.0}
     units = {"stern_plane_rad": "rad"}
+
+    @classmethod
+    def preflight_targets(cls, params: RemusDepthParams) -> list[Target | Command]:
+        return [Target(("target",), depth=params.target, what="the depth target"), Command((), cls.actuator)]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}  # type: ignore[attr-defined]

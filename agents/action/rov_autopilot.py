@@ -103,6 +103,7 @@ import numpy as np
 from pydantic import ConfigDict, Field, NonNegativeFloat, PositiveFloat, model_validator
 
 from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs.preflight import Command
 from vehicles.allocation import Allocation, ThrustAllocator
 
 from .torpedo_autopilot import RateLoop
@@ -237,6 +238,10 @@ class RovAutopilot(ActionAgent):
 
     Params = RovAutopilotParams
     actuators = {name: 0.0 for name in THRUSTERS}
+
+    @classmethod
+    def preflight_targets(cls, params: RovAutopilotParams) -> list[Command]:
+        return [Command(("outputs",), name) for name in (THRUSTERS if params.outputs == "thrusters" else WRENCH)]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
         p: RovAutopilotParams = self.params  # type: ignore[assignment]

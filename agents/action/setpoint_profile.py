@@ -24,6 +24,7 @@ from pydantic import Field, model_validator
 
 from eaauvs import Agent, Params
 from eaauvs.messages import Setpoint
+from eaauvs.preflight import SetpointValue
 
 __all__ = ["SetpointProfile", "ProfileParams", "VariableProfile"]
 
@@ -84,6 +85,17 @@ class SetpointProfile(Agent):
 
     Params = ProfileParams
     loop = "fast"
+
+    @classmethod
+    def preflight_targets(cls, params: ProfileParams) -> list[SetpointValue]:
+        out = []
+        for name, spec in params.profile.items():
+            if isinstance(spec, (int, float)):
+                out.append(SetpointValue(("profile", name), name, float(spec)))
+                continue
+            table, key = (spec.steps, "steps") if spec.steps is not None else (spec.points, "points")
+            out += [SetpointValue(("profile", name, key, k, 1), name, float(v)) for k, (_t, v) in enumerate(table or [])]
+        return out
 
     async def setup(self) -> None:
         self.profile: dict[str, float | VariableProfile] = dict(self.params.profile)  # type: ignore[attr-defined]

@@ -31,6 +31,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator
 
 from eaauvs import Params
 from eaauvs.behaviour import RUNNING, Behaviour, Dwell, PredictionSpec, Status
+from eaauvs.preflight import Target
 
 __all__ = ["HoldDepth", "HoldHeading", "GoToWaypoint", "Waypoints", "Lawnmower", "Surface", "StationKeep",
            "depth_estimate", "heading_estimate", "position_estimate", "lawnmower_points"]
@@ -81,6 +82,10 @@ class HoldDepth(Behaviour):
     Params = HoldDepthParams
     uses = {"depth": 1.0, "navigation": 0.3}
     proposes = ("depth",)
+
+    @classmethod
+    def preflight_targets(cls, params: HoldDepthParams) -> list[Target]:
+        return [Target(("depth",), depth=params.depth, what="the depth target")]
 
     def start(self) -> None:
         self.dwell = Dwell()
@@ -159,6 +164,12 @@ class Waypoints(Behaviour):
     Params = WaypointsParams
     uses = {"navigation": 1.0, "heading": 0.3}
     proposes = ("heading", "speed")
+
+    @classmethod
+    def preflight_targets(cls, params: WaypointsParams) -> list[Target]:
+        n = len(params.points)
+        return [Target(("points", k), position=(float(p[0]), float(p[1])), what=f"waypoint {k + 1} of {n}")
+                for k, p in enumerate(params.points)]
 
     @classmethod
     def chart(cls, params: WaypointsParams) -> list[tuple[float, float]]:
@@ -255,6 +266,10 @@ class GoToWaypoint(Waypoints):
     Params = GoToWaypointParams  # type: ignore[assignment]
 
     @classmethod
+    def preflight_targets(cls, params: GoToWaypointParams) -> list[Target]:  # type: ignore[override]
+        return [Target(("point",), position=(float(params.point[0]), float(params.point[1])), what="the waypoint")]
+
+    @classmethod
     def chart(cls, params: GoToWaypointParams) -> list[tuple[float, float]]:  # type: ignore[override]
         return [(float(params.point[0]), float(params.point[1]))]
 
@@ -293,6 +308,14 @@ class Lawnmower(Waypoints):
     """A lawnmower (boustrophedon) survey of a rectangle, lanes ``spacing`` apart; completes after the last lane."""
 
     Params = LawnmowerParams  # type: ignore[assignment]
+
+    @classmethod
+    def preflight_targets(cls, params: LawnmowerParams) -> list[Target]:  # type: ignore[override]
+        p = params
+        corners = lawnmower_points(p.origin, p.length, p.width, p.spacing, math.radians(p.heading_deg),
+                                   p.turn == "starboard")
+        return [Target(("origin",), position=c, what=f"the lawnmower's corner {k + 1} of {len(corners)}")
+                for k, c in enumerate(corners)]
 
     @classmethod
     def chart(cls, params: LawnmowerParams) -> list[tuple[float, float]]:  # type: ignore[override]
@@ -361,6 +384,16 @@ class StationKeep(Behaviour):
     Params = StationKeepParams
     uses = {"navigation": 1.0, "depth": 0.5}
     proposes = ("north", "east", "depth")
+
+    @classmethod
+    def preflight_targets(cls, params: StationKeepParams) -> list[Target]:
+        out = []
+        if params.position is not None:
+            out.append(Target(("position",), position=(float(params.position[0]), float(params.position[1])),
+                              what="the station"))
+        if params.depth is not None:
+            out.append(Target(("depth",), depth=params.depth, what="the station's depth"))
+        return out
 
     @classmethod
     def chart(cls, params: StationKeepParams) -> list[tuple[float, float]]:

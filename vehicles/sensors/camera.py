@@ -6,7 +6,8 @@ procedural, periodic texture (``HullTexture``, seeded): paint with slow
 mottling; plate seams (lines of constant v, every ``seam_spacing_m``) and
 butts (constant u, every ``butt_spacing_m``) as dark grooves; a raised weld
 bead mid-way between butts, a bright crest beside its dark shadow; fouling
-as noisy blobs covering ``fouling_fraction`` of the surface. Plane axes:
+as noisy blobs covering ``fouling_fraction`` of the surface, and as discs
+where a mission declares them (``fouling_patches``). Plane axes:
 e_u = n x z_NED normalised (horizontal; east when the normal is
 horizontal or vertical), e_v = n x e_u (up the slope), so seams are
 horizontal on a wall. Without a hull the sea floor (``env.bottom_depth``)
@@ -64,7 +65,7 @@ from eaauvs.sensor_messages import CameraFrame
 from ..environment import PlateHull
 from .base import FAULT_TYPES, ActiveFault, Sensor, SensorParams
 
-__all__ = ["Camera", "CameraParams", "HullTexture", "Texture", "make_texture", "camera_rotation", "encode_image",
+__all__ = ["Camera", "CameraParams", "FoulingPatch", "HullTexture", "Texture", "make_texture", "camera_rotation", "encode_image",
            "Plane", "scene_plane", "SEA_FLOOR"]
 
 TILE_MULTIPLE = 16  # tile sides in texels are multiples of this, so 4 halvings stay periodic
@@ -89,6 +90,14 @@ def _cv2() -> Any:
 
 # -- texture -------------------------------------------------------------------------------------
 
+class FoulingPatch(Params):
+    """A disc of fouling on the hull, at plane coordinates (u, v) from the hull's origin (see the module)."""
+
+    u_m: float = Field(description="m along e_u (horizontal; east on a wall facing south or north)")
+    v_m: float = Field(description="m along e_v (up the slope; -z on a wall)")
+    radius_m: PositiveFloat = Field(0.15, description="m")
+
+
 class HullTexture(Params):
     seam_spacing_m: NonNegativeFloat = Field(1.0, description="m between seams (lines of constant v); 0 for none")
     butt_spacing_m: NonNegativeFloat = Field(4.0, description="m between butts (lines of constant u); 0 for none")
@@ -99,6 +108,9 @@ class HullTexture(Params):
     paint_albedo: float = Field(0.6, gt=0.0, le=1.0)
     seam_albedo: float = Field(0.12, ge=0.0, le=1.0)
     fouling_albedo: float = Field(0.3, ge=0.0, le=1.0)
+    fouling_patches: tuple[FoulingPatch, ...] = Field(
+        (), description="discs of fouling where a mission wants them, over the random fouling; like the rest of "
+                        "the texture they repeat every tile period (tile_m, rounded to the seam and butt spacings)")
     texel_m: PositiveFloat = Field(0.004, description="m per texel at full resolution")
     tile_m: PositiveFloat = Field(4.0, description="approximate texture period, m")
     seed: int = 1
@@ -177,6 +189,13 @@ def make_texture(tex: HullTexture) -> Texture:
         blobs = _periodic_noise((nv, nu), FOULING_SCALE_M / du, rng)
         level = float(np.quantile(blobs[::4, ::4], 1.0 - tex.fouling_fraction))
         cover = np.clip((blobs - np.float32(level)) * np.float32(4.0), 0.0, 1.0)  # soft edges
+        grain = rng.standard_normal((nv, nu), dtype=np.float32)
+        fouled = np.float32(tex.fouling_albedo) * (np.float32(1.0) + np.float32(FOULING_GRAIN) * grain)
+        albedo += (fouled - albedo) * cover
+    for patch in tex.fouling_patches:  # a disc, its distance taken across the tile's period, antialiased
+        du_m = np.mod(u - patch.u_m + 0.5 * lu, lu) - 0.5 * lu
+        dv_m = np.mod(v - patch.v_m + 0.5 * lv, lv) - 0.5 * lv
+        cover = np.clip((patch.radius_m - np.sqrt(du_m**2 + dv_m**2)) / min(du, dv) + 0.5, 0.0, 1.0).astype(np.float32)
         grain = rng.standard_normal((nv, nu), dtype=np.float32)
         fouled = np.float32(tex.fouling_albedo) * (np.float32(1.0) + np.float32(FOULING_GRAIN) * grain)
         albedo += (fouled - albedo) * cover
