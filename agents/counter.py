@@ -12,14 +12,14 @@ class CounterParams(Params):
     receive: str | None = Field(None, description="key suffix under bench/ to receive Counters from")
 
 
-class CounterAgent(Agent):
+class CounterAgent(Agent[CounterParams]):
     """Publishes one Counter per step and drains what it subscribed to."""
 
     Params = CounterParams
     loop = "fast"
 
     async def setup(self) -> None:
-        p: CounterParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.key = f"bench/{p.publish}" if p.publish else None
         self.sub = self.ctx.subscribe(f"bench/{p.receive}", Counter, maxlen=1024) if p.receive else None
         self.n = 0

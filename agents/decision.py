@@ -126,14 +126,14 @@ class _RunningTask:
     unsatisfied_since: dict[str, float] = field(default_factory=dict)
 
 
-class DecisionAgent(Agent):
+class DecisionAgent(Agent[DecisionParams]):
     """Executes the mission plan: scores, activates and inhibits behaviours, publishes setpoints and decisions."""
 
     Params = DecisionParams
     loop = "slow"
 
     async def setup(self) -> None:
-        p: DecisionParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         self.plan = p.plan
         self.horizon = p.prediction_horizon or (ctx.period or 0.5)
@@ -358,7 +358,7 @@ class DecisionAgent(Agent):
 
     def _begin(self, task: PlanTask, index: int, now: float, contingency: Contingency | None, reason: str,
                severity: int = -1) -> None:
-        p: DecisionParams = self.params  # type: ignore[assignment]
+        p = self.params
         if self.current is not None:
             self._deactivate_all(self.current)
         registry = self.ctx.registry
@@ -387,7 +387,7 @@ class DecisionAgent(Agent):
 
     def _score(self, c: _Candidate) -> None:
         reps = self.ctx.reps
-        p: DecisionParams = self.params  # type: ignore[assignment]
+        p = self.params
         terms = {}
         for kind, w in c.weights.items():
             rep = reps.best(kind, max_age=p.max_age)
@@ -404,7 +404,7 @@ class DecisionAgent(Agent):
             c.eligible = True
 
     def _score_and_choose(self, run: _RunningTask, now: float) -> None:
-        p: DecisionParams = self.params  # type: ignore[assignment]
+        p = self.params
         groups: dict[str, list[_Candidate]] = {}
         for c in run.candidates:
             if c.done is None:
@@ -487,7 +487,7 @@ class DecisionAgent(Agent):
         self._publish_active(run, now, force=True)
 
     def _publish_active(self, run: _RunningTask, now: float, force: bool = False) -> None:
-        p: DecisionParams = self.params  # type: ignore[assignment]
+        p = self.params
         active = tuple(c.name for c in run.candidates if c.active)
         if not force and active == self._last_active and now - self._last_active_t < p.active_period:
             return

@@ -102,7 +102,7 @@ class InterfaceParams(Params):
                           "way on), 0 otherwise")
 
 
-class Interface(Agent):
+class Interface(Agent[InterfaceParams]):
     """Verifies and carries out operator commands; publishes telemetry and who controls the vehicle."""
 
     Params = InterfaceParams
@@ -111,7 +111,7 @@ class Interface(Agent):
 
     async def setup(self) -> None:
         ctx = self.ctx
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         verifier = ctx.stash.get("verifier")
         if verifier is None:  # kept across restarts: a restart must not forget the sequence numbers seen
             commanders = [Commander(c.name, c.role, load_verify_key(c.public_key)) for c in p.commanders]
@@ -181,7 +181,7 @@ class Interface(Agent):
 
     def _check_feasible(self, name: str, body: Any, signer: str) -> None:
         """Refuse, with the reason, what the vehicle cannot do now (CommandRefused)."""
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         if name == "mission":
             action = body.action
             allowed = {"start": ("idle",), "pause": ("running",), "resume": ("paused",),
@@ -262,7 +262,7 @@ class Interface(Agent):
                 self._failsafe(f"the console of {who} is gone (its Zenoh liveliness token was lost)")
 
     def _failsafe(self, why: str) -> None:
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         operator = self.operator
         self._set_authority("failsafe", "", why)
         self.ctx.event("danger.operator_link", f"operator link lost: {why}; failsafe: {p.failsafe}, until acknowledged",
@@ -280,7 +280,7 @@ class Interface(Agent):
         self._publish_authority()
 
     def _publish_authority(self) -> None:
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         now = self.ctx.now()
         self.next_authority = now + 1.0
         self.ctx.publish("telemetry/authority", AuthorityState(t=now, authority=self.authority, operator=self.operator,
@@ -298,7 +298,7 @@ class Interface(Agent):
             return
         if self.hold is not None:
             return
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         reps = self.ctx.reps
         hold: dict[str, float] = {}
         if p.vehicle_type == "searazor":  # on the hull: stop the wheels, hold the attitude the thruster keeps
@@ -331,7 +331,7 @@ class Interface(Agent):
     def _teleoperate(self, now: float) -> None:
         """Integrate the rates since the last call and publish the held setpoints (at every tick, and at once
         on new axes, so that a stick's move reaches the controllers without waiting for a tick)."""
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         hold = self.hold
         dt = max(0.0, now - self.teleop_t)
         self.teleop_t = now
@@ -375,7 +375,7 @@ class Interface(Agent):
 
     def step(self) -> None:
         ctx = self.ctx
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         now = ctx.now()
         if self.authority == "operator" and now - self.last_heartbeat > p.lease_s:
             self._failsafe(f"no heartbeat from {self.operator} for {now - self.last_heartbeat:.1f} s "
@@ -400,7 +400,7 @@ class Interface(Agent):
                 ctx.publish("telemetry/camera", image)
 
     def _telemetry(self, now: float) -> Telemetry:
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         reps = self.ctx.reps
         nav, att = reps.best("navigation"), reps.best("attitude")
         vel, depth, alt = reps.best("velocity"), reps.best("depth"), reps.best("altitude")
@@ -423,7 +423,7 @@ class Interface(Agent):
     def _camera_image(self, frame: CameraFrame) -> CameraImage | None:
         import cv2
 
-        p: InterfaceParams = self.params  # type: ignore[assignment]
+        p = self.params
         try:
             gray = frame.decode()
         except ValueError:

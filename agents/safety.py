@@ -472,7 +472,7 @@ def _level_severity(level: str) -> str:
 
 # -- the agent -------------------------------------------------------------------------------------
 
-class SafetyEnvelope(Agent):
+class SafetyEnvelope(Agent[SafetyParams]):
     """Operating limits with graded, latched responses (warn, hold, surface, all_stop) on ``safety/state``."""
 
     Params = SafetyParams
@@ -496,7 +496,7 @@ class SafetyEnvelope(Agent):
 
     async def setup(self) -> None:
         ctx = self.ctx
-        p: SafetyParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.limits: dict[str, Limit] = {}
         self.by_kind: dict[str, list[Limit]] = {}
         self.leak_sample: LeakSample | None = None
@@ -815,7 +815,7 @@ class SafetyEnvelope(Agent):
 
     def _enter(self, level: SafetyLevel) -> None:
         """The override for a new level, from the representations at this instant."""
-        p: SafetyParams = self.params  # type: ignore[assignment]
+        p = self.params
         previous = self.level
         self.level = level
         if level not in OVERRIDE_LEVELS:

@@ -15,7 +15,7 @@ from .agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
 from .behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
 from .bus import Bus, Subscription
 from .clock import Clock, SimClock, WallClock
-from .control import PID, PIDGains, RateLimiter
+from .control import PID, PIDGains, RateLimiter, RateLoop
 from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
 from .messages import (
     AcquisitionContext,
@@ -39,9 +39,11 @@ from .messages import (
     Severity,
     Truth,
     Validity,
+    make_context,
 )
 from .mission import Mission, load_mission
-from .perception import PerceptionAgent, PerceptionParams
+from .perception import PerceptionAgent, PerceptionParams, acquisition_context
+from .physics import G, P_ATM_PA, rotation_zyx, seawater_density
 from .registry import Plugin, Registry
 from .representations import RepresentationDB
 from .runtime import MissionResult, Runtime, run_mission
@@ -70,10 +72,12 @@ __all__ = [
     "Behaviour", "BehaviourContext", "Status", "RUNNING", "PredictionSpec", "Dwell",
     # vehicles
     "Vehicle",
-    # controllers
-    "PID", "PIDGains", "RateLimiter",
+    # controllers (the thrust allocator is loaded when first named: it needs scipy)
+    "PID", "PIDGains", "RateLimiter", "RateLoop", "ThrustAllocator", "Allocation",
+    # physics
+    "G", "P_ATM_PA", "seawater_density", "rotation_zyx",
     # messages
-    "Message", "Severity", "Event", "AcquisitionContext", "Representation", "Validity", "Health",
+    "Message", "Severity", "Event", "AcquisitionContext", "acquisition_context", "make_context", "Representation", "Validity", "Health",
     "ActuatorCommand", "ScalarSample", "Truth", "Control", "ProcessReport", "Prediction", "ActiveBehaviours",
     "Setpoint", "SafetyLevel", "SafetyState", "Acknowledge", "CandidateScore", "Decision",
     # sensor samples
@@ -86,3 +90,17 @@ __all__ = [
     # errors
     "EaauvsError", "MissionError", "PluginError", "NetworkError", "BusError", "ClockError",
 ]
+
+_LAZY = {"ThrustAllocator": "eaauvs.control.allocation", "Allocation": "eaauvs.control.allocation"}
+
+
+def __getattr__(name: str) -> object:
+    """Public names whose modules are heavy to import (scipy): loaded on first use."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'eaauvs' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value

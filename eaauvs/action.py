@@ -45,7 +45,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Generic, TypeVar
 
 from pydantic import Field, PositiveFloat
 
@@ -198,7 +198,10 @@ class SetpointInput:
         return s is not None and s.level in ("hold", "surface") and var in s.override
 
 
-class ActionAgent(Agent):
+AP = TypeVar("AP", bound=ActionParams)
+
+
+class ActionAgent(Agent[AP], Generic[AP]):
     """Fast-loop controller from setpoints to actuators. Subclasses implement ``setpoint_ranges`` and ``control``."""
 
     Params: ClassVar[type[Params]] = ActionParams

@@ -14,7 +14,7 @@ from __future__ import annotations
 import asyncio
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any, Awaitable, Callable, ClassVar, Literal, TypeVar
+from typing import TYPE_CHECKING, Any, Awaitable, Callable, ClassVar, Generic, Literal, TypeVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, JsonValue
@@ -34,6 +34,7 @@ __all__ = ["Agent", "AgentContext", "AgentStats", "NoParams", "Params", "Vehicle
 LoopName = Literal["fast", "slow", "event"]
 Overrun = Literal["skip", "catch_up"]
 M = TypeVar("M", bound=Message)
+P = TypeVar("P", bound=BaseModel)
 
 
 class Params(BaseModel):
@@ -189,12 +190,13 @@ class AgentContext:
         self._failures = None  # a restarted agent starts without its predecessor's failure
 
 
-class Agent:
+class Agent(Generic[P]):
     """Subclass this to write an agent.
 
     Class attributes declare what the runtime needs to know:
 
-    - ``Params``: the pydantic parameter model (``extra="forbid"``);
+    - ``Params``: the pydantic parameter model (``extra="forbid"``); name it also as the type argument,
+      ``class Sonar(Agent[SonarParams])``, and ``self.params`` is typed as it;
     - ``loop``: ``"fast"``, ``"slow"``, ``"event"``, or a rate in Hz;
     - ``overrun``: what a periodic loop does when a step ends after the next
       tick was due: ``"skip"`` the missed ticks (each counts as a deadline
@@ -221,9 +223,9 @@ class Agent:
     actuates: ClassVar[bool] = False
     tunable: ClassVar[dict[str, tuple[float, float]]] = {}
 
-    def __init__(self, ctx: AgentContext, params: BaseModel) -> None:
+    def __init__(self, ctx: AgentContext, params: P) -> None:
         self.ctx = ctx
-        self.params = params
+        self.params: P = params
 
     async def setup(self) -> None:
         """Called once before the first step (and again after a restart)."""

@@ -14,6 +14,9 @@ gives every one of them, the same way:
   second how many samples it processed and discarded, its declared cost per
   sample and the load that implies, and (on the wall clock) the measured times.
 
+:func:`acquisition_context` fills the context a representation carries (where and how the vehicle was
+when its sample was taken) from what the agent knows and the best valid representations of the rest.
+
 Subclasses declare ``kinds`` (what they produce) and ``cost_s`` (their
 declared cost per sample, seconds of one core), subscribe in ``setup`` and
 call :meth:`process` around their work (or override :meth:`on_sample`).
@@ -23,19 +26,28 @@ from __future__ import annotations
 
 import math
 import time
-from typing import Any, ClassVar, Iterable
+from typing import TYPE_CHECKING, Any, ClassVar, Generic, Iterable, TypeVar
 
 from .agent import Agent, Params
-from .messages import Control, Message, ProcessReport
+from .messages import AcquisitionContext, Control, Message, ProcessReport, make_context
 
-__all__ = ["PerceptionAgent", "PerceptionParams"]
+if TYPE_CHECKING:
+    from .representations import RepresentationDB
+
+__all__ = ["PerceptionAgent", "PerceptionParams", "acquisition_context", "CONTEXT_MAX_AGE_S"]
+
+Vec3 = tuple[float, float, float]
+CONTEXT_MAX_AGE_S = 1.0  # s: older representations do not fill a sample's context
 
 
 class PerceptionParams(Params):
     start_active: bool = True
 
 
-class PerceptionAgent(Agent):
+PP = TypeVar("PP", bound=PerceptionParams)
+
+
+class PerceptionAgent(Agent[PP], Generic[PP]):
     """Event-driven by default: ``on_sample`` is called for each sample on ``sensor``."""
 
     Params: ClassVar[type[Params]] = PerceptionParams
@@ -129,3 +141,29 @@ class PerceptionAgent(Agent):
         self._last_report = now
         self._window_processed = self._window_discarded = 0
         self._wall = []
+
+
+def acquisition_context(reps: "RepresentationDB", stamp: float, *, position: Vec3 | None = None,
+                        depth: float | None = None, attitude: Vec3 | None = None, altitude: float | None = None,
+                        max_age: float = CONTEXT_MAX_AGE_S) -> AcquisitionContext:
+    """The context of a sample taken at ``stamp``: what the caller knows, the rest from the best valid
+    representations no older than ``max_age`` (s)."""
+    if position is None:
+        nav = reps.best("navigation", max_age=max_age)
+        if nav is not None:
+            v = nav.value
+            position = (float(v["x"]), float(v["y"]), float(v["z"]))  # type: ignore[arg-type]
+    if depth is None:
+        rep = reps.best("depth", max_age=max_age)
+        if rep is not None:
+            depth = float(rep.value["depth"])  # type: ignore[arg-type]
+    if attitude is None:
+        rep = reps.best("attitude", max_age=max_age)
+        if rep is not None:
+            v = rep.value
+            attitude = (float(v["phi"]), float(v["theta"]), float(v["psi"]))  # type: ignore[arg-type]
+    if altitude is None:
+        rep = reps.best("altitude", max_age=max_age)
+        if rep is not None:
+            altitude = float(rep.value["altitude"])  # type: ignore[arg-type]
+    return make_context(stamp, position, depth, attitude, altitude)

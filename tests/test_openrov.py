@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from vehicles.allocation import ThrustAllocator
+from eaauvs import ThrustAllocator
 from vehicles.environment import Environment
 from vehicles.openrov import OpenROVParams, build_openrov
 from vehicles.rigid_body import initial_state

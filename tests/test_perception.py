@@ -26,8 +26,8 @@ from pydantic import Field
 from eaauvs import Agent, Control, Mission, Params, Registry, Runtime
 from eaauvs.recording import read_json
 
-from agents.perception.navigation import rotation_zyx
-from vehicles.environment import seawater_density
+from eaauvs import rotation_zyx
+from eaauvs import seawater_density
 
 REPO = Path(__file__).resolve().parent.parent
 LISTEN = ["tcp/127.0.0.1:0"]

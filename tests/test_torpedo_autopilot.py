@@ -19,7 +19,8 @@ import numpy as np
 import pytest
 from pydantic import Field
 
-from agents.action.torpedo_autopilot import STEADY_RPM_PER_MPS, RateLoop
+from agents.action.torpedo_autopilot import STEADY_RPM_PER_MPS
+from eaauvs import RateLoop
 from eaauvs import Agent, Params, Registry, Runtime
 from eaauvs.messages import Setpoint
 from eaauvs.mission import Mission

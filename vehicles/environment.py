@@ -1,9 +1,7 @@
 """The environment a plant lives in: water, gravity, current, disturbance, hull, bottom, obstacles.
 
-Sea-water density is the UNESCO 1983 international equation of state
-(EOS-80; Fofonoff and Millard, UNESCO Technical Papers in Marine Science 44),
-with the secant bulk modulus for pressure. Temperatures are IPTS-68 degC,
-salinity in PSU, pressure in bar (gauge, sea surface = 0).
+Sea-water density is :func:`eaauvs.physics.seawater_density` (EOS-80), as the
+perception agents that invert hydrostatics use it.
 
 Obstacles are fixed solids that the acoustic sensors see (the camera draws
 only the hull and the floor): a :class:`Sphere`, a :class:`VerticalCylinder`
@@ -30,44 +28,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import Protocol
 
 import numpy as np
 
+from eaauvs.physics import G, seawater_density
+
 __all__ = ["seawater_density", "Environment", "HullSurface", "PlateHull", "G", "Obstacle", "Sphere",
            "VerticalCylinder", "VerticalWall", "obstacle_from_spec"]
 
-G = 9.81  # m/s^2
 PARALLEL_EPS = 1e-9  # |cos| below which a ray is taken as parallel to a surface
-
-
-def seawater_density(salinity_psu: float, temperature_c: float, pressure_bar: float = 0.0) -> float:
-    """EOS-80 density (kg/m^3). Check values: (35, 25, 0) -> 1023.343; (35, 25, 1000) -> 1062.538."""
-    rho0, k0, a, b = _eos80(salinity_psu, temperature_c)
-    p = pressure_bar
-    if p == 0.0:
-        return rho0
-    k = k0 + a * p + b * p * p
-    return rho0 / (1.0 - p / k)
-
-
-@lru_cache(maxsize=64)
-def _eos80(s: float, t: float) -> tuple[float, float, float, float]:
-    """EOS-80's (rho0, K0, A, B) at salinity s (PSU) and temperature t (deg C): rho = rho0 / (1 - p / K(p)),
-    K(p) = K0 + A p + B p^2, p in bar. Computed once per water (a sensor evaluates rho at every sample)."""
-    rho_w = (999.842594 + 6.793952e-2 * t - 9.095290e-3 * t**2 + 1.001685e-4 * t**3
-             - 1.120083e-6 * t**4 + 6.536332e-9 * t**5)
-    rho0 = (rho_w + s * (0.824493 - 4.0899e-3 * t + 7.6438e-5 * t**2 - 8.2467e-7 * t**3 + 5.3875e-9 * t**4)
-            + s**1.5 * (-5.72466e-3 + 1.0227e-4 * t - 1.6546e-6 * t**2) + 4.8314e-4 * s**2)
-    k_w = 19652.21 + 148.4206 * t - 2.327105 * t**2 + 1.360477e-2 * t**3 - 5.155288e-5 * t**4
-    k0 = (k_w + s * (54.6746 - 0.603459 * t + 1.09987e-2 * t**2 - 6.1670e-5 * t**3)
-          + s**1.5 * (7.944e-2 + 1.6483e-2 * t - 5.3009e-4 * t**2))
-    a = (3.239908 + 1.43713e-3 * t + 1.16092e-4 * t**2 - 5.77905e-7 * t**3
-         + s * (2.2838e-3 - 1.0981e-5 * t - 1.6078e-6 * t**2) + 1.91075e-4 * s**1.5)
-    b = (8.50935e-5 - 6.12293e-6 * t + 5.2787e-8 * t**2
-         + s * (-9.9348e-7 + 2.0816e-8 * t + 9.1697e-10 * t**2))
-    return rho0, k0, a, b
 
 
 class HullSurface(Protocol):

@@ -2,7 +2,7 @@
 
 The plant takes generalised demands for surge force X (``thrust``, N), heave
 force Z (``heave``, N, positive down) and yaw moment N (``yaw``, N m),
-allocates them over the three thrusters (:mod:`vehicles.allocation`), and
+allocates them over the three thrusters (:class:`eaauvs.ThrustAllocator`), and
 passes each thruster force through a first-order lag. With ``thruster_inputs:
 true`` the plant takes the three thruster forces instead (``thruster_port_n``,
 ``thruster_starboard_n``, ``thruster_vertical_n``, N, each clipped to its
@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field, PositiveFloat
 
-from .allocation import ThrustAllocator
+from eaauvs import ThrustAllocator
 from .environment import Environment
 from .forces import Damping, Restoring
 from .forces.restoring import FreeSurface

@@ -37,7 +37,7 @@ import math
 from pydantic import Field, field_validator
 
 from eaauvs import Params
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs import ActionAgent, ActionParams, SetpointRange
 from eaauvs.preflight import Command
 
 
@@ -68,7 +68,7 @@ class ConstantParams(ActionParams):
         return _finite(v)
 
 
-class ConstantCommands(ActionAgent):
+class ConstantCommands(ActionAgent[ConstantParams]):
     """Publishes fixed actuator commands (and timed changes) on the fast loop; yields to the safety envelope."""
 
     Params = ConstantParams
@@ -84,7 +84,7 @@ class ConstantCommands(ActionAgent):
         return {}
 
     async def prepare(self) -> None:
-        p: ConstantParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.current = dict(p.commands)
         self.pending = sorted(p.steps, key=lambda s: s.at)
         names = dict.fromkeys(p.commands)

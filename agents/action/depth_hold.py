@@ -19,8 +19,7 @@ from __future__ import annotations
 
 from pydantic import Field, PositiveFloat, model_validator
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
-from eaauvs.control import PID, PIDGains
+from eaauvs import PID, ActionAgent, ActionParams, PIDGains, SetpointRange
 from eaauvs.preflight import Command, Target
 
 
@@ -41,7 +40,7 @@ class DepthHoldParams(ActionParams):
         return self
 
 
-class DepthHold(ActionAgent):
+class DepthHold(ActionAgent[DepthHoldParams]):
     """PID depth controller on the heave demand; obeys setpoints and the safety envelope."""
 
     Params = DepthHoldParams
@@ -60,7 +59,7 @@ class DepthHold(ActionAgent):
         return {"depth": self.params.target}  # type: ignore[attr-defined]
 
     async def prepare(self) -> None:
-        p: DepthHoldParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.pid = PID(PIDGains(kp=p.kp, ki=p.ki, kd=p.kd, derivative_tau=p.derivative_tau,
                                 out_min=-p.limit, out_max=p.limit))
         self.last_stamp: float | None = None
@@ -70,7 +69,7 @@ class DepthHold(ActionAgent):
         self.last_stamp = None
 
     def control(self, now: float, dt: float) -> dict[str, float]:
-        p: DepthHoldParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         target = self.setpoints.get("depth")
         rep = ctx.reps.best("depth", max_age=p.max_age)

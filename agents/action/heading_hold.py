@@ -26,7 +26,7 @@ import math
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs import ActionAgent, ActionParams, SetpointRange
 
 
 class HeadingHoldParams(ActionParams):
@@ -46,7 +46,7 @@ class HeadingHoldParams(ActionParams):
                                       "(the OpenROV's two 9 N thrusters)")
 
 
-class HeadingHold(ActionAgent):
+class HeadingHold(ActionAgent[HeadingHoldParams]):
     """PD heading controller on the yaw moment, with constant (or speed-set) surge thrust."""
 
     Params = HeadingHoldParams
@@ -55,7 +55,7 @@ class HeadingHold(ActionAgent):
     units = {"thrust": "N", "yaw": "N m"}
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        p: HeadingHoldParams = self.params  # type: ignore[assignment]
+        p = self.params
         return {"heading": SetpointRange(-math.pi, math.pi, "rad", wrap=True),
                 "speed": SetpointRange(-p.max_speed, p.max_speed, "m/s")}
 
@@ -69,7 +69,7 @@ class HeadingHold(ActionAgent):
         self.last = None
 
     def control(self, now: float, dt: float) -> dict[str, float]:
-        p: HeadingHoldParams = self.params  # type: ignore[assignment]
+        p = self.params
         commands = {"thrust": self._thrust(p)}
         rep = self.ctx.reps.best("heading", max_age=p.max_age)
         psi_d = self.setpoints.get("heading")

@@ -85,11 +85,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import ClassVar, Generic, TypeVar
 
 from pydantic import ConfigDict, Field, PositiveFloat, model_validator
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs import ActionAgent, ActionParams, SetpointRange
 from eaauvs.preflight import Command, Target
 
 __all__ = ["DepthPitchLoop", "IntegralSMC", "ReferenceModel3", "RemusDepthAutopilot", "RemusDepthParams",
@@ -226,7 +226,10 @@ class _FiniteParams(ActionParams):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class _FinAutopilot(ActionAgent):
+FP = TypeVar("FP", bound=_FiniteParams)
+
+
+class _FinAutopilot(ActionAgent[FP], Generic[FP]):
     """Common to both: read, update or hold, clip, publish every step, zero at all-stop and when safe."""
 
     actuator: ClassVar[str] = ""
@@ -299,7 +302,7 @@ class RemusDepthParams(_FiniteParams):
         return self
 
 
-class RemusDepthAutopilot(_FinAutopilot):
+class RemusDepthAutopilot(_FinAutopilot[RemusDepthParams]):
     """Fossen's REMUS 100 depth autopilot: depth -> pitch command -> stern planes (``stern_plane_rad``)."""
 
     Params = RemusDepthParams
@@ -319,13 +322,13 @@ class RemusDepthAutopilot(_FinAutopilot):
 
     def restart(self) -> None:
         super().restart()
-        p: RemusDepthParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.pitch_loop = DepthPitchLoop(p.wn_d_z, p.kp_z, p.t_z, p.kp_theta, p.kd_theta, p.ki_theta, p.k_w)
         self.started = False
         self.override: float | None = None  # the envelope's depth override in force, m
 
     def law(self, h: float) -> float | None:
-        p: RemusDepthParams = self.params  # type: ignore[assignment]
+        p = self.params
         z_ref = self.setpoints.get("depth")
         depth = self.read("depth", ("depth",), p.max_age_depth)
         attitude = self.read("attitude", ("theta", "q"), p.max_age_attitude)
@@ -363,7 +366,7 @@ class RemusHeadingParams(_FiniteParams):
     max_age: PositiveFloat = Field(0.2, description="s; older attitude is not used")
 
 
-class RemusHeadingAutopilot(_FinAutopilot):
+class RemusHeadingAutopilot(_FinAutopilot[RemusHeadingParams]):
     """Fossen's REMUS 100 heading autopilot: integral SMC with a reference model -> rudder (``rudder_rad``)."""
 
     Params = RemusHeadingParams
@@ -379,13 +382,13 @@ class RemusHeadingAutopilot(_FinAutopilot):
 
     def restart(self) -> None:
         super().restart()
-        p: RemusHeadingParams = self.params  # type: ignore[assignment]
+        p = self.params
         ref = ReferenceModel3(p.wn_d, p.zeta_d, math.radians(p.r_max_deg_s))
         self.smc = IntegralSMC(p.t_nomoto, p.k_nomoto, p.lam, p.phi_b, p.k_d, p.k_sigma, ref)
         self.started = False
 
     def law(self, h: float) -> float | None:
-        p: RemusHeadingParams = self.params  # type: ignore[assignment]
+        p = self.params
         psi_ref = self.setpoints.get("heading")
         attitude = self.read("attitude", ("psi", "r"), p.max_age)
         if psi_ref is None or attitude is None:
@@ -402,7 +405,7 @@ class RemusSpeedParams(_FiniteParams):
                          f"force: Fossen's n_d (his standard case: 1525, the limit) ({FOSSEN})")
 
 
-class RemusSpeedAutopilot(ActionAgent):
+class RemusSpeedAutopilot(ActionAgent[RemusSpeedParams]):
     """The REMUS 100's propeller: Fossen's constant n_d, or the steady rpm of a speed setpoint (``n_rpm``)."""
 
     Params = RemusSpeedParams

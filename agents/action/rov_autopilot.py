@@ -80,7 +80,7 @@ vertical), B = [[1, 1, 0], [0, 0, 1], [d, -d, 0]]. Unsaturated, f = B^+ tau
 when a thruster would pass its limits, bounded least squares on the
 weighted error W (B f - tau), W = diag(1, 1, 1/d) (a yaw error counts as the
 thruster force that would make it, so heading authority is kept and surge
-gives way), via :class:`vehicles.allocation.ThrustAllocator`. An
+gives way), via :class:`eaauvs.ThrustAllocator`. An
 ``allocation.saturated`` warning says when a saturation episode starts
 (demanded and achieved wrench) and an ``allocation.recovered`` event when
 it has been clear for ``saturation_clear_s``. With ``outputs: thrusters``
@@ -102,11 +102,9 @@ from typing import Literal
 import numpy as np
 from pydantic import ConfigDict, Field, NonNegativeFloat, PositiveFloat, model_validator
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs import ActionAgent, ActionParams, Allocation, RateLoop, SetpointRange, ThrustAllocator
 from eaauvs.preflight import Command
-from vehicles.allocation import Allocation, ThrustAllocator
 
-from .torpedo_autopilot import RateLoop
 
 __all__ = ["RovAutopilot", "RovAutopilotParams", "WrenchAllocator", "PositionLaw"]
 
@@ -233,7 +231,7 @@ class RovAutopilotParams(ActionParams):
         return self
 
 
-class RovAutopilot(ActionAgent):
+class RovAutopilot(ActionAgent[RovAutopilotParams]):
     """Depth, heading, speed and station keeping for the OpenROV, allocated over its three thrusters."""
 
     Params = RovAutopilotParams
@@ -244,7 +242,7 @@ class RovAutopilot(ActionAgent):
         return [Command(("outputs",), name) for name in (THRUSTERS if params.outputs == "thrusters" else WRENCH)]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         return {"depth": SetpointRange(0.0, p.max_depth, "m"),
                 "heading": SetpointRange(-math.pi, math.pi, "rad", wrap=True),
                 "speed": SetpointRange(-p.max_speed, p.max_speed, "m/s"),
@@ -252,7 +250,7 @@ class RovAutopilot(ActionAgent):
                 "east": SetpointRange(-p.position_limit_m, p.position_limit_m, "m")}
 
     async def prepare(self) -> None:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.names = THRUSTERS if p.outputs == "thrusters" else WRENCH
         self.actuators = {name: 0.0 for name in self.names}
         f_max, f_min = p.thruster_max_n, -p.thruster_max_n * p.thruster_reverse_ratio
@@ -298,7 +296,7 @@ class RovAutopilot(ActionAgent):
         return self._allocate(now)
 
     def _depth(self, dt: float) -> float:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         z_d = self.setpoints.get("depth")
         if z_d is None:
             self.depth_loop.reset()
@@ -311,7 +309,7 @@ class RovAutopilot(ActionAgent):
         return self.depth_loop.update(z_d, z, z_rate, dt, ff=-p.net_buoyancy_n)
 
     def _heading(self, psi_d: float | None, dt: float) -> float:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         if psi_d is None:
             self.heading_loop.reset()
             return 0.0
@@ -323,7 +321,7 @@ class RovAutopilot(ActionAgent):
         return self.heading_loop.update(psi_d, psi, r, dt)
 
     def _speed(self, u_d: float | None, dt: float) -> float:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         if u_d is None:
             self.speed_loop.reset()
             return 0.0
@@ -343,7 +341,7 @@ class RovAutopilot(ActionAgent):
         return self.speed_loop.update(u_d, u, 0.0, dt, ff=ff)
 
     def _position(self, north: float, east: float, dt: float) -> tuple[float, float]:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         if self.setpoints.get("heading") is not None and not self.heading_ignored:
             self.heading_ignored = True
             self.ctx.event("autopilot.heading_ignored", f"{self.ctx.name}: position mode owns the heading of this "
@@ -376,7 +374,7 @@ class RovAutopilot(ActionAgent):
     # -- allocation --------------------------------------------------------------------------------------------
 
     def _allocate(self, now: float) -> dict[str, float]:
-        p: RovAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         a = self.allocator.allocate(self.wrench)
         self.allocation = a
         if a.saturated:

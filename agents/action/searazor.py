@@ -36,8 +36,7 @@ from typing import ClassVar
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
-from eaauvs.control import PID, PIDGains
+from eaauvs import PID, ActionAgent, ActionParams, PIDGains, SetpointRange
 
 __all__ = ["SearazorAttitude", "SearazorAttitudeParams", "SearazorWheels", "SearazorWheelsParams"]
 
@@ -57,14 +56,14 @@ class SearazorAttitudeParams(ActionParams):
     min_confidence: float = Field(0.2, ge=0.0, le=1.0, description="below it the measurement is not used")
 
 
-class SearazorAttitude(ActionAgent):
+class SearazorAttitude(ActionAgent[SearazorAttitudeParams]):
     """PID from the hull_attitude's theta_surface to the thruster angle (seed 000, Figure 10)."""
 
     Params = SearazorAttitudeParams
     actuators: ClassVar[dict[str, float]] = {"thruster_angle_rad": 0.0}
 
     async def prepare(self) -> None:
-        p: SearazorAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         if p.theta_max <= p.theta_min:
             raise ValueError(f"{self.ctx.name}: theta_max must exceed theta_min")
         self.pid = PID(PIDGains(kp=p.kp, ki=p.ki, kd=p.kd, derivative_tau=p.derivative_tau,
@@ -77,7 +76,7 @@ class SearazorAttitude(ActionAgent):
         self.last_stamp = None
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        p: SearazorAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         return {"theta_surface": SetpointRange(p.theta_min, p.theta_max, "rad")}
 
     def _absent(self, what: str) -> dict[str, float]:
@@ -89,7 +88,7 @@ class SearazorAttitude(ActionAgent):
         return dict(self.actuators)
 
     def control(self, now: float, dt: float) -> dict[str, float]:
-        p: SearazorAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         ref = self.setpoints.get("theta_surface")
         if ref is None:
             return self._absent("no theta_surface setpoint")
@@ -119,7 +118,7 @@ class SearazorWheelsParams(ActionParams):
     min_confidence: float = Field(0.0, ge=0.0, le=1.0, description="below it the odometry is not used")
 
 
-class SearazorWheels(ActionAgent):
+class SearazorWheels(ActionAgent[SearazorWheelsParams]):
     """One PID per wheel, from the odometry's wheel speeds to the motor torques (seed 000, Figure 14)."""
 
     Params = SearazorWheelsParams
@@ -127,7 +126,7 @@ class SearazorWheels(ActionAgent):
     SIDES: ClassVar[tuple[str, str]] = ("left", "right")
 
     async def prepare(self) -> None:
-        p: SearazorWheelsParams = self.params  # type: ignore[assignment]
+        p = self.params
         gains = PIDGains(kp=p.kp, ki=p.ki, kd=p.kd, derivative_tau=p.derivative_tau,
                          out_min=-p.torque_limit, out_max=p.torque_limit)
         self.pids = {side: PID(gains) for side in self.SIDES}
@@ -140,7 +139,7 @@ class SearazorWheels(ActionAgent):
         self.last_stamp = None
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        p: SearazorWheelsParams = self.params  # type: ignore[assignment]
+        p = self.params
         return {"hull_speed": SetpointRange(-p.max_hull_speed, p.max_hull_speed, "m/s"),
                 "turn_rate": SetpointRange(-p.max_turn_rate, p.max_turn_rate, "rad/s"),
                 "wheel_left_speed": SetpointRange(-p.max_wheel_speed, p.max_wheel_speed, "rad/s"),
@@ -148,7 +147,7 @@ class SearazorWheels(ActionAgent):
 
     def references(self) -> dict[str, float | None]:
         """The wheel-speed references (rad/s) in force, per side (None: no setpoint for that wheel)."""
-        p: SearazorWheelsParams = self.params  # type: ignore[assignment]
+        p = self.params
         sp = self.setpoints
         v, turn = sp.get("hull_speed"), sp.get("turn_rate")
         derived: dict[str, float | None] = {"left": None, "right": None}
@@ -171,7 +170,7 @@ class SearazorWheels(ActionAgent):
         return 0.0
 
     def control(self, now: float, dt: float) -> dict[str, float]:
-        p: SearazorWheelsParams = self.params  # type: ignore[assignment]
+        p = self.params
         refs = self.references()
         rep = self.ctx.reps.best("odometry", max_age=p.max_age)
         usable = rep is not None and rep.confidence >= p.min_confidence

@@ -23,7 +23,7 @@ import math
 from pydantic import Field, model_validator
 
 from eaauvs import Agent, Params
-from eaauvs.messages import Setpoint
+from eaauvs import Setpoint
 from eaauvs.preflight import SetpointValue
 
 __all__ = ["SetpointProfile", "ProfileParams", "VariableProfile"]
@@ -80,7 +80,7 @@ class ProfileParams(Params):
         return self
 
 
-class SetpointProfile(Agent):
+class SetpointProfile(Agent[ProfileParams]):
     """Publishes the mission's scripted setpoints on the fast loop."""
 
     Params = ProfileParams

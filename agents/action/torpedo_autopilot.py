@@ -64,69 +64,14 @@ lower speeds the fin loops are slower (no gain scheduling yet).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from pydantic import ConfigDict, Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
+from eaauvs import ActionAgent, ActionParams, RateLoop, SetpointRange
 
-__all__ = ["RateLoop", "TorpedoAutopilot", "TorpedoAutopilotParams", "STEADY_RPM_PER_MPS"]
+__all__ = ["TorpedoAutopilot", "TorpedoAutopilotParams", "STEADY_RPM_PER_MPS"]
 
 STEADY_RPM_PER_MPS = 1000.5  # the torpedo plant: thrust = drag at J = 0.667 for every speed (module doc)
-
-
-@dataclass
-class RateLoop:
-    """A PID whose derivative is a measured rate: u = ff + kp e + ki int e - kd rate, saturated.
-
-    ``e = setpoint - measurement`` (modulo 2 pi when ``wrap``). Anti-windup by
-    conditional integration: the integral does not move while the output is
-    saturated in the direction the error would push it; ``integral_limit``
-    bounds ki int e (output units), and the integral moves only while |e|
-    is within ``integral_zone`` (a large step is the proportional and rate
-    terms' job; integrating through it is what makes a PI overshoot).
-    ``update`` returns the command; a
-    non-finite input returns the last command.
-    """
-
-    kp: float
-    ki: float
-    kd: float
-    out_min: float
-    out_max: float
-    wrap: bool = False
-    integral_limit: float = math.inf
-    integral_zone: float = math.inf
-    integral: float = 0.0
-    output: float = 0.0
-
-    def reset(self) -> None:
-        self.integral = 0.0
-        self.output = 0.0
-
-    def update(self, setpoint: float, measurement: float, rate: float, dt: float, ff: float = 0.0) -> float:
-        # x - x is 0.0 exactly when x is finite (NaN otherwise): all five finite, in one expression
-        if not ((setpoint - setpoint) + (measurement - measurement) + (rate - rate) + (dt - dt) + (ff - ff) == 0.0) \
-                or dt <= 0.0:
-            return self.output
-        e = setpoint - measurement
-        if self.wrap:
-            e = math.remainder(e, math.tau)
-        ki = self.ki
-        base = ff + self.kp * e - self.kd * rate
-        integral = self.integral + e * dt if abs(e) <= self.integral_zone else self.integral
-        if ki > 0.0:  # max(-b, min(b, integral)) with b = integral_limit / ki, the calls spelt out
-            bound = self.integral_limit / ki
-            m = integral if integral < bound else bound
-            integral = m if m > -bound else -bound
-        u = base + ki * integral
-        hi, lo = self.out_max, self.out_min
-        if not ((u > hi and e > 0.0) or (u < lo and e < 0.0)):
-            self.integral = integral
-        u = base + ki * self.integral
-        m = u if u < hi else hi  # max(lo, min(hi, u)), spelt out
-        self.output = out = m if m > lo else lo
-        return out
 
 
 class TorpedoAutopilotParams(ActionParams):
@@ -164,14 +109,14 @@ class TorpedoAutopilotParams(ActionParams):
     max_age_velocity: PositiveFloat = Field(1.0, description="s; older surge is stale (DVL at 5 Hz)")
 
 
-class TorpedoAutopilot(ActionAgent):
+class TorpedoAutopilot(ActionAgent[TorpedoAutopilotParams]):
     """Speed by rpm, depth and pitch by the stern planes, heading by the rudder, for the torpedo."""
 
     Params = TorpedoAutopilotParams
     actuators = {"n_rpm": 0.0, "rudder_rad": 0.0, "stern_plane_rad": 0.0}
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         max_pitch = math.radians(p.max_pitch_deg)
         return {"speed": SetpointRange(0.0, p.max_rpm / p.rpm_per_mps, "m/s"),
                 "depth": SetpointRange(0.0, p.max_depth, "m"),
@@ -179,7 +124,7 @@ class TorpedoAutopilot(ActionAgent):
                 "heading": SetpointRange(-math.pi, math.pi, "rad", wrap=True)}
 
     async def prepare(self) -> None:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         fin = math.radians(p.fin_limit_deg)
         max_pitch = math.radians(p.max_pitch_deg)
         self.speed_loop = RateLoop(p.speed_kp, p.speed_ki, 0.0, 0.0, p.max_rpm,
@@ -208,7 +153,7 @@ class TorpedoAutopilot(ActionAgent):
                 "rudder_rad": self._heading(dt)}
 
     def _speed(self, dt: float) -> float:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         u_d = self.setpoints.get("speed")
         if u_d is None:
             self.speed_loop.reset()
@@ -229,7 +174,7 @@ class TorpedoAutopilot(ActionAgent):
         return self.speed_loop.update(u_d, u, 0.0, dt, ff=ff)
 
     def _depth_pitch(self, dt: float) -> float:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         z_d = self.setpoints.get("depth")
         pitch_sp = self.setpoints.get("pitch") if z_d is None else None
         if z_d is None and pitch_sp is None:
@@ -271,7 +216,7 @@ class TorpedoAutopilot(ActionAgent):
     def _depth(self, attitude: tuple[float, ...] | None) -> tuple[float, float] | None:
         """(depth m, depth rate m/s): the pressure depth, else the navigation estimate's z (its rate from the
         body velocity and the pitch), so that a vehicle whose pressure sensor is invalidated still surfaces."""
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         depth = self._read("depth", ("depth", "rate"), p.max_age_depth)
         if depth is not None:
             if self.depth_source != "depth":
@@ -293,7 +238,7 @@ class TorpedoAutopilot(ActionAgent):
         self.depth_source = source
 
     def _heading(self, dt: float) -> float:
-        p: TorpedoAutopilotParams = self.params  # type: ignore[assignment]
+        p = self.params
         psi_d = self.setpoints.get("heading")
         if psi_d is None:
             self.heading_loop.reset()

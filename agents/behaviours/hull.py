@@ -44,7 +44,7 @@ from typing import Any
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
 from eaauvs import Params
-from eaauvs.behaviour import RUNNING, Behaviour, Dwell, PredictionSpec, Status
+from eaauvs import RUNNING, Behaviour, Dwell, PredictionSpec, Status
 
 __all__ = ["ClimbToAttitude", "SteerDifferential", "FollowSeam", "FollowHullRange", "seam_geometry"]
 

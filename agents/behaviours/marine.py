@@ -30,7 +30,7 @@ from typing import Sequence
 from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator
 
 from eaauvs import Params
-from eaauvs.behaviour import RUNNING, Behaviour, Dwell, PredictionSpec, Status
+from eaauvs import RUNNING, Behaviour, Dwell, PredictionSpec, Status
 from eaauvs.preflight import Target
 
 __all__ = ["HoldDepth", "HoldHeading", "GoToWaypoint", "Waypoints", "Lawnmower", "Surface", "StationKeep",

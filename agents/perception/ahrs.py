@@ -49,12 +49,10 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import ImuSample
-from vehicles.environment import G
+from eaauvs import G, ImuSample, PerceptionAgent, PerceptionParams, acquisition_context
 
 from . import filter_kernels as fk
-from .navigation import acquisition_context, chi_square_gate
+from .navigation import chi_square_gate
 
 __all__ = ["Ahrs", "AhrsParams", "AttitudeFilter", "quat_from_euler", "euler_from_quat", "quat_multiply"]
 
@@ -176,7 +174,7 @@ class AttitudeFilter:
         return math.sqrt(max(0.0, top))
 
 
-class Ahrs(PerceptionAgent):
+class Ahrs(PerceptionAgent[AhrsParams]):
     """Turns IMU samples into 'attitude' {phi, theta, psi, p, q, r} and 'heading' {heading} representations.
 
     Confidence, from how far the filter is inside its range of validity:
@@ -204,7 +202,7 @@ class Ahrs(PerceptionAgent):
         self.consecutive = 0
 
     def on_sample(self, sample: ImuSample) -> None:
-        p: AhrsParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         att, rate, force = sample.attitude, sample.angular_rate, sample.specific_force
         a_lim, w_lim, f_lim = 2.0 * math.pi, p.max_rate, p.max_specific_force

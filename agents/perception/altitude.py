@@ -25,10 +25,8 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import SonarSample
+from eaauvs import PerceptionAgent, PerceptionParams, SonarSample, acquisition_context, rotation_zyx
 
-from .navigation import acquisition_context, rotation_zyx
 
 __all__ = ["AltitudeFromSonar", "AltitudeParams"]
 
@@ -56,7 +54,7 @@ class AltitudeParams(PerceptionParams):
         return self
 
 
-class AltitudeFromSonar(PerceptionAgent):
+class AltitudeFromSonar(PerceptionAgent[AltitudeParams]):
     """Turns sonar pings into 'altitude' {altitude} (or 'range' {range}) representations.
 
     Confidence, the product of:
@@ -78,7 +76,7 @@ class AltitudeFromSonar(PerceptionAgent):
     cost_s: ClassVar[float] = 5e-5  # measured in a mission, publishing included: 50 us a ping
 
     async def prepare(self) -> None:
-        p: AltitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.kinds = (p.kind,)  # this instance produces one of the two
         self.samples = self.sample_subscription(f"sensor/{p.sensor}", SonarSample)
         self.pings: deque[tuple[float, bool]] = deque()  # (t, echo) over the window
@@ -90,7 +88,7 @@ class AltitudeFromSonar(PerceptionAgent):
         self.beam = tuple(c / n for c in p.direction_body)
 
     def on_sample(self, sample: SonarSample) -> None:
-        p: AltitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         t, r = sample.t, sample.range
         if self.t_prev is not None and t <= self.t_prev:

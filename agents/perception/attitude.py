@@ -35,8 +35,7 @@ from collections import deque
 from pydantic import Field, PositiveFloat
 
 from eaauvs import Agent, Params
-from eaauvs.messages import make_context
-from eaauvs.sensor_messages import ImuSample
+from eaauvs import ImuSample, make_context
 
 __all__ = ["AttitudeFromImu", "AttitudeParams", "euler_rates"]
 
@@ -62,7 +61,7 @@ def euler_rates(attitude: Vec3, rates: Vec3) -> Vec3:
     return (p + lateral * math.tan(theta), q * c - r * s, lateral / ct)
 
 
-class AttitudeFromImu(Agent):
+class AttitudeFromImu(Agent[AttitudeParams]):
     """Turns IMU samples into 'attitude' representations {phi, theta, psi, p, q, r}."""
 
     Params = AttitudeParams
@@ -76,7 +75,7 @@ class AttitudeFromImu(Agent):
 
     def _confidence(self, sample: ImuSample) -> float | None:
         """Append the sample to the history and return its confidence (None when it cannot be judged)."""
-        p: AttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         t, att = sample.t, sample.attitude
         if abs(att[1]) >= math.pi / 2.0:
             rates = (math.nan, math.nan, math.nan)

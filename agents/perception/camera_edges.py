@@ -95,9 +95,7 @@ from numba import njit
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
 from eaauvs import AcquisitionContext
-from eaauvs.messages import make_context
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import CameraFrame
+from eaauvs import CameraFrame, PerceptionAgent, PerceptionParams, make_context
 
 __all__ = ["CameraEdges", "CameraEdgesParams", "EdgePipeline", "EdgeResult", "Line"]
 
@@ -510,7 +508,7 @@ class EdgePipeline:
         }
 
 
-class CameraEdges(PerceptionAgent):
+class CameraEdges(PerceptionAgent[CameraEdgesParams]):
     """Seams, butts and welds of the hull as lines in the camera image ('hull_edges')."""
 
     Params = CameraEdgesParams

@@ -37,11 +37,8 @@ from typing import ClassVar
 
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import PressureSample
-from vehicles.environment import G, seawater_density
+from eaauvs import G, PerceptionAgent, PerceptionParams, PressureSample, acquisition_context, seawater_density
 
-from .navigation import acquisition_context
 
 __all__ = ["DepthFromPressure", "DepthParams", "DepthGate", "pressure_to_depth"]
 
@@ -122,7 +119,7 @@ class DepthGate:
         self.t = t
 
 
-class DepthFromPressure(PerceptionAgent):
+class DepthFromPressure(PerceptionAgent[DepthParams]):
     """Turns pressure samples into 'depth' representations {depth, rate}, spikes gated out.
 
     Confidence, the product of four evaluation parameters, each in [0, 1]:
@@ -142,7 +139,7 @@ class DepthFromPressure(PerceptionAgent):
     cost_s: ClassVar[float] = 4e-5  # measured in a mission, publishing included: 40 us a sample
 
     async def prepare(self) -> None:
-        p: DepthParams = self.params  # type: ignore[assignment]
+        p = self.params
         rho0 = seawater_density(p.salinity_psu, p.temperature_c, 0.0)
         self.gate = DepthGate(p.noise_pa / (rho0 * p.g), p.accel_std, p.gate_sigma)
         self.accepted = 0  # since the filter (re)started
@@ -152,7 +149,7 @@ class DepthFromPressure(PerceptionAgent):
         self._last_rejection_event = -math.inf
 
     def on_sample(self, sample: PressureSample) -> None:
-        p: DepthParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         t = sample.t
         depth = pressure_to_depth(sample.pressure, p)

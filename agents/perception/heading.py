@@ -7,8 +7,7 @@ import math
 from pydantic import Field, PositiveFloat
 
 from eaauvs import Agent, Params
-from eaauvs.messages import make_context
-from eaauvs.sensor_messages import ImuSample
+from eaauvs import ImuSample, make_context
 
 
 class HeadingParams(Params):
@@ -16,7 +15,7 @@ class HeadingParams(Params):
     consistency: PositiveFloat = Field(0.2, description="rad/s; heading rate vs gyro r mismatch that halves confidence")
 
 
-class HeadingFromImu(Agent):
+class HeadingFromImu(Agent[HeadingParams]):
     """Turns IMU attitude into 'heading' representations (rad, NED, from north)."""
 
     Params = HeadingParams
@@ -30,7 +29,7 @@ class HeadingFromImu(Agent):
         await self.ctx.serve()
 
     def _on_imu(self, sample: ImuSample) -> None:
-        p: HeadingParams = self.params  # type: ignore[assignment]
+        p = self.params
         last = self.last
         phi, theta, psi = sample.attitude
         confidence = 1.0

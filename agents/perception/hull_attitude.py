@@ -47,10 +47,8 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import ImuSample, SonarSample
+from eaauvs import ImuSample, PerceptionAgent, PerceptionParams, SonarSample, acquisition_context
 
-from .navigation import acquisition_context
 
 __all__ = ["HullAttitude", "HullAttitudeParams", "plate_frame", "surface_angles", "theta_from_range"]
 
@@ -110,7 +108,7 @@ def theta_from_range(rho: float, position: tuple[float, float, float], axle_heig
     return phi + math.acos(axle_height / norm)
 
 
-class HullAttitude(PerceptionAgent):
+class HullAttitude(PerceptionAgent[HullAttitudeParams]):
     """Turns IMU samples (and hull-range echoes) into 'hull_attitude' {theta_surface, heading, ...}."""
 
     Params = HullAttitudeParams
@@ -120,7 +118,7 @@ class HullAttitude(PerceptionAgent):
     cost_s: ClassVar[float] = 4e-5
 
     async def prepare(self) -> None:
-        p: HullAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.frame = plate_frame(math.radians(p.hull_inclination_deg))
         self._frame = tuple(tuple(float(c) for c in v) for v in self.frame)  # (n, up, right) as floats
         self.theta: float | None = None
@@ -133,7 +131,7 @@ class HullAttitude(PerceptionAgent):
         self.ctx.subscribe(f"sensor/{p.sonar}", SonarSample, callback=self._on_sonar)
 
     def _on_sonar(self, key: str, s: SonarSample) -> None:
-        p: HullAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         if s.range is None or not self.active:
             return
         theta = theta_from_range(s.range, p.sonar_position_m, p.axle_height_m)
@@ -154,7 +152,7 @@ class HullAttitude(PerceptionAgent):
             self.nis_mean += min(1.0, self.ping / p.window_s) * (min(nis, NIS_CLIP) - self.nis_mean)
 
     def on_sample(self, s: ImuSample) -> None:
-        p: HullAttitudeParams = self.params  # type: ignore[assignment]
+        p = self.params
         phi, th, psi = s.attitude
         q_rate, r_rate = s.angular_rate[1], s.angular_rate[2]
         if not self.admit([("phi", phi, -math.tau, math.tau), ("theta", th, -math.tau, math.tau),

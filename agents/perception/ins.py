@@ -46,9 +46,7 @@ from typing import ClassVar
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.messages import make_context
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import InsSample
+from eaauvs import InsSample, PerceptionAgent, PerceptionParams, make_context
 
 __all__ = ["NavigationFromIns", "NavigationFromInsParams", "ins_confidence"]
 
@@ -80,7 +78,7 @@ def ins_confidence(position_std: float, sigma_ref: float) -> float:
     return 1.0 / (1.0 + r * r)
 
 
-class NavigationFromIns(PerceptionAgent):
+class NavigationFromIns(PerceptionAgent[NavigationFromInsParams]):
     """Turns INS samples into 'navigation' representations {x, y, z, u, v, w, phi, theta, psi, p, q, r,
     sigma_x, sigma_y, sigma_z}, confidence from the INS's position_std (see the module)."""
 
@@ -104,7 +102,7 @@ class NavigationFromIns(PerceptionAgent):
         return cached[1]
 
     def on_sample(self, sample: InsSample) -> None:
-        p: NavigationFromInsParams = self.params  # type: ignore[assignment]
+        p = self.params
         t = sample.t
         if t <= self.t_prev:
             return

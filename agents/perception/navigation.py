@@ -48,25 +48,19 @@ representations (position from ``navigation``, depth, attitude, altitude).
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, ClassVar
+from typing import ClassVar
 
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs import AcquisitionContext, Representation
-from eaauvs.messages import make_context
-from eaauvs.perception import PerceptionAgent, PerceptionParams
+from eaauvs import (AcquisitionContext, PerceptionAgent, PerceptionParams, Representation, acquisition_context,
+                    rotation_zyx)
 
 from . import filter_kernels as fk
 
-if TYPE_CHECKING:
-    from eaauvs.representations import RepresentationDB
-
-__all__ = ["Navigation", "NavigationParams", "NavigationFilter", "acquisition_context", "chi_square_gate",
-           "odometry_direction", "rotation_zyx"]
+__all__ = ["Navigation", "NavigationParams", "NavigationFilter", "chi_square_gate", "odometry_direction"]
 
 Vec3 = tuple[float, float, float]
-CONTEXT_MAX_AGE_S = 1.0
 
 # np.linalg.inv / solve without their Python wrappers (array checks, type promotion, errstate): the same
 # LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py), for
@@ -84,49 +78,11 @@ except ImportError:  # pragma: no cover - a numpy without the private module
     _inv, _solve = np.linalg.inv, np.linalg.solve
 
 
-def acquisition_context(reps: "RepresentationDB", stamp: float, *, position: Vec3 | None = None,
-                        depth: float | None = None, attitude: Vec3 | None = None, altitude: float | None = None,
-                        max_age: float = CONTEXT_MAX_AGE_S) -> AcquisitionContext:
-    """The context of a sample taken at ``stamp``: what the caller knows, the rest from the best valid
-    representations no older than ``max_age`` (s)."""
-    if position is None:
-        nav = reps.best("navigation", max_age=max_age)
-        if nav is not None:
-            v = nav.value
-            position = (float(v["x"]), float(v["y"]), float(v["z"]))  # type: ignore[arg-type]
-    if depth is None:
-        rep = reps.best("depth", max_age=max_age)
-        if rep is not None:
-            depth = float(rep.value["depth"])  # type: ignore[arg-type]
-    if attitude is None:
-        rep = reps.best("attitude", max_age=max_age)
-        if rep is not None:
-            v = rep.value
-            attitude = (float(v["phi"]), float(v["theta"]), float(v["psi"]))  # type: ignore[arg-type]
-    if altitude is None:
-        rep = reps.best("altitude", max_age=max_age)
-        if rep is not None:
-            altitude = float(rep.value["altitude"])  # type: ignore[arg-type]
-    return make_context(stamp, position, depth, attitude, altitude)
-
-
 def chi_square_gate(sigma: float, dof: int) -> float:
     """The NIS threshold with the tail probability of a ``sigma``-sigma Gaussian, for ``dof`` dimensions."""
     from scipy.special import chdtri, ndtr  # light: scipy.special only
 
     return float(chdtri(dof, 2.0 * ndtr(-sigma)))
-
-
-def rotation_zyx(phi: float, theta: float, psi: float) -> np.ndarray:
-    """R_zyx, body to NED (Fossen 2021, Section 2.2.1)."""
-    cf, sf = math.cos(phi), math.sin(phi)
-    ct, st = math.cos(theta), math.sin(theta)
-    cp, sp = math.cos(psi), math.sin(psi)
-    return np.array((
-        (cp * ct, -sp * cf + cp * st * sf, sp * sf + cp * cf * st),
-        (sp * ct, cp * cf + sf * st * sp, -cp * sf + st * sp * cf),
-        (-st, ct * sf, ct * cf),
-    ))
 
 
 def _d_rotation_d_psi(phi: float, theta: float, psi: float) -> np.ndarray:
@@ -232,7 +188,7 @@ def odometry_direction(attitude: Vec3, hull_normal: np.ndarray | None) -> np.nda
     return r.T @ (t / norm)
 
 
-class Navigation(PerceptionAgent):
+class Navigation(PerceptionAgent[NavigationParams]):
     """Fuses attitude, velocity, depth and odometry representations into 'navigation'.
 
     Without velocity or odometry it dead-reckons on its last velocity and the
@@ -258,7 +214,7 @@ class Navigation(PerceptionAgent):
 
     def _new(self, kind: str) -> Representation | None:
         """The best fresh valid representation of ``kind`` not used yet, if its confidence is worth it."""
-        p: NavigationParams = self.params  # type: ignore[assignment]
+        p = self.params
         rep = self.ctx.reps.best(kind, max_age=p.max_age)
         if rep is None or rep.confidence < p.min_confidence:
             return None
@@ -282,7 +238,7 @@ class Navigation(PerceptionAgent):
         return self.attitude
 
     def on_sample(self, _tick: None) -> None:
-        p: NavigationParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         now = ctx.now()
         attitude = self._attitude()

@@ -36,10 +36,8 @@ from typing import Any, ClassVar
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import SonarSample
+from eaauvs import PerceptionAgent, PerceptionParams, SonarSample, acquisition_context
 
-from .navigation import acquisition_context
 
 __all__ = ["ObstacleFromSonar", "ObstacleParams", "KIND"]
 
@@ -89,7 +87,7 @@ def _line(points: list[tuple[float, float]]) -> tuple[float, float, float] | Non
     return k, rm + k * (t_last - tm), t_last
 
 
-class ObstacleFromSonar(PerceptionAgent):
+class ObstacleFromSonar(PerceptionAgent[ObstacleParams]):
     """Turns forward sonar pings into 'obstacle' {range, closing_speed, time_to_collision, ...} representations.
 
     Confidence, the product of:
@@ -109,7 +107,7 @@ class ObstacleFromSonar(PerceptionAgent):
     cost_s: ClassVar[float] = 6e-5  # like altitude-from-sonar, with the track fit
 
     async def prepare(self) -> None:
-        p: ObstacleParams = self.params  # type: ignore[assignment]
+        p = self.params
         self.samples = self.sample_subscription(f"sensor/{p.sensor}", SonarSample)
         self.pings: deque[tuple[float, float | None]] = deque()  # (t, range or None) over the windows
         self.t_prev: float | None = None
@@ -120,7 +118,7 @@ class ObstacleFromSonar(PerceptionAgent):
 
     def _track(self, t: float) -> list[tuple[float, float]]:
         """The recent echoes that agree with each other: the run of echoes, newest first, each within the gate."""
-        p: ObstacleParams = self.params  # type: ignore[assignment]
+        p = self.params
         echoes = [(ts, r) for ts, r in self.pings if r is not None and ts >= t - p.rate_window_s]
         if not echoes:
             return []
@@ -134,7 +132,7 @@ class ObstacleFromSonar(PerceptionAgent):
         return kept
 
     def _closing(self, t: float, track: list[tuple[float, float]]) -> tuple[float | None, str | None]:
-        p: ObstacleParams = self.params  # type: ignore[assignment]
+        p = self.params
         rep = self.ctx.reps.best("velocity", max_age=p.velocity_max_age_s)
         if rep is not None:
             v = rep.value
@@ -151,7 +149,7 @@ class ObstacleFromSonar(PerceptionAgent):
         return None, None
 
     def on_sample(self, sample: SonarSample) -> None:
-        p: ObstacleParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         t, r = sample.t, sample.range
         if self.t_prev is not None and t <= self.t_prev:

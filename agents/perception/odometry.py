@@ -24,10 +24,8 @@ from typing import ClassVar
 
 from pydantic import Field, PositiveFloat
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import EncoderSample
+from eaauvs import EncoderSample, PerceptionAgent, PerceptionParams, acquisition_context
 
-from .navigation import acquisition_context
 
 __all__ = ["WheelOdometry", "OdometryParams"]
 
@@ -47,7 +45,7 @@ class OdometryParams(PerceptionParams):
     max_age: PositiveFloat = Field(0.05, description="s; an attitude older than this is not compared")
 
 
-class WheelOdometry(PerceptionAgent):
+class WheelOdometry(PerceptionAgent[OdometryParams]):
     """Turns wheel-encoder samples into 'odometry' {distance, speed, yaw_rate, left_speed, right_speed}.
 
     Confidence. Commanded against measured speed is not available here, so the
@@ -87,7 +85,7 @@ class WheelOdometry(PerceptionAgent):
         return [("left_speed", s.left_speed, -top, top), ("right_speed", s.right_speed, -top, top)]
 
     def on_sample(self, s: EncoderSample) -> None:
-        p: OdometryParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         prev = self.prev
         if prev is not None and s.t <= prev.t:

@@ -22,10 +22,8 @@ from typing import ClassVar
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.sensor_messages import DvlSample
+from eaauvs import DvlSample, PerceptionAgent, PerceptionParams, acquisition_context
 
-from .navigation import acquisition_context
 
 __all__ = ["VelocityFromDvl", "VelocityParams", "NO_LOCK"]
 
@@ -43,7 +41,7 @@ class VelocityParams(PerceptionParams):
                                   "confidence falls")
 
 
-class VelocityFromDvl(PerceptionAgent):
+class VelocityFromDvl(PerceptionAgent[VelocityParams]):
     """Turns DVL samples into 'velocity' {u, v, w} representations; invalid without bottom lock.
 
     Confidence, the product of:
@@ -69,7 +67,7 @@ class VelocityFromDvl(PerceptionAgent):
         self.t_prev: float | None = None
 
     def on_sample(self, sample: DvlSample) -> None:
-        p: VelocityParams = self.params  # type: ignore[assignment]
+        p = self.params
         ctx = self.ctx
         t = sample.t
         if self.t_prev is not None and t <= self.t_prev:

@@ -1,5 +1,5 @@
 """Control building blocks for action agents."""
 
-from .pid import PID, PIDGains, RateLimiter
+from .pid import PID, PIDGains, RateLimiter, RateLoop
 
-__all__ = ["PID", "PIDGains", "RateLimiter"]
+__all__ = ["PID", "PIDGains", "RateLimiter", "RateLoop"]

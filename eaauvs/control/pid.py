@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-__all__ = ["PID", "PIDGains", "RateLimiter"]
+__all__ = ["PID", "PIDGains", "RateLimiter", "RateLoop"]
 
 
 class PIDGains(BaseModel):
@@ -96,4 +96,58 @@ class PID:
             step = g.rate_limit * dt
             out = self.output + max(-step, min(step, out - self.output))
         self.output = out
+        return out
+
+
+@dataclass
+class RateLoop:
+    """A PID whose derivative is a measured rate: u = ff + kp e + ki int e - kd rate, saturated.
+
+    ``e = setpoint - measurement`` (modulo 2 pi when ``wrap``). Anti-windup by
+    conditional integration: the integral does not move while the output is
+    saturated in the direction the error would push it; ``integral_limit``
+    bounds ki int e (output units), and the integral moves only while |e|
+    is within ``integral_zone`` (a large step is the proportional and rate
+    terms' job; integrating through it is what makes a PI overshoot).
+    ``update`` returns the command; a
+    non-finite input returns the last command.
+    """
+
+    kp: float
+    ki: float
+    kd: float
+    out_min: float
+    out_max: float
+    wrap: bool = False
+    integral_limit: float = math.inf
+    integral_zone: float = math.inf
+    integral: float = 0.0
+    output: float = 0.0
+
+    def reset(self) -> None:
+        self.integral = 0.0
+        self.output = 0.0
+
+    def update(self, setpoint: float, measurement: float, rate: float, dt: float, ff: float = 0.0) -> float:
+        # x - x is 0.0 exactly when x is finite (NaN otherwise): all five finite, in one expression
+        if not ((setpoint - setpoint) + (measurement - measurement) + (rate - rate) + (dt - dt) + (ff - ff) == 0.0) \
+                or dt <= 0.0:
+            return self.output
+        e = setpoint - measurement
+        if self.wrap:
+            e = math.remainder(e, math.tau)
+        ki = self.ki
+        base = ff + self.kp * e - self.kd * rate
+        integral = self.integral + e * dt if abs(e) <= self.integral_zone else self.integral
+        if ki > 0.0:  # max(-b, min(b, integral)) with b = integral_limit / ki, the calls spelt out
+            bound = self.integral_limit / ki
+            m = integral if integral < bound else bound
+            integral = m if m > -bound else -bound
+        u = base + ki * integral
+        hi, lo = self.out_max, self.out_min
+        if not ((u > hi and e > 0.0) or (u < lo and e < 0.0)):
+            self.integral = integral
+        u = base + ki * self.integral
+        m = u if u < hi else hi  # max(lo, min(hi, u)), spelt out
+        self.output = out = m if m > lo else lo
         return out
