@@ -64,12 +64,10 @@ from typing import Any
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, ValidationError
 
-from eaauvs import Agent, Params
-from eaauvs.behaviour import Behaviour, BehaviourContext, Status
-from eaauvs.messages import (SEVERITY_ORDER, ActiveBehaviours, CandidateScore, Decision, Event, make_prediction,
-                             make_setpoint)
+from eaauvs import (SEVERITY_ORDER, ActiveBehaviours, Agent, Behaviour, BehaviourContext, BehaviourSpec,
+                    CandidateScore, Contingency, Decision, Event, Params, Plan, PlanTask, Status, make_prediction,
+                    make_setpoint)
 from eaauvs.operator_messages import AuthorityState, BehaviourCommand, MissionCommand, SkipTask
-from eaauvs.mission import BehaviourSpec, Contingency, Plan, PlanTask
 
 __all__ = ["DecisionAgent", "DecisionParams"]
 

@@ -54,13 +54,10 @@ from typing import Any, Literal
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.agent import Agent, Params
-from eaauvs.commands import Commander, CommandRefused, CommandVerifier
-from eaauvs.messages import (Decision, Event, OperatorReply, Representation, SafetyState, SignedCommand,
-                             make_setpoint)
+from eaauvs import (Agent, BatterySample, CameraFrame, Decision, Event, OperatorReply, Params, Representation,
+                    SafetyState, SignedCommand, make_setpoint)
+from eaauvs.commands import Commander, CommandRefused, CommandVerifier, load_verify_key
 from eaauvs.operator_messages import Authority, AuthorityState, Axes, CameraImage, PlanChart, Telemetry
-from eaauvs.pki import load_verify_key
-from eaauvs.sensor_messages import BatterySample, CameraFrame
 
 __all__ = ["Interface", "InterfaceParams", "CommanderParams"]
 

@@ -91,8 +91,8 @@ from typing import Any, Callable, Literal
 from pydantic import Field, NonNegativeFloat, PositiveFloat, field_validator, model_validator
 
 from eaauvs import Agent, Params
-from eaauvs.messages import SAFETY_LEVELS, Acknowledge, Event, Representation, SafetyLevel, SafetyState
-from eaauvs.sensor_messages import BatterySample, LeakSample
+from eaauvs import (SAFETY_LEVELS, Acknowledge, BatterySample, Event, LeakSample, Representation, SafetyLevel,
+                    SafetyState)
 
 __all__ = ["SafetyEnvelope", "SafetyParams", "MaxDepth", "Region", "MinAltitude", "MissionTime", "Leak", "Battery",
            "Adhesion"]

@@ -7,59 +7,19 @@ The names in ``__all__`` are the public API, listed in ``docs/plugins.md``
 and versioned semantically: what a plug-in (an agent, a behaviour, a vehicle)
 needs, and what a program needs to run a mission. A plug-in imports them from
 ``eaauvs`` alone; everything else is internal and may change in any release.
-Importing ``eaauvs`` loads neither OpenCV, numba nor the simulated plants.
+
+Importing ``eaauvs`` is cheap: each public name's module is imported when
+the name is first used (PEP 562's module ``__getattr__``), so ``eaauvs
+--help`` loads no pydantic, numpy or Zenoh, and a plug-in that needs
+``Agent`` does not load the runtime. Nothing here loads OpenCV, numba or the
+simulated plants.
 """
 
-from .action import ActionAgent, ActionParams, SetpointRange
-from .agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
-from .behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
-from .bus import Bus, Subscription
-from .clock import Clock, SimClock, WallClock
-from .control import PID, PIDGains, RateLimiter, RateLoop
-from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
-from .messages import (
-    AcquisitionContext,
-    Acknowledge,
-    ActiveBehaviours,
-    ActuatorCommand,
-    CandidateScore,
-    Control,
-    Counter,  # a benchmark message: importable for the benchmarks, not part of the public API
-    Decision,
-    Event,
-    Health,
-    Message,
-    Prediction,
-    ProcessReport,
-    Representation,
-    SafetyLevel,
-    SafetyState,
-    ScalarSample,
-    Setpoint,
-    Severity,
-    Truth,
-    Validity,
-    make_context,
-)
-from .mission import Mission, load_mission
-from .perception import PerceptionAgent, PerceptionParams, acquisition_context
-from .physics import G, P_ATM_PA, rotation_zyx, seawater_density
-from .registry import Plugin, Registry
-from .representations import RepresentationDB
-from .runtime import MissionResult, Runtime, run_mission
-from .sensor_messages import (
-    SENSOR_MESSAGES,
-    BatterySample,
-    CameraFrame,
-    DvlSample,
-    EncoderSample,
-    ImuSample,
-    InsSample,
-    InternalPressureSample,
-    LeakSample,
-    PressureSample,
-    SonarSample,
-)
+from __future__ import annotations
+
+import importlib as _importlib
+from typing import TYPE_CHECKING
+
 
 __version__ = "0.1.0"
 
@@ -72,35 +32,127 @@ __all__ = [
     "Behaviour", "BehaviourContext", "Status", "RUNNING", "PredictionSpec", "Dwell",
     # vehicles
     "Vehicle",
-    # controllers (the thrust allocator is loaded when first named: it needs scipy)
+    # controllers
     "PID", "PIDGains", "RateLimiter", "RateLoop", "ThrustAllocator", "Allocation",
     # physics
     "G", "P_ATM_PA", "seawater_density", "rotation_zyx",
     # messages
-    "Message", "Severity", "Event", "AcquisitionContext", "acquisition_context", "make_context", "Representation", "Validity", "Health",
+    "Message", "Severity", "Event", "AcquisitionContext", "acquisition_context", "make_context", "make_setpoint",
+    "make_prediction", "Representation", "Validity", "Health",
     "ActuatorCommand", "ScalarSample", "Truth", "Control", "ProcessReport", "Prediction", "ActiveBehaviours",
-    "Setpoint", "SafetyLevel", "SafetyState", "Acknowledge", "CandidateScore", "Decision",
+    "Setpoint", "SafetyLevel", "SAFETY_LEVELS", "SEVERITY_ORDER", "SafetyState", "Acknowledge", "CandidateScore",
+    "Decision", "OperatorReply", "SignedCommand",
     # sensor samples
     "ImuSample", "PressureSample", "DvlSample", "SonarSample", "EncoderSample", "BatterySample", "LeakSample",
     "InternalPressureSample", "InsSample", "CameraFrame", "SENSOR_MESSAGES",
     # the bus, the clocks, the representation database
     "Bus", "Subscription", "Clock", "SimClock", "WallClock", "RepresentationDB",
     # missions, plug-ins, running
-    "Mission", "load_mission", "Plugin", "Registry", "Runtime", "MissionResult", "run_mission",
+    "Mission", "Plan", "PlanTask", "BehaviourSpec", "Contingency", "load_mission", "Plugin", "Registry", "Runtime", "MissionResult", "run_mission",
     # errors
     "EaauvsError", "MissionError", "PluginError", "NetworkError", "BusError", "ClockError",
 ]
 
-_LAZY = {"ThrustAllocator": "eaauvs.control.allocation", "Allocation": "eaauvs.control.allocation"}
+
+#: the module of each public name (and of ``Counter``, a benchmark message importable here), imported on first
+#: use. A new public name goes in ``__all__``, here, and in the ``TYPE_CHECKING`` imports at the end (what type
+#: checkers and editors read); tests/test_startup.py checks that the three agree.
+_MODULES: dict[str, tuple[str, ...]] = {
+    ".action": ("ActionAgent", "ActionParams", "SetpointRange"),
+    ".agent": ("Agent", "AgentContext", "AgentStats", "NoParams", "Params", "Vehicle"),
+    ".behaviour": ("RUNNING", "Behaviour", "BehaviourContext", "Dwell", "PredictionSpec", "Status"),
+    ".bus": ("Bus", "Subscription"),
+    ".clock": ("Clock", "SimClock", "WallClock"),
+    ".control": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
+    ".control.allocation": ("ThrustAllocator", "Allocation"),
+    ".errors": ("BusError", "ClockError", "EaauvsError", "MissionError", "NetworkError", "PluginError"),
+    ".messages": ("AcquisitionContext", "Acknowledge", "ActiveBehaviours", "ActuatorCommand", "CandidateScore",
+                  "Control", "Counter", "Decision", "Event", "Health", "Message", "Prediction", "ProcessReport",
+                  "Representation", "SafetyLevel", "SafetyState", "ScalarSample", "Setpoint", "Severity", "Truth",
+                  "Validity", "make_context", "make_prediction", "make_setpoint", "OperatorReply", "SignedCommand",
+                  "SAFETY_LEVELS", "SEVERITY_ORDER"),
+    ".mission": ("Mission", "Plan", "PlanTask", "BehaviourSpec", "Contingency", "load_mission"),
+    ".perception": ("PerceptionAgent", "PerceptionParams", "acquisition_context"),
+    ".physics": ("G", "P_ATM_PA", "rotation_zyx", "seawater_density"),
+    ".registry": ("Plugin", "Registry"),
+    ".representations": ("RepresentationDB",),
+    ".runtime": ("MissionResult", "Runtime", "run_mission"),
+    ".sensor_messages": ("SENSOR_MESSAGES", "BatterySample", "CameraFrame", "DvlSample", "EncoderSample",
+                         "ImuSample", "InsSample", "InternalPressureSample", "LeakSample", "PressureSample",
+                         "SonarSample"),
+}
+_MODULE_OF = {name: module for module, names in _MODULES.items() for name in names}
 
 
 def __getattr__(name: str) -> object:
-    """Public names whose modules are heavy to import (scipy): loaded on first use."""
-    module = _LAZY.get(name)
+    """A public name, imported from its module the first time it is asked for, then kept here."""
+    module = _MODULE_OF.get(name)
     if module is None:
         raise AttributeError(f"module 'eaauvs' has no attribute {name!r}")
-    import importlib
-
-    value = getattr(importlib.import_module(module), name)
+    value = getattr(_importlib.import_module(module, __name__), name)
     globals()[name] = value
     return value
+
+
+def __dir__() -> list[str]:
+    return sorted(globals().keys() | _MODULE_OF.keys())
+
+
+if TYPE_CHECKING:  # what type checkers and editors see: the same names, imported at once
+    from .action import ActionAgent, ActionParams, SetpointRange
+    from .agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
+    from .behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
+    from .bus import Bus, Subscription
+    from .clock import Clock, SimClock, WallClock
+    from .control import PID, PIDGains, RateLimiter, RateLoop
+    from .control.allocation import Allocation, ThrustAllocator
+    from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
+    from .messages import (
+        AcquisitionContext,
+        Acknowledge,
+        ActiveBehaviours,
+        ActuatorCommand,
+        CandidateScore,
+        Control,
+        Counter,  # a benchmark message: importable for the benchmarks, not part of the public API
+        Decision,
+        Event,
+        Health,
+        Message,
+        Prediction,
+        ProcessReport,
+        Representation,
+        SafetyLevel,
+        SafetyState,
+        ScalarSample,
+        Setpoint,
+        Severity,
+        Truth,
+        Validity,
+        make_context,
+        make_prediction,
+        make_setpoint,
+        OperatorReply,
+        SignedCommand,
+        SAFETY_LEVELS,
+        SEVERITY_ORDER,
+    )
+    from .mission import BehaviourSpec, Contingency, Mission, Plan, PlanTask, load_mission
+    from .perception import PerceptionAgent, PerceptionParams, acquisition_context
+    from .physics import G, P_ATM_PA, rotation_zyx, seawater_density
+    from .registry import Plugin, Registry
+    from .representations import RepresentationDB
+    from .runtime import MissionResult, Runtime, run_mission
+    from .sensor_messages import (
+        SENSOR_MESSAGES,
+        BatterySample,
+        CameraFrame,
+        DvlSample,
+        EncoderSample,
+        ImuSample,
+        InsSample,
+        InternalPressureSample,
+        LeakSample,
+        PressureSample,
+        SonarSample,
+    )

@@ -1,5 +1,15 @@
+"""``python -m eaauvs``: the command line (:func:`eaauvs.cli.main`)."""
+
 import sys
 
-from .cli import main
+try:
+    from .cli import main
 
-sys.exit(main())
+    code = main()
+except KeyboardInterrupt:  # Ctrl-C before main() could answer it (it answers from its first line on)
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    print("eaauvs: interrupted", file=sys.stderr)
+    code = 130
+sys.exit(code)

@@ -2,8 +2,9 @@
 
 Exit codes: 0 the mission succeeded (or the command did what was asked),
 1 the mission failed or was aborted, 2 bad input (a mission file, an
-argument, a plug-in, a recording). Bad input is reported as a sentence, never
-a traceback.
+argument, a plug-in, a recording), 130 interrupted (Ctrl-C) before a mission
+started or in any other command, 141 standard output closed early (as by
+``| head``). Bad input is reported as a sentence, never a traceback.
 """
 
 from __future__ import annotations
@@ -13,16 +14,19 @@ import json
 import logging
 import sys
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
-from .errors import EaauvsError, MissionError
-from .mission import Mission, load_mission
-from .recording import RecordingError, format_summary, summarize
-from .registry import GROUPS, Registry
+from .errors import EaauvsError, MissionError, RecordingError
+
+if TYPE_CHECKING:  # each command imports what it needs where it needs it: 'eaauvs --help' loads nothing heavy
+    from .mission import Mission
+    from .registry import Registry
 
 __all__ = ["main", "build_parser"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED = 130  # 128 + SIGINT: what a shell reports for a command Ctrl-C stopped
+EXIT_CLOSED_PIPE = 141  # 128 + SIGPIPE: what a shell reports for `cat` when `head` stops reading
 
 
 def _positive_seconds(text: str) -> float:
@@ -81,7 +85,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--output", "-o", type=Path, metavar="FILE", help="write to FILE instead of standard output")
 
     a = sub.add_parser("agents", help="list registered plug-ins and their parameter schemas")
-    a.add_argument("name", nargs="?", help="show one plug-in's parameter schema")
+    a.add_argument("name", nargs="?", help="show one plug-in's parameters: type, default, unit and meaning")
     a.add_argument("--json", action="store_true", help="machine-readable output")
 
     i = sub.add_parser("inspect", help="show a recording's channels and message counts")
@@ -187,20 +191,62 @@ def _fail(message: str, code: int = EXIT_BAD_INPUT) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; its exit code. Ctrl-C and a closed standard output end it quietly, at any moment."""
+    try:
+        try:
+            return _main(argv)
+        except KeyboardInterrupt:  # a mission that has started handles SIGINT itself (Runtime): this is before
+            return _interrupted()
+    except BrokenPipeError:
+        return _closed_pipe()
+
+
+def _main(argv: Sequence[str] | None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.DEBUG if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s", stream=sys.stderr)
     try:
-        return _dispatch(args)
+        code = _dispatch(args)
     except MissionError as exc:
         for line in exc.problems:
             print(line, file=sys.stderr)
         n = len(exc.problems)
-        return _fail(f"the mission file is invalid ({n} problem{'s' if n != 1 else ''}); nothing was started")
+        code = _fail(f"the mission file is invalid ({n} problem{'s' if n != 1 else ''}); nothing was started")
     except (EaauvsError, RecordingError) as exc:  # plug-ins, network settings, recordings
-        return _fail(str(exc))
-    except KeyboardInterrupt:
-        return _fail("interrupted", EXIT_FAILED)
+        code = _fail(str(exc))
+    sys.stdout.flush()  # a reader that has gone shows here, not as an error at exit
+    return code
+
+
+def _interrupted() -> int:
+    """Ctrl-C before a mission started, or in a command that runs none: one line, exit 130."""
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, signal.SIG_DFL)  # another Ctrl-C while exiting ends the process at once
+    except ValueError:  # not the main thread
+        pass
+    return _fail("interrupted", EXIT_INTERRUPTED)
+
+
+def _closed_pipe() -> int:
+    """The reader of standard output (or error) has gone, as ``head`` does once it has its lines: stop
+    quietly, as ``cat`` would, with the status a shell gives a process SIGPIPE ended (Python's documentation,
+    "Note on SIGPIPE"). What is still buffered goes to /dev/null, so that exiting raises nothing."""
+    import os
+
+    def to_devnull(stream: Any) -> None:
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+        except (OSError, ValueError):  # a stream without a file descriptor (a test's capture)
+            pass
+
+    to_devnull(sys.stdout)
+    try:
+        sys.stderr.flush()
+    except BrokenPipeError:  # standard error was the pipe too (2>&1 | head)
+        to_devnull(sys.stderr)
+    return EXIT_CLOSED_PIPE
 
 
 def _dispatch(args: argparse.Namespace) -> int:
@@ -229,9 +275,13 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _replay(args)
     if args.command == "log":
         from .missionlog import print_log
+        from .recording import summarize
+
         summarize(args.recording)  # a clear sentence for a missing or broken file
         return print_log(args.recording, args.json, args.all_events)
-    registry = Registry.from_entry_points()
+    from .registry import Registry
+
+    registry = Registry.from_entry_points(load_all=args.command == "agents")  # else: the plug-ins a mission uses
     if args.command == "agents":
         return _agents(registry, args)
     if args.command == "validate":
@@ -240,6 +290,7 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _schema(args: argparse.Namespace) -> int:
+    from .registry import Registry
     from .schema import mission_schema
 
     text = json.dumps(mission_schema(Registry.from_entry_points()), indent=2) + "\n"
@@ -254,6 +305,8 @@ def _schema(args: argparse.Namespace) -> int:
 
 
 def _inspect(args: argparse.Namespace) -> int:
+    from .recording import format_summary, summarize
+
     s = summarize(args.recording)
     if args.json:
         print(json.dumps({"path": str(s.path), "messages": s.message_count, "start_ns": s.start_ns,
@@ -305,6 +358,7 @@ def _replay(args: argparse.Namespace) -> int:
 def _plot(args: argparse.Namespace) -> int:
     from .plot import (PRESETS, PlotError, chart_of, faults_of, load_signals, mission_of, plot_preset,
                        plot_recording, prepare_output)
+    from .registry import Registry
 
     try:
         unknown = [n for n in args.preset or [] if n not in PRESETS]
@@ -338,15 +392,20 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _agents(registry: Registry, args: argparse.Namespace) -> int:
+    from .registry import GROUPS
+
     if args.name:
         found = [p for g in GROUPS for p in registry.all(g) if p.name == args.name]
         if not found:
             names = sorted({p.name for g in GROUPS for p in registry.all(g)})
             return _fail(f"no plug-in is named {args.name!r}; registered: {', '.join(names)}")
-        out = {f"{p.group}/{p.name}": {"origin": p.origin, "summary": p.summary(),
-                                       "params": p.params_model.model_json_schema() if p.params_model else None}
-               for p in found}
-        print(json.dumps(out, indent=2))
+        if args.json:
+            out = {f"{p.group}/{p.name}": {"origin": p.origin, "summary": p.summary(),
+                                           "params": p.params_model.model_json_schema() if p.params_model else None}
+                   for p in found}
+            print(json.dumps(out, indent=2))
+        else:
+            _print_params(found)
         return EXIT_OK
     if args.json:
         print(json.dumps({g: {p.name: {"origin": p.origin, "summary": p.summary(),
@@ -371,8 +430,27 @@ def _agents(registry: Registry, args: argparse.Namespace) -> int:
                 print(f"      uses: {uses or 'nothing'}; proposes: {', '.join(p.obj.proposes)}")
             if fields:
                 print(f"      params: {fields}")
-    print("\n'eaauvs agents NAME' prints a plug-in's parameter schema.")
+    print("\n'eaauvs agents NAME' shows a plug-in's parameters: type, default, unit and meaning of each.")
     return EXIT_OK
+
+
+def _print_params(plugins: list[Any]) -> None:
+    """Each plug-in's summary and origin, then its parameters as a table (wrapped to a terminal's width)."""
+    import shutil
+
+    from .params_table import format_table, parameter_rows
+
+    width = shutil.get_terminal_size().columns if sys.stdout.isatty() else None
+    for i, p in enumerate(plugins):
+        if i:
+            print()
+        print(f"{p.name} ({p.group}): {p.summary()}".rstrip(": "))
+        print(f"  {p.origin}")
+        rows = parameter_rows(p.params_model) if p.params_model is not None else []
+        print()
+        print(format_table(rows, width) if rows else "no parameters")
+    if any(p.params_model is not None for p in plugins):
+        print("\n'--json' prints the parameters' JSON Schema.")
 
 
 def _agents_run(mission: Mission, registry: Registry) -> tuple[int, list[str]]:
@@ -395,6 +473,8 @@ def _agents_run(mission: Mission, registry: Registry) -> tuple[int, list[str]]:
 
 def _load(path: Path, registry: Registry) -> Mission:
     """Load a mission; print the preflight warnings it allows, each a positioned sentence."""
+    from .mission import load_mission
+
     warnings: list[str] = []
     try:
         return load_mission(path, registry, warnings)
@@ -429,24 +509,35 @@ def _run(registry: Registry, args: argparse.Namespace) -> int:
     mission = _load(args.mission, registry)
     if args.record is not None and args.record.is_dir():
         return _fail(f"--record {args.record} is a directory; give a file path such as {args.record}/run.mcap")
+    import inspect
+
+    from .jit import announce_compilation
     from .loop import run as run_loop
     from .runtime import Runtime
+
+    announce_compilation()  # a cold numba cache (a fresh clone's first run) says so as it starts compiling
 
     def started(rt: Runtime) -> None:
         where = f", listening on {', '.join(rt.listening)}" if rt.listening else ""  # for a console or 'eaauvs ack'
         print(f"eaauvs: mission '{mission.name}' started ({'wall' if rt.realtime else 'simulated'} clock){where}",
               file=sys.stderr, flush=True)
 
-    display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name)
+    display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name,
+                              until=mission.clock.until if args.until is None else args.until)
     runtime = Runtime(mission, registry, seed=args.seed, until=args.until, realtime=args.realtime or None,
                       record=args.record, listen=args.listen, connect=args.connect,
                       on_progress=display.update if display.enabled else None,
                       on_started=started)
+    mission_run = runtime.run()
     try:
         with display:
-            result = run_loop(runtime.run())
+            result = run_loop(mission_run)
+            display.finish(result)
     except OSError as exc:
         return _fail(f"cannot run the mission: {exc.strerror or exc}: {exc.filename or ''}".rstrip(": "), EXIT_FAILED)
+    finally:
+        if inspect.getcoroutinestate(mission_run) == inspect.CORO_CREATED:  # interrupted before the loop ran it
+            mission_run.close()
     if args.json:
         print(json.dumps(result_json(result), indent=2))
     else:
@@ -461,7 +552,8 @@ def result_json(result: Any) -> dict[str, Any]:
         "real_time_factor": result.real_time_factor, "deadline_misses": result.deadline_misses,
         "events": result.events, "recorded": result.recorded, "listen": result.listen,
         "record_path": str(result.record_path) if result.record_path else None,
-        "criteria": [{"name": c.name, "passed": c.passed, "detail": c.detail} for c in result.criteria],
+        "criteria": [{"name": c.name, "passed": c.passed, "evaluated": c.evaluated, "detail": c.detail}
+                     for c in result.criteria],
         "agents": [vars(a) for a in result.agents], "stalls": list(getattr(result, "stalls", [])),
     }
 

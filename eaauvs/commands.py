@@ -35,11 +35,12 @@ from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
 from .messages import Acknowledge, Message, SignedCommand
+from .pki import load_verify_key
 from .operator_messages import Axes, BehaviourCommand, ControlRequest, Heartbeat, MissionCommand, ParamChange, SkipTask
 
 __all__ = [
     "SIGNATURE_DOMAIN", "COMMAND_MODELS", "ROLE_COMMANDS", "Role", "Commander", "Signer", "CommandVerifier",
-    "Accepted", "signed_bytes",
+    "Accepted", "CommandRefused", "signed_bytes", "load_verify_key",
 ]
 
 SIGNATURE_DOMAIN = "eaauvs-command/1"

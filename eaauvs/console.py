@@ -11,27 +11,37 @@ __all__ = ["ProgressDisplay", "format_result"]
 
 
 class ProgressDisplay:
-    """Simulated time against the end time, and the real-time factor."""
+    """Simulated time against the end time, and the real-time factor: from the first frame the mission's own
+    end time (``until``), and at the end the time the mission ended, as 100 % unless it was aborted."""
 
-    def __init__(self, *, enabled: bool, title: str) -> None:
+    def __init__(self, *, enabled: bool, title: str, until: float) -> None:
         self.enabled = enabled
         self._progress: Progress | None = None
         self._task: Any = None
         self._title = title
+        self._until = until
 
     def __enter__(self) -> "ProgressDisplay":
         if self.enabled:
             self._progress = Progress(
                 TextColumn("[bold]{task.description}"), BarColumn(),
-                TextColumn("{task.completed:.1f}/{task.total:.0f} s"), TextColumn("x{task.fields[rtf]:.0f} real time"),
+                TextColumn("{task.completed:.1f}/{task.total:.1f} s"), TextColumn("x{task.fields[rtf]:.0f} real time"),
                 TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+            self._task = self._progress.add_task(self._title, total=self._until, rtf=0.0)
             self._progress.__enter__()
-            self._task = self._progress.add_task(self._title, total=1.0, rtf=0.0)
         return self
 
     def update(self, sim_t: float, until: float, rtf: float) -> None:
         if self._progress is not None:
             self._progress.update(self._task, completed=sim_t, total=until, rtf=rtf)
+
+    def finish(self, result: Any) -> None:
+        """The last frame: where the mission ended."""
+        if self._progress is not None:
+            end = result.sim_time
+            self._progress.update(self._task, completed=end, total=self._until if result.status == "aborted" else end,
+                                  rtf=result.real_time_factor)
+            self._progress.refresh()
 
     def __exit__(self, *exc: object) -> None:
         if self._progress is not None:

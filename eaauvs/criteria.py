@@ -6,6 +6,11 @@ falls outside [min, max]; it also fails if no sample fell in the window. A
 ``final`` criterion checks only the last sample. An ``event`` criterion counts
 the events of a kind (or of a prefix ending in '.') in its window and checks
 the count.
+
+A run that ends before a criterion's window opens (``--until`` short of its
+``from``, an abort) has not evaluated it: the criterion is not passed, so the
+mission does not succeed on a check it never made, and its detail says that the
+window was not reached. A window the run ended inside is checked up to the end.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ class CriterionResult:
     name: str
     passed: bool
     detail: str
+    evaluated: bool = True  # False: the run ended before the window opened (and the criterion is not passed)
 
 
 class _Check:
@@ -56,23 +62,30 @@ class _Check:
         if self.spec.from_ <= t <= self.t1:
             self.samples += 1
 
-    def result(self) -> CriterionResult:
+    def result(self, end: float) -> CriterionResult:
+        """The verdict of a run that ended at ``end`` s."""
         s = self.spec
+        if end < s.from_:
+            return CriterionResult(s.name, False, f"not evaluated: the run ended at t={end:g} s, before the window "
+                                   f"from t={s.from_:g} s", evaluated=False)
+        t1 = min(self.t1, end)
+        short = (f" (the run ended at t={end:g} s, before the window's end at t={s.to:g} s)"
+                 if s.to is not None and end < s.to else "")
         if s.event is not None:
             n = self.samples
             ok = (s.min is None or n >= s.min) and (s.max is None or n <= s.max)
-            what = f"{n} '{s.event}' event{'s' if n != 1 else ''} between t={s.from_:g} s and t={self.t1:g} s"
-            return CriterionResult(s.name, ok, what if ok else f"{what}; expected [{s.min}, {s.max}]")
+            what = f"{n} '{s.event}' event{'s' if n != 1 else ''} between t={s.from_:g} s and t={t1:g} s"
+            return CriterionResult(s.name, ok, (what if ok else f"{what}; expected [{s.min}, {s.max}]") + short)
         if s.final and self.last is not None:
             t, value = self.last
             ok = math.isfinite(value) and (s.min is None or value >= s.min) and (s.max is None or value <= s.max)
             what = f"final value {value:.4g} at t={t:.2f} s"
-            return CriterionResult(s.name, ok, what if ok else f"{what} is outside [{s.min}, {s.max}]")
+            return CriterionResult(s.name, ok, (what if ok else f"{what} is outside [{s.min}, {s.max}]") + short)
         if self.failure is not None:
             return CriterionResult(s.name, False, self.failure)
         if self.samples == 0:
-            return CriterionResult(s.name, False, f"no sample between t={s.from_:g} s and t={self.t1:g} s")
-        return CriterionResult(s.name, True, f"{self.samples} samples within [{self.lo:.4g}, {self.hi:.4g}]")
+            return CriterionResult(s.name, False, f"no sample between t={s.from_:g} s and t={t1:g} s")
+        return CriterionResult(s.name, True, f"{self.samples} samples within [{self.lo:.4g}, {self.hi:.4g}]{short}")
 
 
 class CriteriaEvaluator:
@@ -117,8 +130,10 @@ class CriteriaEvaluator:
             if isinstance(value, (int, float)) and not isinstance(value, bool):
                 check.sample(rep.stamp, float(value))
 
-    def results(self) -> list[CriterionResult]:
-        return [c.result() for c in self.checks]
+    def results(self, end: float | None = None) -> list[CriterionResult]:
+        """The verdicts of a run that ended at ``end`` s (default: now)."""
+        end = self.clock.now() if end is None else end
+        return [c.result(end) for c in self.checks]
 
     def close(self) -> None:
         for s in self._subs:

@@ -16,6 +16,7 @@ __all__ = [
     "BusError",
     "ClockError",
     "PkiError",
+    "RecordingError",
 ]
 
 
@@ -50,3 +51,7 @@ class ClockError(EaauvsError):
 
 class PkiError(EaauvsError):
     """A key or certificate cannot be made, read or used."""
+
+
+class RecordingError(Exception):
+    """A recording file is missing, unreadable, not MCAP, or corrupt (:mod:`eaauvs.recording`)."""

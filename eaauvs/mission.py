@@ -10,7 +10,7 @@ expected``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 from pydantic import BaseModel, ConfigDict, Field, PositiveFloat, ValidationError, field_validator, model_validator
 
@@ -32,6 +32,7 @@ SAFETY_AGENT = "safety-envelope"  # the agent that enforces the mission's 'safet
 DECISION_AGENT = "decision"  # the agent that executes the mission's 'plan'
 INTERFACE_AGENT = "interface"  # the agent that verifies operator commands
 TRUTH_FIELDS = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r")
+M = TypeVar("M", bound=BaseModel)
 
 
 class Strict(BaseModel):
@@ -501,10 +502,12 @@ def _allowed_fields(model: type[BaseModel], loc: tuple[Any, ...]) -> list[str] |
     return [f.alias or n for n, f in current.model_fields.items()] if current is not None else None
 
 
-def load_mission(path: Path | str, registry: Registry, warnings: list[str] | None = None) -> Mission:
+def load_mission(path: Path | str, registry: Registry, warnings: list[str] | None = None, *,
+                 paths_from: Path | None = None) -> Mission:
     """Read, validate and check a mission file (preflight included); raise MissionError listing every problem.
 
-    The preflight findings the mission allows are appended to ``warnings``, positioned as problems are."""
+    The preflight findings the mission allows are appended to ``warnings``, positioned as problems are. The
+    relative paths the mission names are taken from the file's directory, or from ``paths_from``."""
     path = Path(path)
     shown = str(path)
     try:
@@ -522,6 +525,7 @@ def load_mission(path: Path | str, registry: Registry, warnings: list[str] | Non
     # Plug-in checks read the raw tree, so that they report even when the rest is broken.
     problems += _check_plugins(shown, data, source, registry)
     if mission is not None:
+        mission = _beside(mission, path.parent if paths_from is None else paths_from)
         from .network import network_problems  # network imports this module
 
         problems += [_at(shown, source, ("network",) + loc, text)
@@ -541,6 +545,30 @@ def load_mission(path: Path | str, registry: Registry, warnings: list[str] | Non
         raise MissionError(problems)
     assert mission is not None
     return mission
+
+
+def _beside(model: M, base: Path) -> M:
+    """``model`` with every relative path it names (``record``, the network's certificates, keys and password
+    files) taken from ``base``, the mission file's directory, as an editor takes ``$schema``: a mission names the
+    same files from whatever directory it is run."""
+    update = {}
+    for name in type(model).model_fields:
+        old = getattr(model, name)
+        new = _rebased(old, base)
+        if new is not old:
+            update[name] = new
+    return model.model_copy(update=update) if update else model
+
+
+def _rebased(value: Any, base: Path) -> Any:
+    if isinstance(value, Path):
+        return value if value.is_absolute() else base / value
+    if isinstance(value, BaseModel):
+        return _beside(value, base)
+    if isinstance(value, list):
+        new = [_rebased(v, base) for v in value]
+        return new if any(a is not b for a, b in zip(new, value)) else value
+    return value
 
 
 def _line_of(problem: str) -> tuple[int, int]:

@@ -112,7 +112,8 @@ def network_problems(spec: NetworkSpec, until_s: float | None,
     a certificate must be valid now and until the mission's end (``until_s`` from now); a TLS endpoint
     needs ``tls``; listening beyond loopback needs TLS and authentication, or ``insecure: true``.
     """
-    from . import pki  # cryptography is imported only where certificates are checked
+    if spec.tls is not None or spec.commanders:
+        from . import pki  # cryptography (0.1 s) is imported only where certificates or keys are checked
 
     now = now or dt.datetime.now(dt.timezone.utc)
     problems: list[tuple[tuple[Any, ...], str]] = []

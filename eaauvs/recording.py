@@ -32,6 +32,8 @@ from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
+from .errors import RecordingError  # defined with the others, so that the CLI catches it without mcap
+
 __all__ = [
     "ChannelSummary",
     "RecordedMessage",
@@ -51,10 +53,6 @@ METADATA_NAME = "eaauvs.recording"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 
 StrPath = str | os.PathLike[str]
-
-
-class RecordingError(Exception):
-    """A recording file is missing, unreadable, not MCAP, or corrupt."""
 
 
 class RecordingClosed(RuntimeError):

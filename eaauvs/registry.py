@@ -2,13 +2,22 @@
 
 Three groups: ``eaauvs.agents``, ``eaauvs.vehicles`` and ``eaauvs.behaviours``.
 The built-ins register through the same entry points as any third-party
-plug-in. Each plug-in is checked when it registers (:func:`check_plugin`): it
+plug-in. Each plug-in is checked when it is loaded (:func:`check_plugin`): it
 must be a class of the group's base, implement what that base leaves to it,
 and carry a valid pydantic parameter model. A refusal is one sentence that
 names the plug-in, the problem, and the entry point and distribution it came
 from. A plug-in that cannot be imported is refused the same way. Two
 plug-ins with one name in a group is an error that names both, never a
 silent override.
+
+Loading is lazy where it can be: :meth:`Registry.from_entry_points` reads
+the entry points' names (no import), loads and checks at once every plug-in
+of another distribution (an installed plug-in that cannot register is an
+error even for a mission that does not use it), and loads a built-in
+plug-in of eaauvs's own distribution when it is first asked for by name
+(:meth:`Registry.get`) or listed (:meth:`Registry.all`): a mission imports
+the modules of the plug-ins it uses, not the plants, kernels and OpenCV of
+the others. The project's tests load and check every built-in.
 """
 
 from __future__ import annotations
@@ -213,48 +222,75 @@ def check_plugin(group: str, name: str, obj: Any, origin: str) -> None:
 
 
 class Registry:
-    """Plug-ins by group and name."""
+    """Plug-ins by group and name; an entry point's plug-in is imported when first needed."""
+
+    #: the distribution whose plug-ins are built in (loaded when first used)
+    BUILT_IN = "eaauvs"
 
     def __init__(self) -> None:
         self._plugins: dict[str, dict[str, Plugin]] = {g: {} for g in GROUPS}
+        self._pending: dict[str, dict[str, tuple[md.EntryPoint, str]]] = {g: {} for g in GROUPS}
 
     @classmethod
-    def from_entry_points(cls) -> "Registry":
+    def from_entry_points(cls, load_all: bool = False) -> "Registry":
+        """The installed plug-ins: every other distribution's loaded and checked now, the built-ins when first
+        used, or all of them now with ``load_all`` (as ``eaauvs agents`` lists them)."""
         reg = cls()
+        installed = md.entry_points()
         for group, ep_group in GROUPS.items():
             seen: set[tuple[str, str]] = set()
-            for ep in sorted(md.entry_points(group=ep_group), key=lambda e: (e.name, e.value)):
+            for ep in sorted(installed.select(group=ep_group), key=lambda e: (e.name, e.value)):
                 dist = getattr(ep, "dist", None)
                 dist_name = f"{dist.name} {dist.version}" if dist is not None else "an unknown distribution"
                 if (ep.name, ep.value) in seen:  # the same distribution seen twice on sys.path
                     continue
                 seen.add((ep.name, ep.value))
                 origin = f"entry point '{ep.name} = {ep.value}' of distribution '{dist_name}'"
-                try:
-                    obj = ep.load()
-                except (Exception, SystemExit) as exc:  # any failure of a third-party module's import
-                    raise PluginError(f"cannot load plug-in {ep.name!r} in {group} ({origin}): "
-                                      f"{_one_line(exc)}") from exc
-                reg.register(group, ep.name, obj, origin)
+                reg._refuse_duplicate(group, ep.name, origin)
+                reg._pending[group][ep.name] = (ep, origin)
+                if load_all or dist is None or dist.name.lower() != cls.BUILT_IN:
+                    reg._load(group, ep.name)
         return reg
+
+    def _refuse_duplicate(self, group: str, name: str, origin: str) -> None:
+        loaded, pending = self._plugins[group].get(name), self._pending[group].get(name)
+        existing = loaded.origin if loaded is not None else pending[1] if pending is not None else None
+        if existing is not None:
+            raise PluginError(
+                f"two plug-ins are named {name!r} in {group}: {existing}, and {origin}; rename one of them"
+            )
+
+    def _load(self, group: str, name: str) -> Plugin:
+        """Import an entry point's plug-in and check it; the same sentences as when it registers."""
+        ep, origin = self._pending[group][name]
+        try:
+            obj = ep.load()
+        except (Exception, SystemExit) as exc:  # any failure of a third-party module's import
+            raise PluginError(f"cannot load plug-in {name!r} in {group} ({origin}): {_one_line(exc)}") from exc
+        check_plugin(group, name, obj, origin)
+        del self._pending[group][name]
+        plugin = self._plugins[group][name] = Plugin(group, name, obj, origin)
+        return plugin
 
     def register(self, group: str, name: str, obj: Any, origin: str = "registered by code") -> Plugin:
         if group not in self._plugins:
             raise PluginError(f"unknown plug-in group {group!r}; expected one of {', '.join(GROUPS)}")
-        existing = self._plugins[group].get(name)
-        if existing is not None:
-            raise PluginError(
-                f"two plug-ins are named {name!r} in {group}: {existing.origin}, and {origin}; rename one of them"
-            )
+        self._refuse_duplicate(group, name, origin)
         check_plugin(group, name, obj, origin)
         plugin = self._plugins[group][name] = Plugin(group, name, obj, origin)
         return plugin
 
     def names(self, group: str) -> list[str]:
-        return sorted(self._plugins[group])
+        """The names registered in a group, without loading any plug-in."""
+        return sorted(self._plugins[group].keys() | self._pending[group].keys())
 
     def get(self, group: str, name: str) -> Plugin | None:
-        return self._plugins[group].get(name)
+        """The plug-in, loaded and checked if it was not yet (:class:`PluginError` if it cannot be), or None."""
+        plugin = self._plugins[group].get(name)
+        if plugin is None and name in self._pending[group]:
+            plugin = self._load(group, name)
+        return plugin
 
     def all(self, group: str) -> list[Plugin]:
-        return [self._plugins[group][n] for n in self.names(group)]
+        """Every plug-in of a group, loaded, by name."""
+        return [p for n in self.names(group) if (p := self.get(group, n)) is not None]

@@ -708,17 +708,18 @@ class Runtime:
                 log.warning("closing the Zenoh session: %s", exc)
 
     def _result(self, wall: float) -> MissionResult:
-        criteria = self._criteria.results() if self._criteria is not None else []
+        end = self._end_t if self._end_t is not None else self.clock.now()
+        criteria = self._criteria.results(end) if self._criteria is not None else []
         status: Status = self._status or ("failed" if self._plan_failed else "succeeded")
         reasons = list(self._reasons)
         if status == "succeeded":
             failed = [c for c in criteria if not c.passed]
             if failed:
                 status = "failed"
-                reasons += [f"criterion '{c.name}' failed: {c.detail}" for c in failed]
+                reasons += [f"criterion '{c.name}' {'failed: ' if c.evaluated else ''}{c.detail}" for c in failed]
         return MissionResult(
             mission=self.mission.name, status=status, reasons=reasons,
-            sim_time=self._end_t if self._end_t is not None else self.clock.now(), wall_time=wall,
+            sim_time=end, wall_time=wall,
             agents=[AgentReport(s.name, s.ctx.type, s.stats.state, s.stats.steps, s.stats.restarts,
                                 s.stats.deadline_misses, s.stats.error, s.stats.stalls) for s in self._slots],
             events=dict(self._events), criteria=criteria, record_path=self.record_path,

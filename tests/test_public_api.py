@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-PUBLIC = {"eaauvs", "eaauvs.preflight", "eaauvs.testing"}
-#: the built-in plug-in packages held to the rule
+PUBLIC = {"eaauvs", "eaauvs.preflight", "eaauvs.testing", "eaauvs.operator_messages", "eaauvs.commands"}
+#: the built-in plug-ins held to the rule: packages, and single modules
 CHECKED = ["agents/perception", "agents/action", "agents/behaviours"]
+CHECKED_MODULES = ["agents/decision.py", "agents/interface.py", "agents/safety.py", "agents/counter.py"]
 
 
 def imports_of(path: Path) -> list[tuple[int, str]]:
@@ -27,7 +28,7 @@ def imports_of(path: Path) -> list[tuple[int, str]]:
     return out
 
 
-MODULES = sorted(p for d in CHECKED for p in (REPO / d).glob("*.py"))
+MODULES = sorted([p for d in CHECKED for p in (REPO / d).glob("*.py")] + [REPO / m for m in CHECKED_MODULES])
 
 
 @pytest.mark.parametrize("path", MODULES, ids=lambda p: str(p.relative_to(REPO)))
@@ -49,5 +50,6 @@ def test_the_checked_packages_hold_the_built_in_perception_action_and_behaviour_
     entry_points = tomllib.loads((REPO / "pyproject.toml").read_text())["project"]["entry-points"]
     targets = {v.split(":")[0] for group in ("eaauvs.agents", "eaauvs.behaviours") for v in entry_points[group].values()}
     checked = {".".join(p.relative_to(REPO).with_suffix("").parts) for p in MODULES}
-    in_checked_packages = {t for t in targets if t.rsplit(".", 1)[0].replace(".", "/") in CHECKED}
+    in_checked_packages = {t for t in targets if t.rsplit(".", 1)[0].replace(".", "/") in CHECKED
+                           or t.replace(".", "/") + ".py" in CHECKED_MODULES}
     assert in_checked_packages and in_checked_packages <= checked

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
-from scipy.optimize import lsq_linear
 
 __all__ = ["ThrustAllocator", "Allocation"]
 
@@ -29,6 +28,11 @@ class ThrustAllocator:
     """``configuration``: B, one row per controlled DOF, one column per thruster."""
 
     def __init__(self, configuration: np.ndarray, f_min: Sequence[float], f_max: Sequence[float]) -> None:
+        # scipy (0.5 s to import) when an allocator is built, as a plant sets up, not when a vehicle's module
+        # is imported to check a mission; never on the first saturated step, which would hold the loop
+        from scipy.optimize import lsq_linear
+
+        self._lsq_linear = lsq_linear
         self.B = np.asarray(configuration, dtype=float)
         self.f_min = np.asarray(f_min, dtype=float)
         self.f_max = np.asarray(f_max, dtype=float)
@@ -43,5 +47,5 @@ class ThrustAllocator:
         f = self.B_pinv @ tau
         if np.all(f >= self.f_min - 1e-12) and np.all(f <= self.f_max + 1e-12):
             return Allocation(f, self.B @ f, False)
-        f = lsq_linear(self.B, tau, bounds=(self.f_min, self.f_max), method="bvls").x
+        f = self._lsq_linear(self.B, tau, bounds=(self.f_min, self.f_max), method="bvls").x
         return Allocation(f, self.B @ f, True)

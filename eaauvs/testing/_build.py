@@ -197,13 +197,14 @@ def load(source: Mission | Mapping[str, Any] | Path | str, registry: Registry | 
         return load_mission(Path(source), registry)
     tree = _plain(source)
     name = tree.get("name") if isinstance(tree.get("name"), str) else "mission"
+    # the paths of a mission made in code are a program's: from the current directory, not the file's
     if directory is not None:
         path = write_mission(tree, Path(directory) / f"{name}.yaml")
-        return load_mission(path, registry)
+        return load_mission(path, registry, paths_from=Path())
     with tempfile.TemporaryDirectory(prefix="eaauvs-mission-") as tmp:
         path = write_mission(tree, Path(tmp) / f"{name}.yaml")
         try:
-            return load_mission(path, registry)
+            return load_mission(path, registry, paths_from=Path())
         except MissionError as exc:
             raise MissionError([_unplaced(line, str(path)) for line in exc.problems]) from None
 
