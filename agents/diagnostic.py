@@ -23,11 +23,24 @@ perception processes' own error events (``sensor.implausible``,
   on a line fitted to the last accepted samples (EKF2-style innovation gate,
   rejected samples never enter the prediction); arrival latency; a CUSUM on
   the normalised innovation of the stream alone;
-- across sensors: depth rate against the DVL heave projected into NED with
-  the attitude (CUSUM on the residual, which is what catches a slow drift:
-  a single-stream predictor follows a ramp); odometry yaw rate against the
-  gyro; camera lighting, contrast and temporal coherence (from
-  ``hull_edges``, or from the raw frame while there is none); DVL bottom lock;
+- across sensors, knowing their physics (``agents/diagnostic_physics.py``):
+  the IMU's attitude against its own gyro; the DVL's velocity change against
+  the IMU's specific force, gravity and Coriolis terms; the pressure depth's
+  change against the DVL heave in NED integrated over the same intervals,
+  with the attitude at each DVL sample's time. Like with like, aligned on
+  acquisition times, only inputs not found faulty, each residual judged
+  against the noise the sensors' models predict, so a manoeuvre is not a
+  fault; the blame goes where the three residuals point (a pitch error shows
+  in the depth and surge residuals in the ratio u/g, a depth drift in the
+  depth residual alone, growing at a constant rate), and when they cannot
+  tell, every candidate's trust is lowered instead. A slow drift is caught by
+  the CUSUM on the residual (a single-stream predictor follows a ramp). Also:
+  odometry yaw rate against the gyro; camera lighting, contrast and temporal
+  coherence (from ``hull_edges``, or from the raw frame while there is none);
+  DVL bottom lock; the spike gates of the depth and the raw pressure let
+  through the change that the IMU's vertical acceleration explains (a crawler
+  sliding down its hull is no spike); an altimeter that sends pings without
+  an echo is out of its range (an info ``sensor.no_echo``), not timed out;
 - internal coupling: each ``Prediction`` against what is perceived at t_for;
 - resources: the declared loads of the processes against ``load_budget``;
   processes whose kinds no active behaviour needs are inhibited
@@ -64,7 +77,11 @@ glitch raises nothing and a flapping sensor does not flap the vehicle.
 - *Full evidence* (a raised alarm) invalidates the representations it is
   about (``reps.invalidate(kind=, source=)``, by kind alone when nothing yet
   produces from the faulty sensor) with a warning event; they are restored
-  when every alarm on them has cleared.
+  when every alarm on them has cleared. An alarm on the pressure sensor, the
+  DVL or the IMU clears only once every cross check that involves the sensor
+  has run consistently for the restoration window (probation): a sensor that
+  recovers is trusted again when its residuals say so, not when its own
+  detector stops firing.
 - *Partial evidence* never invalidates. It lowers a per-stream **trust**
   factor in [0, 1]: 1 - the rejected fraction of the last 100 samples (PX4's
   error density), lowered further by a CUSUM's fraction of its threshold and
@@ -97,15 +114,18 @@ from typing import Any, Callable
 
 from eaauvs import Agent
 from eaauvs.messages import ActiveBehaviours, Control, Event, Prediction, ProcessReport, Representation
-from eaauvs.sensor_messages import BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample
+from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample,
+                                    PressureSample)
 
 from eaauvs.diagnostics import Persistence
 
 from .diagnostic_checks import (REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
                                 CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor,
-                                Target, VerticalCheck, YawRateCheck, extract, field_value, getter,
+                                Target, YawRateCheck, extract, field_value, getter,
                                 interpolate_between, rotation_from_quaternion)
 from .diagnostic_params import DiagnosticParams, merge_policy
+from .diagnostic_isolation import PhysicsChecks, Verdict
+from .diagnostic_texts import explain_cross, explain_motion, explain_obstacle
 
 __all__ = ["Diagnostic", "DiagnosticParams", "REP_POLICIES", "SENSOR_POLICIES", "ANGLE_FIELDS"]
 
@@ -118,6 +138,9 @@ REP_PREFERRED_FOR = 1.0  # s: a raw sensor stands in for a representation silent
 FRAME_STEP = 4  # pixels: the frame fallback reads every 4th row and column
 MAX_PENDING_PREDICTIONS = 1024
 RATE_MAX_AGE = 0.5  # s: an older angular rate or speed does not describe the vehicle at a frame
+PA_PER_M = 10070.0  # Pa per metre of sea water near the surface (rho g, EOS-80 at 35 PSU and 10 degC)
+P_ATM = 101325.0  # Pa at the surface, the pressure sensor's default
+SURFACE_SIGMA_M = 0.1  # m: the depth's spike-gate sigma near the surface (a broach; a 2 m spike still fails it)
 Vec3 = tuple[float, float, float]
 
 
@@ -140,17 +163,20 @@ class Diagnostic(Agent):
         self.reps: dict[tuple[str, str], StreamMonitor] = {}
         self.raw: dict[str, StreamMonitor] = {}
         self.seen_rep: dict[str, float] = {}
+        self.echoless: set[tuple[str, str]] = set()  # representations whose sensor sends samples without echo
+        self.sensor_of: dict[tuple[str, str], str | None] = {}
         self.trust_published: dict[tuple[str, str], float] = {}
         self.errors: dict[str, deque[float]] = {}
         self.spike_reported: dict[str, float] = {}
         # cross-check series, fed in time order
         self.attitude: tuple[float, float, float] | None = None  # t, phi, theta
-        self.heave: deque[tuple[float, float]] = deque(maxlen=400)
         self.gyro_r: deque[tuple[float, float]] = deque(maxlen=1000)
         self.yaw: dict[str, deque[tuple[float, float]]] = {}
-        self.vertical: dict[str, tuple[VerticalCheck, Alarm]] = {}
+        self.physics = PhysicsChecks(p.physics)
+        self.cross: dict[tuple[str, str], Alarm] = {}  # (check, sensor blamed) -> its alarm
         self.yaw_checks: dict[str, tuple[YawRateCheck, Alarm]] = {}
         self.lock = self._alarm("dvl.no_bottom_lock", "dvl", p.lock_persist, 5.0, targets=self._sensor_targets("dvl"))
+        self._tag(self.lock, "dvl")
         self.camera = CameraCheck(p.dark_level, p.min_coherence)
         self.frames: deque[CameraFrame] = deque(maxlen=10)
         self.dark = self._alarm("camera.dark", "camera", p.dark_persist, 5.0, targets=self._sensor_targets("camera"))
@@ -161,7 +187,7 @@ class Diagnostic(Agent):
                                         p.motion_match_gate, p.motion_match_offset_px, p.motion_max_gap,
                                         p.moving_rate, p.moving_speed, p.frozen_angle_rad, p.frozen_offset_px)
         self.motion_alarm = self._alarm("camera.motion_inconsistent", "camera image motion", p.motion_persist, 5.0,
-                                        targets=self._sensor_targets("camera"), explain=_explain_motion)
+                                        targets=self._sensor_targets("camera"), explain=explain_motion)
         self.omega: tuple[float, Vec3] | None = None  # t, (p, q, r) rad/s
         self.speed: tuple[float, float] | None = None  # t, speed over ground m/s
         self.mount: tuple[Vec3, ...] | None = None  # R_bc from the camera frames
@@ -171,10 +197,10 @@ class Diagnostic(Agent):
         self.obstacle_critical = ObstacleCheck(p.obstacle_critical_range_m, p.obstacle_critical_ttc_s,
                                                p.obstacle_hysteresis, p.obstacle_hold_s)
         self.obstacle = self._alarm("danger.obstacle", "obstacle ahead", p.obstacle_persist, p.obstacle_clear_s,
-                                    clear_event="danger.obstacle_cleared", explain=_explain_obstacle)
+                                    clear_event="danger.obstacle_cleared", explain=explain_obstacle)
         self.obstacle_close = self._alarm("danger.obstacle", "obstacle ahead (critical)", p.obstacle_persist,
                                           p.obstacle_clear_s, severity="critical",
-                                          clear_event="danger.obstacle_cleared", explain=_explain_obstacle)
+                                          clear_event="danger.obstacle_cleared", explain=explain_obstacle)
         # opportunities: the previous state of what they announce
         self.camera_alarms = (self.dark, self.low_contrast, self.incoherent, self.motion_alarm)
         self.unusable: dict[str, float] = {}  # what -> since when it was unusable
@@ -201,7 +227,16 @@ class Diagnostic(Agent):
             model = SENSOR_MODELS[name]
             self.raw[name] = StreamMonitor(f"sensor {name}", merge_policy(SENSOR_POLICIES.get(name), p.sensors.get(name)),
                                            self._alarm, self._sensor_targets(name))
+            for alarm in self.raw[name].alarms.values():
+                self._tag(alarm, name)
+            if name == "pressure":  # a real slide of the vehicle is no spike: its acceleration explains it
+                self.raw[name].motion = lambda t: _scaled(self.physics.inputs.vertical_acceleration(t), PA_PER_M)
+            elif name == "dvl":  # nor is a real change of speed (a broach, a collision)
+                self.raw[name].motion, self.raw[name].motion_order = self.physics.inputs.surge_acceleration, 1
             ctx.subscribe(f"sensor/{name}", model, callback=self._enqueue)
+        self._cross_alarm("imu", "imu", "sensor.inconsistent", "sensor imu (attitude vs gyro)")
+        self._cross_alarm("strapdown", "dvl", "sensor.inconsistent", "sensor dvl (velocity vs IMU acceleration)")
+        self._cross_alarm("strapdown", "imu", "sensor.inconsistent", "sensor imu (acceleration and attitude vs DVL)")
         ctx.subscribe("rep/**", Representation, callback=self._enqueue)
         ctx.subscribe("behaviour/prediction/**", Prediction, callback=self._enqueue)
         ctx.subscribe("process/**", ProcessReport, callback=self._enqueue)
@@ -224,6 +259,30 @@ class Diagnostic(Agent):
         self.alarms.append(alarm)
         return alarm
 
+    def _tag(self, alarm: Alarm, sensor: str | None, owner: str = "") -> None:
+        """Name the sensor an alarm holds faulty; one that the cross checks involve is on probation after it."""
+        alarm.sensor, alarm.owner = sensor, owner
+        if sensor in ("pressure", "dvl", "imu"):
+            physics = self.physics
+            alarm.hold = lambda t, window, s=sensor: not physics.confirmed(s, t, window)
+
+    def _sensor_of(self, kind: str, source: str) -> str | None:
+        """The sensor whose faults show in the representations (kind, source), from ``produces``."""
+        key = (kind, source)
+        if key not in self.sensor_of:
+            self.sensor_of[key] = next((sensor for sensor, entries in self.params.produces.items()  # type: ignore
+                                        for entry in entries if entry.partition("/")[0] == kind
+                                        and entry.partition("/")[2] in ("", source)), None)
+        return self.sensor_of[key]
+
+    def _cross_alarm(self, check: str, sensor: str, event: str, subject: str,
+                     targets: Callable[[], tuple[Target, ...]] | None = None) -> Alarm:
+        alarm = self._alarm(event, subject, 0.0, 5.0, targets=targets or self._sensor_targets(sensor),
+                            explain=explain_cross)  # the check's own persistence: PhysicsChecks.raisable
+        self._tag(alarm, sensor, check)
+        self.cross[(check, sensor)] = alarm
+        return alarm
+
     def _sensor_targets(self, sensor: str) -> Callable[[], tuple[Target, ...]]:
         def resolve() -> tuple[Target, ...]:
             # each entry a kind (its every source) or kind/source (that one)
@@ -237,6 +296,22 @@ class Diagnostic(Agent):
         """Near theta = +-90 deg (a crawler on a wall) the heading is not unique: it is not spike-gated."""
         limit = math.radians(self.params.max_pitch_deg)  # type: ignore[attr-defined]
         return self.attitude is not None and abs(self.attitude[2]) > limit
+
+    def _no_echo(self, ident: tuple[str, str], now: float) -> bool:
+        """True while the sensor behind a representation keeps sending samples that carry no value (an
+        altimeter with no bottom within its range): the representation's silence is no timeout of its own."""
+        sensor = self._sensor_of(*ident)
+        raw = self.raw.get(sensor) if sensor is not None else None
+        silent = raw is not None and raw.read is not None and raw.valueless_since is not None and \
+            raw.last_arrival is not None and now - raw.last_arrival <= raw.timeout.timeout
+        if silent and ident not in self.echoless:
+            self.echoless.add(ident)
+            self.ctx.event("sensor.no_echo", f"{ident[0]}/{ident[1]}: sensor {sensor} reports no echo (nothing "
+                           "within its range); its silence is not a fault", "info", stream=f"{ident[0]}/{ident[1]}",
+                           sensor=sensor)
+        elif not silent and ident in self.echoless:
+            self.echoless.discard(ident)
+        return silent
 
     def _prefer_rep(self, kind: str, now: float) -> bool:
         return now - self.seen_rep.get(kind, -math.inf) < REP_PREFERRED_FOR
@@ -269,7 +344,7 @@ class Diagnostic(Agent):
                       dropped=self.dropped)
             self.dropped_reported = self.dropped
         for source, mon in self.reps.items():
-            mon.tick(now, self.resources.suspended(source[1]))
+            mon.tick(now, self.resources.suspended(source[1]) or self._no_echo(source, now))
         for mon in self.raw.values():
             mon.tick(now, False)
         self._cross_checks(now)
@@ -292,10 +367,22 @@ class Diagnostic(Agent):
             mon = self.reps[ident] = StreamMonitor(f"{rep.kind}/{rep.source}",
                                                    merge_policy(REP_POLICIES.get(rep.kind), p.streams.get(rep.kind)),
                                                    self._alarm, lambda ident=ident: (ident,))
+            sensor = self._sensor_of(rep.kind, rep.source)
+            for alarm in mon.alarms.values():
+                self._tag(alarm, sensor)
+            if rep.kind == "depth":
+                mon.motion = self.physics.inputs.vertical_acceleration
+            elif rep.kind == "velocity":
+                mon.motion, mon.motion_order = self.physics.inputs.surge_acceleration, 1
         read = mon.read
         t = rep.context.stamp
         gated = not (rep.kind == "heading" and self._singular())
-        mon.feed(t, arrival, read(rep.value) if read is not None and rep.valid else None, gated)
+        floor = None
+        if rep.kind == "depth":  # within the surface's reach a broach moves a pressure depth for real
+            last = mon.last_accepted()
+            if last is not None and last < self.params.physics.drift_min_depth:  # type: ignore[attr-defined]
+                floor = SURFACE_SIGMA_M
+        mon.feed(t, arrival, read(rep.value) if read is not None and rep.valid else None, gated, floor)
         self._spike_note(mon)
         self.seen_rep[rep.kind] = arrival
         kind, value = rep.kind, rep.value
@@ -312,8 +399,14 @@ class Diagnostic(Agent):
             self.lock.update(t, not rep.valid and "lock" in rep.reason)  # velocity-from-dvl: "no bottom lock"
             u, v, w = (extract(value, k) for k in "uvw")
             if rep.valid and u is not None and v is not None and w is not None:
-                self._heave(t, u, v, w)
+                self.physics.feed_dvl(t, (u, v, w))
                 self.speed = (t, math.sqrt(u * u + v * v + w * w))
+            elif not rep.valid:
+                self.physics.feed_dvl(t, None)
+        elif kind == "depth":
+            z = field_value(value, "depth")
+            if rep.valid and z is not None:
+                self.physics.feed_depth(rep.source, t, z)
         elif kind == "odometry":
             speed = extract(value, "speed")
             if rep.valid and speed is not None:
@@ -370,10 +463,17 @@ class Diagnostic(Agent):
         if mon is None:
             return
         read = mon.read
-        mon.feed(msg.t, arrival, read(msg) if read is not None else None)
+        value = read(msg) if read is not None else None
+        floor = None
+        if isinstance(msg, PressureSample):  # likewise for the raw pressure near the surface
+            last = mon.last_accepted()
+            if last is not None and last < P_ATM + PA_PER_M * self.params.physics.drift_min_depth:  # type: ignore
+                floor = SURFACE_SIGMA_M * PA_PER_M
+        mon.feed(msg.t, arrival, value, True, floor)
         self._spike_note(mon)
         t = msg.t
         if isinstance(msg, ImuSample):
+            self.physics.feed_imu(t, msg.attitude, msg.angular_rate, msg.specific_force)
             if not self._prefer_rep("attitude", arrival):
                 self.attitude = (t, msg.attitude[0], msg.attitude[1])
                 self.gyro_r.append((t, msg.angular_rate[2]))
@@ -381,8 +481,7 @@ class Diagnostic(Agent):
         elif isinstance(msg, DvlSample):
             if not self._prefer_rep("velocity", arrival):
                 self.lock.update(t, not msg.bottom_lock)
-                if msg.velocity is not None:
-                    self._heave(t, *msg.velocity)
+                self.physics.feed_dvl(t, msg.velocity if msg.bottom_lock else None)
         elif isinstance(msg, CameraFrame):
             self.mount = rotation_from_quaternion(msg.mount_quaternion)
             self.focal_px = msg.fx
@@ -408,14 +507,6 @@ class Diagnostic(Agent):
             return 0.0
         return self.housing_pressure - sum(self.housing_baseline) / len(self.housing_baseline)
 
-    def _heave(self, t: float, u: float, v: float, w: float) -> None:
-        """w_NED = -sin(theta) u + cos(theta) sin(phi) v + cos(theta) cos(phi) w (Fossen 2021, eq. 2.18)."""
-        if self.attitude is None:
-            return
-        _, phi, theta = self.attitude
-        ct = math.cos(theta)
-        self.heave.append((t, -math.sin(theta) * u + ct * math.sin(phi) * v + ct * math.cos(phi) * w))
-
     def _spike_note(self, mon: StreamMonitor) -> None:
         """A single rejected sample: an info event (at most one a second per stream); rejected, nothing fails safe."""
         spike = mon.pending_spike
@@ -434,29 +525,13 @@ class Diagnostic(Agent):
     # -- cross-checks -------------------------------------------------------
 
     def _cross_checks(self, now: float) -> None:
+        self._physics(now)
         p: DiagnosticParams = self.params  # type: ignore[assignment]
-        t0 = now - p.drift_window
-        heave = _since(self.heave, t0)
-        for (kind, source), mon in self.reps.items():
-            if kind != "depth":
-                continue
-            entry = self.vertical.get(source)
-            if entry is None:
-                check = VerticalCheck(p.drift_window, p.drift_allowance, p.drift_threshold, p.drift_min_depth, self.dt)
-                ident = (kind, source)
-                entry = self.vertical[source] = (check, self._alarm("sensor.drift", f"depth/{source} vs DVL heave",
-                                                                     0.0, mon.policy.restore_after,
-                                                                     targets=lambda ident=ident: (ident,)))
-            check, alarm = entry
-            if any(a.active for a in mon.alarms.values()):
-                continue  # a stuck or silent depth would look like a drift too; it is reported as what it is
-            check.tick(mon.window(t0, now), heave)
-            alarm.detail = {"residual_m_s": check.residual, "cusum_m": max(check.cusum.high, check.cusum.low)}
-            alarm.update(now, check.condition)
         if not self.yaw:
             return  # no odometer reports a yaw rate: nothing to hold the gyro against
         t1 = now - p.yaw_window
         gyro = _since(self.gyro_r, t1)
+        imu_suspect = any(a.active for a in self.alarms if a.sensor == "imu")
         for source, series in self.yaw.items():
             yentry = self.yaw_checks.get(source)
             if yentry is None:
@@ -468,7 +543,57 @@ class Diagnostic(Agent):
             ycheck, yalarm = yentry
             ycheck.tick([(t, v) for t, v in series if t >= t1], gyro)
             yalarm.detail = {"residual_rad_s": ycheck.residual}
-            yalarm.update(now, ycheck.condition)
+            # while the IMU itself is held faulty, the gyro is no witness against the odometer
+            yalarm.update(now, ycheck.condition and not imu_suspect)
+
+    def _physics(self, now: float) -> None:
+        """Pressure, DVL and IMU against each other (agents/diagnostic_physics.py): each verdict that singles out
+        a sensor drives that check's alarm on it; a recovered sensor stays on probation until confirmed."""
+        physics = self.physics
+        conditions: dict[str, set[str]] = {}
+        suspect: dict[str, set[str]] = {}
+        for alarm in self.alarms:
+            if alarm.sensor is None:
+                continue
+            if alarm.condition and alarm.owner in ("", "imu"):  # a sensor's own detectors suspend the checks;
+                conditions.setdefault(alarm.sensor, set()).add(alarm.owner)  # a cross check's opinion does not
+            if alarm.active:
+                suspect.setdefault(alarm.sensor, set()).add(alarm.owner)
+        for source in physics.vertical:
+            if (f"vertical/{source}", "pressure") not in self.cross:
+                ident = ("depth", source)
+                self._cross_alarm(f"vertical/{source}", "pressure", "sensor.drift", f"depth/{source} vs DVL heave",
+                                  targets=lambda ident=ident: (ident,))
+                self._cross_alarm(f"vertical/{source}", "dvl", "sensor.inconsistent",
+                                  f"sensor dvl (heave vs depth/{source})")
+                self._cross_alarm(f"vertical/{source}", "imu", "sensor.inconsistent",
+                                  f"sensor imu (pitch vs depth/{source} and DVL heave)")
+        physics.tick(now, conditions, suspect)
+        spike, physics.strapdown.spike = physics.strapdown.spike, None
+        if spike is not None and now - self.spike_reported.get("sensor dvl", -math.inf) >= 1.0:
+            self.spike_reported["sensor dvl"] = now
+            t, axis, size = spike
+            self.ctx.event("sensor.spike", f"sensor dvl: a velocity sample at t={t:.2f} s off by {size:+.2f} m/s "
+                           f"on body {'xyz'[axis]} against the IMU's acceleration; rejected", "info",
+                           stream="sensor dvl", sample_t=t, offset_m_s=size, rejected=True)
+        spike, physics.imu.spike = physics.imu.spike, None
+        if spike is not None and now - self.spike_reported.get("sensor imu", -math.inf) >= 1.0:
+            self.spike_reported["sensor imu"] = now
+            t, axis, size = spike
+            self.ctx.event("sensor.spike", f"sensor imu: an attitude sample at t={t:.2f} s turned {size:+.3f} rad "
+                           f"about body {'xyz'[axis]} more than its gyro; rejected", "info", stream="sensor imu",
+                           sample_t=t, offset_rad=size, rejected=True)
+        checks = dict(physics.checks())
+        for (name, sensor), alarm in self.cross.items():
+            check = checks.get(name)
+            verdict: Verdict | None = check.verdict if check is not None else None
+            blamed = verdict is not None and verdict.blamed == sensor and check.raisable(now)  # type: ignore[union-attr]
+            if blamed:
+                alarm.detail = {"why": verdict.why, **verdict.detail}  # type: ignore[union-attr]
+            alarm.update(now, blamed)
+        for alarm in self.alarms:  # probation may end at this step's verdicts, not the next step's
+            if alarm.active and not alarm.condition and alarm.hold is not None:
+                alarm.update(now, False)
 
     def _camera(self, t: float, brightness: float | None, contrast: float | None, min_contrast: float,
                 coherence: float | None) -> None:
@@ -650,14 +775,15 @@ class Diagnostic(Agent):
 
     def _trust(self, now: float) -> None:
         p: DiagnosticParams = self.params  # type: ignore[assignment]
+        suspicion = self.physics.suspicion()
         for (kind, source), mon in self.reps.items():
             ident = (kind, source)
             if ident in self.invalid or (kind, None) in self.invalid:
                 continue
             trust = mon.trust()
-            entry = self.vertical.get(source) if kind == "depth" else None
-            if entry is not None:
-                trust = min(trust, 1.0 - 0.5 * entry[0].fraction())
+            sensor = self._sensor_of(kind, source)
+            if sensor in suspicion:
+                trust = min(trust, 1.0 - 0.6 * suspicion[sensor])
             errors = self.errors.get(source)
             if errors:
                 trust = min(trust, 1.0 - min(1.0, sum(1 for t in errors if now - t <= 10.0) / 10.0))
@@ -701,29 +827,8 @@ def _quaternion_of_axis(axis: Vec3) -> tuple[float, float, float, float]:
     return (w, x, y, 0.0)
 
 
-def _explain_motion(alarm: Alarm) -> str:
-    d = alarm.detail
-    if d.get("frozen"):
-        speed = d.get("speed_m_s")
-        moving = f"at {speed:.2f} m/s" if isinstance(speed, float) else "(turning)"
-        return f"camera: the lines in the image are frozen while the vehicle moves {moving}"
-    obs, pred = d.get("observed_rate_rad_s"), d.get("predicted_rate_rad_s")
-    if isinstance(obs, float) and isinstance(pred, float):
-        return (f"camera: the image lines turn at {obs:+.3f} rad/s where the vehicle's own motion predicts "
-                f"{pred:+.3f} rad/s ({d.get('unexplained_rad', 0.0):.2f} rad unexplained)")
-    return "camera: the image does not move with the vehicle"
-
-
-def _explain_obstacle(alarm: Alarm) -> str:
-    d = alarm.detail
-    rng, ttc, closing, bearing = (d.get(k) for k in ("range_m", "time_to_collision_s", "closing_speed_m_s",
-                                                      "bearing_rad"))
-    text = f"{alarm.subject}: an echo at {rng:.1f} m" if isinstance(rng, float) else f"{alarm.subject}"
-    if isinstance(bearing, float):
-        text += f", bearing {math.degrees(bearing):+.0f} deg"
-    if isinstance(ttc, float) and isinstance(closing, float):
-        text += f", {ttc:.1f} s to collision at {closing:.2f} m/s"
-    return text
+def _scaled(v: float | None, scale: float) -> float | None:
+    return None if v is None else v * scale
 
 
 def _json(v: Any) -> Any:

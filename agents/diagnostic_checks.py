@@ -8,8 +8,8 @@
   raw sensor): timeout on the learned or configured period, stuck value,
   spike gate on a line fitted to the recent accepted samples, arrival
   latency, and a CUSUM on the normalised innovation (partial evidence only).
-- :class:`VerticalCheck`: depth rate against the DVL velocity projected into
-  NED with the attitude, CUSUM on the residual integrated over time (m).
+- the cross checks of depth, DVL and IMU against each other are in
+  ``agents/diagnostic_physics.py``.
 - :class:`YawRateCheck`: odometry yaw rate against the gyro's r.
 - :class:`CameraCheck`: lighting, contrast and temporal coherence, from
   ``hull_edges`` or, without it, from the raw frames.
@@ -41,7 +41,7 @@ from eaauvs.messages import ActiveBehaviours, ProcessReport
 from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample, InsSample,
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample)
 
-__all__ = ["field_value", "Alarm", "StreamPolicy", "StreamMonitor", "VerticalCheck", "YawRateCheck", "CameraCheck", "Coupling",
+__all__ = ["field_value", "Alarm", "StreamPolicy", "StreamMonitor", "YawRateCheck", "CameraCheck", "Coupling",
            "CameraMotionCheck", "ObstacleCheck", "rotation_from_quaternion", "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
            "interpolate", "Target"]
 
@@ -49,7 +49,6 @@ Target = tuple[str, "str | None"]  # (kind, source); source None names every sou
 Vec3 = tuple[float, float, float]
 INTERVALS_KEPT = 16  # inter-arrival intervals behind the learned period (median)
 MIN_INTERVALS = 3  # before this many, a stream without a configured rate has no timeout
-ACCEPTED_KEPT = 400  # accepted samples kept per stream for the cross-checks
 DENSITY_SAMPLES = 100  # PX4 DataValidator's error-density window
 
 
@@ -198,6 +197,12 @@ class Alarm:
     reported: bool = False
     raised_at: float | None = None  # when the condition was first seen, for the event's latency field
     bound: tuple[Target, ...] = ()  # the targets resolved at raise time, released at clear time
+    sensor: str | None = None  # the sensor this alarm holds faulty, when it is about one
+    owner: str = ""  # the detector that raises it ('' for a stream's own checks; a cross check's name)
+    # probation: hold(t, window) True keeps a raised alarm from clearing, even once its condition has been
+    # false for its window (a cross check has not yet seen the sensor consistent for that long)
+    hold: Callable[[float, float], bool] | None = None
+    condition: bool = False  # the condition last fed
 
     def __post_init__(self) -> None:
         self.persistence = Persistence(on=self.on, off=self.off)
@@ -210,6 +215,7 @@ class Alarm:
 
     def update(self, t: float, condition: bool) -> bool:
         persistence = self.persistence
+        self.condition = condition
         if not condition and not persistence.active and self._first_true is None:
             persistence._since = None  # the common case, nothing pending, nothing raised: what update(t, False) does
             return False
@@ -218,7 +224,12 @@ class Alarm:
         elif not condition and not self.active:
             self._first_true = None
         was = self.persistence.active
+        since = persistence._since if persistence._since is not None else t
         now = self.persistence.update(t, condition)
+        if was and not now and self.hold is not None and self.hold(t, persistence.off):
+            persistence.active, persistence._since = True, since  # on probation: clears once confirmed
+            persistence.transitions.pop()
+            return True
         if now and not was:
             self.raised_at = self._first_true
             raises = self._raises
@@ -232,7 +243,7 @@ class Alarm:
 
 
 class StreamMonitor:
-    """The per-stream checks: timeout, stuck, spike, latency, innovation CUSUM; and the accepted samples."""
+    """The per-stream checks: timeout, stuck, spike, latency, innovation CUSUM."""
 
     def __init__(self, name: str, policy: StreamPolicy, make_alarm: Callable[..., Alarm],
                  targets: Callable[[], tuple[Target, ...]]) -> None:
@@ -249,13 +260,19 @@ class StreamMonitor:
             if p.field and p.spike_sigma_floor else None
         self.innovation = Cusum(k=p.innovation_k, h=p.innovation_h)
         self.history: deque[tuple[float, float]] = deque(maxlen=p.predict_samples)
-        self.accepted: deque[tuple[float, float]] = deque(maxlen=ACCEPTED_KEPT)
         self.rejections: deque[float] = deque()
         self.outcomes: deque[bool] = deque(maxlen=DENSITY_SAMPLES)  # True for a rejected sample
         self._consecutive: list[tuple[float, float]] = []
         self._warm = 0
         self.samples = 0
         self.pending_spike: tuple[float, float, float] | None = None  # (t, value, ratio) of a single rejection
+        # the largest acceleration of the field (its units per s^2) that the vehicle's measured motion gives
+        # around t, for the line's extrapolation error it explains (see _motion_sigma); None, no allowance.
+        # motion_order: 2 for a position (depth), 1 for a velocity (the DVL's)
+        self.motion: Callable[[float], float | None] | None = None
+        self.motion_order = 2
+        self.valueless_since: float | None = None  # arrival of the first sample without a value since one with
+        self.last_arrival: float | None = None
         self.alarms = {
             "timeout": make_alarm("sensor.timeout", name, 0.0, p.restore_after, targets=targets),
             "stuck": make_alarm("sensor.stuck", name, 0.0, p.restore_after, targets=targets),
@@ -266,10 +283,12 @@ class StreamMonitor:
 
     # -- samples ------------------------------------------------------------
 
-    def feed(self, t: float, arrival: float, value: float | None, gated: bool = True) -> None:
+    def feed(self, t: float, arrival: float, value: float | None, gated: bool = True,
+             floor: float | None = None) -> None:
         """One sample acquired at ``t`` and received at ``arrival``; ``value`` is the checked field.
 
-        ``gated=False`` accepts the value without the spike gate (an angle at a singularity).
+        ``gated=False`` accepts the value without the spike gate (an angle at a singularity); ``floor`` raises
+        the gate's sigma floor for this sample (a depth near the surface, where a broach moves it for real).
         """
         p = self.policy
         last = self._last_arrival
@@ -280,14 +299,17 @@ class StreamMonitor:
             else:  # after a silence the old samples predict nothing
                 self.history.clear()
                 self._consecutive.clear()
-        self._last_arrival = arrival
+        self._last_arrival = self.last_arrival = arrival
         self.timeout.sample(arrival)
         self.samples += 1
         if self.period is None and len(self._intervals) >= MIN_INTERVALS:
             self._learn()
         self._delayed.update(arrival, arrival - t > p.max_latency)
         if value is None:
+            if self.valueless_since is None:
+                self.valueless_since = arrival
             return
+        self.valueless_since = None
         if self.history and t - self.history[-1][0] > self.timeout.timeout:
             self.history.clear()  # values resume after a silence (or a spell without them): start afresh
             self._consecutive.clear()
@@ -298,10 +320,9 @@ class StreamMonitor:
                 self._consecutive.clear()
             self.alarms["stuck"].update(t, stuck)
         if self.gate is None or not gated:
-            self.accepted.append((t, value))
             self.history.clear()
             return
-        self._gate(t, value)
+        self._gate(t, value, floor)
 
     def _predict(self, t: float) -> float | None:
         """The least-squares line through the accepted history, evaluated at t."""
@@ -321,7 +342,7 @@ class StreamMonitor:
             stv += dx * (v - vm)
         return vm + (stv / stt) * (t - tm) if stt > 0.0 else h[-1][1]
 
-    def _gate(self, t: float, value: float) -> None:
+    def _gate(self, t: float, value: float, floor_override: float | None = None) -> None:
         p = self.policy
         gate = self.gate
         assert gate is not None
@@ -336,8 +357,13 @@ class StreamMonitor:
             self._accept(t, value)
         else:
             innovation = value - predicted
+            floor = gate.sigma_floor
+            moving = max(self._motion_sigma(t) or 0.0, floor_override or 0.0)
+            if moving > floor:
+                gate.sigma_floor = moving  # for this sample: what the measured motion can explain passes
             sigma = max(gate.sigma_floor, math.sqrt(gate.variance)) if gate.variance else gate.sigma_floor
             ok = gate.test(innovation)
+            gate.sigma_floor = floor
             self.outcomes.append(not ok)
             if ok:
                 self.innovation.sample(max(-3.0 * p.spike_gate, min(3.0 * p.spike_gate, innovation / sigma)))
@@ -356,9 +382,34 @@ class StreamMonitor:
             self.rejections.popleft()
         self._spike.update(t, len(self.rejections) >= p.spike_repeat)
 
+    def _motion_sigma(self, t: float) -> float | None:
+        """The sigma that lets through the innovation a measured acceleration a explains, twice over, at the
+        gate. A position: a line fitted to the history, extrapolated to t, misses z = a s^2 / 2 by
+        a |L(0)| / 2, L the line fitted to the s_i^2 (s_i = t_i - t). A velocity: one that starts changing at a
+        after the history's first sample is missed by up to a (t - t_first) / 2."""
+        if self.motion is None or len(self.history) < 2:
+            return None
+        scale = self.motion(t)
+        if scale is None:
+            return None
+        if self.motion_order == 1:
+            return 2.0 * scale * 0.5 * (t - self.history[0][0]) / self.policy.spike_gate
+        xs = [x - t for x, _ in self.history]
+        n = len(xs)
+        xm = sum(xs) / n
+        ym = sum(x * x for x in xs) / n
+        sxx = sum((x - xm) ** 2 for x in xs)
+        if sxx <= 0.0:
+            return None
+        b = sum((x - xm) * (x * x - ym) for x in xs) / sxx
+        miss = 0.5 * abs(ym - b * xm)  # |L(0)| / 2, per unit of acceleration
+        return 2.0 * scale * miss / self.policy.spike_gate
+
+    def last_accepted(self) -> float | None:
+        return self.history[-1][1] if self.history else None
+
     def _accept(self, t: float, value: float) -> None:
         self.history.append((t, value))
-        self.accepted.append((t, value))
 
     # -- the slow tick ------------------------------------------------------
 
@@ -381,41 +432,6 @@ class StreamMonitor:
         density = sum(self.outcomes) / len(self.outcomes) if self.outcomes else 0.0
         cusum = min(1.0, max(self.innovation.high, self.innovation.low) / self.innovation.h)
         return max(0.0, min(1.0 - density, 1.0 - 0.5 * cusum))
-
-    def window(self, t0: float, t1: float) -> list[tuple[float, float]]:
-        return [(t, v) for t, v in self.accepted if t0 <= t <= t1]
-
-
-class VerticalCheck:
-    """Depth rate (slope of the accepted depth samples) against the DVL heave in NED.
-
-    w_NED = -sin(theta) u + cos(theta) sin(phi) v + cos(theta) cos(phi) w
-    (Fossen 2021, eq. 2.18, third row). The residual r = dz/dt - mean(w_NED)
-    over ``window`` s enters a two-sided CUSUM as r dt with allowance
-    ``allowance`` dt, so its threshold is metres of depth change that the
-    DVL does not explain. The CUSUM is clipped at twice the threshold, so a
-    fault that ends is forgotten in bounded time.
-    """
-
-    def __init__(self, window: float, allowance: float, threshold: float, min_depth: float, dt: float) -> None:
-        self.window = window
-        self.dt = dt
-        self.cusum = Cusum(k=allowance * dt, h=threshold)
-        self.min_depth = min_depth
-        self.residual: float | None = None
-        self.condition = False
-
-    def tick(self, depth: list[tuple[float, float]], heave: list[tuple[float, float]]) -> None:
-        self.residual = None
-        fit = slope(depth)
-        if fit is None or len(heave) < 3 or fit[2] < 0.75 * self.window or \
-                heave[-1][0] - heave[0][0] < 0.6 * self.window or min(v for _, v in depth) < self.min_depth:
-            return  # not enough of either, or at the surface where the pressure depth clamps at 0
-        self.residual = fit[0] - sum(v for _, v in heave) / len(heave)
-        self.condition = _clipped(self.cusum, self.residual * self.dt)
-
-    def fraction(self) -> float:
-        return min(1.0, max(self.cusum.high, self.cusum.low) / self.cusum.h)
 
 
 def _clipped(c: Cusum, residual: float) -> bool:

@@ -7,6 +7,7 @@ from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_
 from eaauvs import Params
 
 from .diagnostic_checks import PRODUCES, SENSOR_MODELS, StreamPolicy
+from .diagnostic_physics import PhysicsParams
 
 __all__ = ["DiagnosticParams", "merge_policy"]
 
@@ -29,11 +30,9 @@ class DiagnosticParams(Params):
     flap_window: PositiveFloat = Field(60.0, description="s; each raise within it doubles the clearing window")
     max_restore_after: PositiveFloat = Field(60.0, description="s; the longest clearing window")
     trust_step: PositiveFloat = Field(0.2, le=1.0, description="a trust change this large is published")
-    # depth rate vs DVL heave
-    drift_window: PositiveFloat = Field(4.0, description="s over which depth rate and DVL heave are compared")
-    drift_allowance: PositiveFloat = Field(0.008, description="m/s of residual the CUSUM ignores")
-    drift_threshold: PositiveFloat = Field(0.1, description="m of unexplained depth change that is a drift")
-    drift_min_depth: NonNegativeFloat = Field(0.5, description="m; shallower, the pressure depth clamps at 0")
+    # depth, DVL and IMU against each other
+    physics: PhysicsParams = Field(default_factory=PhysicsParams, description="the cross checks of pressure, "
+                                   "DVL and IMU: noise model, thresholds (agents/diagnostic_physics.py)")
     # odometry yaw rate vs gyro
     yaw_window: PositiveFloat = Field(2.0, description="s")
     yaw_allowance: PositiveFloat = Field(0.05, description="rad/s")

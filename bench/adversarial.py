@@ -1105,9 +1105,11 @@ def summarise(verdicts: list[Verdict]) -> dict[str, Any]:
     for v in verdicts:
         for r in v.rows:
             if r.bound is not None:
-                entry = by_source.setdefault(r.bound_source, [0, 0])
+                entry = by_source.setdefault(r.bound_source, [0, 0, 0])
                 entry[0] += bool(r.within_bound)
                 entry[1] += 1
+                # the slow-fault goals also accept the sensor's trust lowered below 0.5 within the bound
+                entry[2] += bool(r.within_bound) or (r.lowered_at is not None and r.lowered_at - r.start <= r.bound)
     goals["bounds_by_source"] = by_source
     crashed = [{"run": v.key, "status": v.status, "error": v.error} for v in verdicts
                if v.status not in ("succeeded", "failed") or v.error]
@@ -1163,9 +1165,13 @@ def print_tables(summary: dict[str, Any], out: Any = sys.stdout) -> None:
     if g["blame_accuracy"] is not None:
         w(f"- the right sensor blamed in >= 95 % of detected faults: {'met' if g['blame_95'] else 'NOT met'} "
           f"({100 * g['blame_accuracy']:.1f} %)\n")
-    for source, (within, n) in sorted(g.get("bounds_by_source", {}).items()):
+    for source, counts in sorted(g.get("bounds_by_source", {}).items()):
+        within, n = counts[0], counts[1]
         what = "the latencies of the README's table" if source == "README" else source
-        w(f"- {what}: {'met' if within == n else 'NOT met'} ({within}/{n} within)\n")
+        w(f"- {what}: {'met' if within == n else 'NOT met'} ({within}/{n} within")
+        if source != "README" and len(counts) > 2:
+            w(f"; detected or trust < 0.5 within it: {counts[2]}/{n}")
+        w(")\n")
     if summary["crashed"]:
         w(f"- runs that crashed or could not be read: {len(summary['crashed'])}\n")
 

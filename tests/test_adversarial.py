@@ -296,8 +296,38 @@ def test_a_fast_depth_drift_on_the_torpedo_diving_is_caught_before_1_m_of_error(
     assert v.false_alarms == []
 
 
-@pytest.mark.xfail(strict=True, reason="a healthy REMUS 100 reversing its stern planes has its depth "
-                   "invalidated as sensor.drift (depth rate vs DVL heave); remove this mark when it holds")
 def test_a_healthy_remus_reversing_its_stern_planes_raises_no_alarm(tmp_path):
+    """Pitch about +-0.2 rad and heave up to 0.4 m/s every 3-7 s: the depth change against the DVL heave
+    integrated over the same intervals, with the attitude at each DVL sample's time, is noise only."""
     v = run(tmp_path, "remus100", "pitch_reversals", "none", 1)
     assert v.false_alarms == [], v.false_alarms
+    assert v.invalid_s == 0.0
+
+
+def test_a_small_pitch_bias_on_the_torpedo_is_the_imu_s_within_30_s_not_the_depth_s(tmp_path):
+    """0.022 rad on theta at 57 s: a step of the attitude its gyro does not see, and in the IMU-vs-DVL surge
+    residual a ramp of g x 0.022 = 0.22 m/s^2; the depth residual, u x 0.022 = 0.026 m/s, is not the depth's."""
+    v = run(tmp_path, "torpedo", "pitch_reversals", "bias", 4, sensor="imu")
+    (r,) = v.rows
+    assert (r.channel, round(r.magnitude, 3)) == ("attitude[1]", -0.022)
+    assert r.detected and r.blame_right and r.within_bound, r
+    assert v.false_alarms == []
+
+
+def test_a_dvl_heave_bias_on_the_remus_is_the_dvl_s_not_the_depth_s(tmp_path):
+    """-0.064 m/s on the DVL's w at 65.5 s: the depth residual grows at 0.064 m/s, and the DVL's velocity
+    steps against the IMU's integrated acceleration: blamed on the DVL, never on the pressure sensor."""
+    v = run(tmp_path, "remus100", "diving", "bias", 11, sensor="dvl")
+    (r,) = v.rows
+    assert (r.channel, round(r.magnitude, 3)) == ("velocity[2]", -0.064)
+    assert r.detected and r.blame_right and r.latency is not None and r.latency < 10.0, r
+    assert v.false_alarms == []
+
+
+def test_a_slow_depth_drift_on_the_torpedo_is_caught_before_1_m_of_error(tmp_path):
+    """-0.0077 m/s from 65 s (1 m after 130 s): the CUSUM's excess over its 0.0025 m/s allowance makes 0.1 m
+    in 20 s, then the residual's constant rate (a depth drift, not a velocity's) is confirmed."""
+    v = run(tmp_path, "torpedo", "level", "drift_slow", 1002, sensor="pressure")
+    (r,) = v.rows
+    assert r.detected and r.blame_right and r.within_bound and r.latency < 0.5 * r.bound, r
+    assert v.false_alarms == []

@@ -31,7 +31,7 @@ from eaauvs.perception import PerceptionAgent, PerceptionParams
 from eaauvs.recording import read_json
 
 from agents.diagnostic import DiagnosticParams, SENSOR_POLICIES
-from agents.diagnostic_checks import Alarm, VerticalCheck, interpolate, slope
+from agents.diagnostic_checks import Alarm, interpolate, slope
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 
@@ -243,19 +243,10 @@ def test_alarm_needs_persistence_and_damps_flapping():
     assert alarm.update(20.0, False) and not alarm.update(30.0, False)
 
 
-def test_slope_interpolate_and_vertical_residual():
+def test_slope_and_interpolate():
     assert slope([(0.0, 1.0), (1.0, 3.0), (2.0, 5.0)])[0] == pytest.approx(2.0)
     assert interpolate([(0.0, 0.0), (2.0, 4.0)], 0.5) == pytest.approx(1.0)
     assert interpolate([(0.0, 3.1), (1.0, -3.1)], 0.5, angular=True) == pytest.approx(math.pi, abs=1e-9)
-    check = VerticalCheck(window=4.0, allowance=0.008, threshold=0.1, min_depth=0.5, dt=0.5)
-    depth = [(t / 10, 10.0 + 0.12 * t / 10) for t in range(41)]  # 0.12 m/s
-    heave = [(t / 5, 0.10) for t in range(21)]  # the DVL explains 0.10 of it
-    steps = 0
-    while not check.condition:
-        check.tick(depth, heave)
-        steps += 1
-    assert check.residual == pytest.approx(0.02)
-    assert steps == math.ceil(0.1 / ((0.02 - 0.008) * 0.5))  # threshold / (excess x dt)
 
 
 # -- synthetic streams in the real runtime ---------------------------------------------------------
