@@ -8,7 +8,11 @@ and the temporal coherence" of a camera, and can "invalidate representations
 due to faulty sensors". It runs on the slow loop (2 Hz by default).
 
 **Input.** Every representation on ``rep/**`` and every raw sample on
-``sensor/<name>`` for the sensors in ``sensors`` land in one bounded inbox
+``sensor/<name>`` for the sensors watched (``watch_sensors``; by default
+every sensor that declares itself next to its model, with its sample model,
+check policy, products and role: ``agents/diagnostic_sensors.py``; samples
+are dispatched on those declarations by sensor name, never by message type)
+land in one bounded inbox
 (drop-oldest, counted); the slow step drains it, so all the work is done in
 the slow loop and nothing is added to the publishers' fast path. Also read:
 ``behaviour/prediction/**``, ``process/**``, ``behaviour/active`` and the
@@ -113,17 +117,15 @@ from collections import deque
 from typing import Any, Callable
 
 from eaauvs import Agent
-from eaauvs.messages import ActiveBehaviours, Control, Event, Prediction, ProcessReport, Representation
-from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, ImuSample, InternalPressureSample, LeakSample,
-                                    PressureSample)
+from eaauvs import (ActiveBehaviours, CameraFrame, Control, Event, Persistence, Prediction, ProcessReport,
+                    Representation)
 
-from eaauvs.diagnostics import Persistence
-
-from .diagnostic_checks import (REP_POLICIES, SENSOR_MODELS, SENSOR_POLICIES, Alarm, CameraCheck,
-                                CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor,
+from .diagnostic_checks import (REP_POLICIES, SENSOR_POLICIES, Alarm, CameraCheck,
+                                CameraMotionCheck, Coupling, ObstacleCheck, Resources, StreamMonitor, StreamPolicy,
                                 Target, YawRateCheck, extract, field_value, getter,
                                 interpolate_between, rotation_from_quaternion)
 from .diagnostic_params import DiagnosticParams, merge_policy
+from .diagnostic_sensors import declarations
 from .diagnostic_isolation import PhysicsChecks, Verdict
 from .diagnostic_texts import explain_cross, explain_motion, explain_obstacle
 
@@ -155,6 +157,17 @@ class Diagnostic(Agent):
         ctx = self.ctx
         p: DiagnosticParams = self.params  # type: ignore[assignment]
         self.dt = ctx.period or 0.5
+        # the sensors as each declares itself (agents/diagnostic_sensors.py), those of plug-ins imported since the
+        # agent's module included: what to subscribe to, how to check it, what it feeds, what its faults invalidate
+        declared = declarations()
+        self.roles = {n: d.role for n, d in declared.items() if d.role is not None}
+        self.produces: dict[str, list[str]] = dict(p.produces)
+        watch = list(p.watch_sensors)
+        if "produces" not in p.model_fields_set:
+            self.produces.update({n: list(d.produces) for n, d in declared.items()
+                                  if d.produces and n not in p.produces})
+        if "watch_sensors" not in p.model_fields_set:
+            watch += [n for n in declared if n not in watch]
         self.inbox: deque[tuple[float, Any, str]] = deque(maxlen=p.inbox)  # (arrival, message, key)
         self.dropped = self.dropped_reported = 0
         self.alarms: list[Alarm] = []
@@ -223,16 +236,20 @@ class Diagnostic(Agent):
         self.resources = Resources()
         self.overload = self._alarm("resources.overload", "perception load", p.overload_persist, 5.0,
                                     clear_event="resources.nominal")
-        for name in p.watch_sensors:
-            model = SENSOR_MODELS[name]
-            self.raw[name] = StreamMonitor(f"sensor {name}", merge_policy(SENSOR_POLICIES.get(name), p.sensors.get(name)),
+        for name in watch:
+            model = declared[name].sample
+            self.raw[name] = StreamMonitor(f"sensor {name}", merge_policy(StreamPolicy(**declared[name].policy),
+                                                                          p.sensors.get(name)),
                                            self._alarm, self._sensor_targets(name))
             for alarm in self.raw[name].alarms.values():
                 self._tag(alarm, name)
-            if name == "pressure":  # a real slide of the vehicle is no spike: its acceleration explains it
+            role = self.roles.get(name)
+            if role == "pressure":  # a real slide of the vehicle is no spike: its acceleration explains it
                 self.raw[name].motion = lambda t: _scaled(self.physics.inputs.vertical_acceleration(t), PA_PER_M)
-            elif name == "dvl":  # nor is a real change of speed (a broach, a collision)
+            elif role == "dvl":  # nor is a real change of speed (a broach, a collision)
                 self.raw[name].motion, self.raw[name].motion_order = self.physics.inputs.surge_acceleration, 1
+            if role in ("pressure", "dvl"):
+                self.raw[name].witness_lost = self._imu_held
             ctx.subscribe(f"sensor/{name}", model, callback=self._enqueue)
         self._cross_alarm("imu", "imu", "sensor.inconsistent", "sensor imu (attitude vs gyro)")
         self._cross_alarm("strapdown", "dvl", "sensor.inconsistent", "sensor dvl (velocity vs IMU acceleration)")
@@ -266,11 +283,15 @@ class Diagnostic(Agent):
             physics = self.physics
             alarm.hold = lambda t, window, s=sensor: not physics.confirmed(s, t, window)
 
+    def _imu_held(self) -> bool:
+        """Whether an alarm holds the IMU faulty: its acceleration then explains no motion of another sensor."""
+        return any(a.active for a in self.alarms if a.sensor == "imu")
+
     def _sensor_of(self, kind: str, source: str) -> str | None:
         """The sensor whose faults show in the representations (kind, source), from ``produces``."""
         key = (kind, source)
         if key not in self.sensor_of:
-            self.sensor_of[key] = next((sensor for sensor, entries in self.params.produces.items()  # type: ignore
+            self.sensor_of[key] = next((sensor for sensor, entries in self.produces.items()
                                         for entry in entries if entry.partition("/")[0] == kind
                                         and entry.partition("/")[2] in ("", source)), None)
         return self.sensor_of[key]
@@ -287,7 +308,7 @@ class Diagnostic(Agent):
         def resolve() -> tuple[Target, ...]:
             # each entry a kind (its every source) or kind/source (that one)
             entries = [e.split("/", 1) if "/" in e else (e, None)
-                       for e in self.params.produces.get(sensor, [])]  # type: ignore[attr-defined]
+                       for e in self.produces.get(sensor, [])]
             found = tuple((k, s) for k, only in entries for s in self.ctx.reps.sources(k) if only in (None, s))
             return found or tuple((k, only) for k, only in entries)
         return resolve
@@ -374,6 +395,8 @@ class Diagnostic(Agent):
                 mon.motion = self.physics.inputs.vertical_acceleration
             elif rep.kind == "velocity":
                 mon.motion, mon.motion_order = self.physics.inputs.surge_acceleration, 1
+            if rep.kind in ("depth", "velocity"):
+                mon.witness_lost = self._imu_held
         read = mon.read
         t = rep.context.stamp
         gated = not (rep.kind == "heading" and self._singular())
@@ -458,45 +481,48 @@ class Diagnostic(Agent):
         self.adhesion.update(t, height > attached + p.adhesion_margin_m)
 
     def _on_sample(self, arrival: float, msg: Any, key: str) -> None:
-        # by the sensor's key, not its message type: the altimeter and the forward sonar send one model
-        mon = self.raw.get(key.rsplit("/", 1)[-1])
+        # by the sensor's key and its declared role, not its message type: the altimeter and the forward sonar
+        # send one model, and a new sensor needs no edit here (agents/diagnostic_sensors.py)
+        name = key.rsplit("/", 1)[-1]
+        mon = self.raw.get(name)
         if mon is None:
             return
+        role = self.roles.get(name)
         read = mon.read
         value = read(msg) if read is not None else None
         floor = None
-        if isinstance(msg, PressureSample):  # likewise for the raw pressure near the surface
+        if role == "pressure":  # likewise for the raw pressure near the surface
             last = mon.last_accepted()
             if last is not None and last < P_ATM + PA_PER_M * self.params.physics.drift_min_depth:  # type: ignore
                 floor = SURFACE_SIGMA_M * PA_PER_M
         mon.feed(msg.t, arrival, value, True, floor)
         self._spike_note(mon)
         t = msg.t
-        if isinstance(msg, ImuSample):
+        if role == "imu":
             self.physics.feed_imu(t, msg.attitude, msg.angular_rate, msg.specific_force)
             if not self._prefer_rep("attitude", arrival):
                 self.attitude = (t, msg.attitude[0], msg.attitude[1])
                 self.gyro_r.append((t, msg.angular_rate[2]))
                 self.omega = (t, msg.angular_rate)
-        elif isinstance(msg, DvlSample):
+        elif role == "dvl":
             if not self._prefer_rep("velocity", arrival):
                 self.lock.update(t, not msg.bottom_lock)
                 self.physics.feed_dvl(t, msg.velocity if msg.bottom_lock else None)
-        elif isinstance(msg, CameraFrame):
+        elif role == "camera":
             self.mount = rotation_from_quaternion(msg.mount_quaternion)
             self.focal_px = msg.fx
             if not self._prefer_rep("hull_edges", arrival):
                 self.frames.append(msg)
-        elif isinstance(msg, LeakSample):
+        elif role == "leak":
             corroborated = self._housing_rise() >= self.params.leak_corroboration_pa  # type: ignore[attr-defined]
             self.leak.detail = {"probe_voltage": msg.probe_voltage, "corroborated": corroborated,
                                 "housing_rise_pa": self._housing_rise()}
             self.leak.update(t, msg.detected)
-        elif isinstance(msg, InternalPressureSample):
+        elif role == "housing_pressure":
             if len(self.housing_baseline) < 5:
                 self.housing_baseline.append(msg.pressure)
             self.housing_pressure = msg.pressure
-        elif isinstance(msg, BatterySample):
+        elif role == "battery":
             p: DiagnosticParams = self.params  # type: ignore[assignment]
             self.low_battery.detail = self.critical_battery.detail = {"soc": msg.soc, "voltage": msg.voltage}
             self.low_battery.update(t, msg.soc < p.low_battery_soc)

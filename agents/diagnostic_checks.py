@@ -5,7 +5,9 @@
   ``off`` s), with DUNE-style flap damping: every raise within
   ``flap_window`` doubles the clearing window, up to ``max_off``.
 - :class:`StreamMonitor`: one stream (a representation (kind, source) or a
-  raw sensor): timeout on the learned or configured period, stuck value,
+  raw sensor, as the sensor declares itself: ``agents/diagnostic_sensors.py``,
+  ``SENSOR_MODELS``, ``SENSOR_POLICIES``, ``PRODUCES``, ``SENSOR_ROLES``):
+  timeout on the learned or configured period, stuck value,
   spike gate on a line fitted to the recent accepted samples, arrival
   latency, and a CUSUM on the normalised innovation (partial evidence only).
 - the cross checks of depth, DVL and IMU against each other are in
@@ -36,13 +38,12 @@ from typing import Any, Callable, Iterable
 from pydantic import Field, NonNegativeInt, PositiveFloat
 
 from eaauvs import Message, Params
-from eaauvs.diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
-from eaauvs.messages import ActiveBehaviours, ProcessReport
-from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample, InsSample,
-                                    InternalPressureSample, LeakSample, PressureSample, SonarSample)
+from eaauvs import ActiveBehaviours, Cusum, Persistence, ProcessReport, SpikeGate, StuckDetector, TimeoutDetector
+
+from .diagnostic_sensors import declarations
 
 __all__ = ["field_value", "Alarm", "StreamPolicy", "StreamMonitor", "YawRateCheck", "CameraCheck", "Coupling",
-           "CameraMotionCheck", "ObstacleCheck", "rotation_from_quaternion", "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "getter", "extract", "slope",
+           "CameraMotionCheck", "ObstacleCheck", "rotation_from_quaternion", "Resources", "REP_POLICIES", "SENSOR_POLICIES", "SENSOR_MODELS", "PRODUCES", "SENSOR_ROLES", "getter", "extract", "slope",
            "interpolate", "Target"]
 
 Target = tuple[str, "str | None"]  # (kind, source); source None names every source of the kind
@@ -80,12 +81,6 @@ class StreamPolicy(Params):
     restore_after: PositiveFloat = Field(5.0, description="s without the fault before the stream is trusted again")
 
 
-SENSOR_MODELS: dict[str, type[Message]] = {
-    "pressure": PressureSample, "imu": ImuSample, "dvl": DvlSample, "sonar": SonarSample,
-    "encoders": EncoderSample, "battery": BatterySample, "leak": LeakSample,
-    "internal_pressure": InternalPressureSample, "camera": CameraFrame, "sonar_forward": SonarSample,
-    "ins": InsSample,
-}
 # Built-in policies, per representation kind and per raw sensor. A mission gives only what it changes.
 REP_POLICIES: dict[str, StreamPolicy] = {
     "depth": StreamPolicy(field="depth", spike_sigma_floor=0.01),
@@ -98,24 +93,17 @@ REP_POLICIES: dict[str, StreamPolicy] = {
     "hull_edges": StreamPolicy(field="contrast"),  # a frozen camera repeats it; brightness is rounded to 0.01 DN
     "obstacle": StreamPolicy(field="range"),  # None while clear ahead; ranges jump at edges: no spike gate
 }
-SENSOR_POLICIES: dict[str, StreamPolicy] = {
-    "pressure": StreamPolicy(field="pressure", spike_sigma_floor=100.0),  # Pa: 1 cm of water
-    "imu": StreamPolicy(field="attitude.1", spike_sigma_floor=0.01),  # theta: psi and phi are not unique at 90 deg
-    "dvl": StreamPolicy(field="velocity.0", spike_sigma_floor=0.02),
-    "sonar": StreamPolicy(field="range"),  # ranges jump at edges: no spike gate
-    "sonar_forward": StreamPolicy(field="range"),
-    "encoders": StreamPolicy(field="left_speed"),
-    "battery": StreamPolicy(field="voltage"),  # not soc: it clips at 1.0 and repeats
-    "leak": StreamPolicy(field="probe_voltage"),
-    "internal_pressure": StreamPolicy(field="pressure"),
-    "camera": StreamPolicy(),
-    "ins": StreamPolicy(field="attitude.1", spike_sigma_floor=0.01),  # theta, as the IMU's
-}
-PRODUCES: dict[str, list[str]] = {
-    "pressure": ["depth"], "imu": ["attitude", "heading"], "dvl": ["velocity"], "sonar": ["altitude"],
-    "encoders": ["odometry"], "camera": ["hull_edges"], "sonar_forward": ["obstacle"],
-    "ins": ["navigation/navigation-from-ins"],  # kind/source: not the navigation filter's, which fuses others
-}
+# The raw sensors, as each declares itself next to its model (agents/diagnostic_sensors.py): the sample model
+# on sensor/<name>, the policy of its raw samples, the representations its faults show in. The built-ins come
+# first, in the order their alarms have always been made; a sensor declared elsewhere follows.
+DECLARED = declarations()
+_BUILT_IN_ORDER = ("pressure", "imu", "dvl", "sonar", "encoders", "battery", "leak", "internal_pressure", "camera",
+                   "sonar_forward", "ins")
+_ORDER = [n for n in _BUILT_IN_ORDER if n in DECLARED] + sorted(n for n in DECLARED if n not in _BUILT_IN_ORDER)
+SENSOR_MODELS: dict[str, type[Message]] = {n: DECLARED[n].sample for n in _ORDER}
+SENSOR_POLICIES: dict[str, StreamPolicy] = {n: StreamPolicy(**DECLARED[n].policy) for n in _ORDER}
+PRODUCES: dict[str, list[str]] = {n: list(DECLARED[n].produces) for n in _ORDER if DECLARED[n].produces}
+SENSOR_ROLES: dict[str, str] = {n: DECLARED[n].role for n in _ORDER if DECLARED[n].role is not None}  # type: ignore
 
 
 def _number(v: Any) -> float | None:
@@ -271,6 +259,10 @@ class StreamMonitor:
         # motion_order: 2 for a position (depth), 1 for a velocity (the DVL's)
         self.motion: Callable[[float], float | None] | None = None
         self.motion_order = 2
+        # True while the sensor that measures that motion is held faulty: what the motion explains is then
+        # unknown, so rejections lower the trust but raise no spike (a crawler tumbling on a stuck IMU moves
+        # its depth for real, and a stuck IMU cannot say so)
+        self.witness_lost: Callable[[], bool] | None = None
         self.valueless_since: float | None = None  # arrival of the first sample without a value since one with
         self.last_arrival: float | None = None
         self.alarms = {
@@ -380,7 +372,8 @@ class StreamMonitor:
                     self._consecutive.clear()
         while self.rejections and t - self.rejections[0] > p.spike_window:
             self.rejections.popleft()
-        self._spike.update(t, len(self.rejections) >= p.spike_repeat)
+        self._spike.update(t, len(self.rejections) >= p.spike_repeat
+                           and not (self.witness_lost is not None and self.witness_lost()))
 
     def _motion_sigma(self, t: float) -> float | None:
         """The sigma that lets through the innovation a measured acceleration a explains, twice over, at the

@@ -14,6 +14,7 @@ __all__ = ["Verdict", "isolate_vertical", "isolate_strapdown", "PhysicsChecks"]
 
 AXES = "xyz"
 EVIDENCE_S = 3.0  # s after a residual's onset before the depth is blamed: the DVL's step test needs that long
+LINEAR_OVERRIDE_S = 10.0  # s a constant residual rate must hold to undo an earlier verdict of a ramp
 
 
 @dataclass
@@ -72,16 +73,29 @@ def isolate_vertical(v: VerticalCheck, strap: StrapdownCheck | None, imu: ImuChe
     kind, onset, now_rate, block = shape
     detail["onset_s"], detail["residual_m_s"] = onset, now_rate
     began = v.run_began()
+    contradicted = False
+    if kind == "linear":
+        if v.linear_since is None:
+            v.linear_since = t
+    else:
+        v.linear_since = None
     if kind == "quadratic" and t - onset >= 6.0 * block:
         v.quadratic_run = began
     elif began is not None and v.quadratic_run == began:
-        kind = "quadratic"  # once a ramp, the run stays one: a ramp's start looks like a step
+        # once a ramp, the run stays one (a ramp's start looks like a step), unless the rate has since been
+        # found flat for long: a depth drift whose first seconds fell on a healthy residual's wander
+        if kind == "linear" and t - v.linear_since >= max(LINEAR_OVERRIDE_S, 4.0 * block):
+            v.quadratic_run = None
+        else:
+            contradicted = kind == "linear"
+            kind = "quadratic"
     if t - onset < max(EVIDENCE_S, 4.0 * block):
         return Verdict(None, ("pressure", "dvl", "imu"), "too soon after the onset for the DVL's and IMU's own "
                        "evidence", detail)
     if kind == "quadratic":
-        return Verdict(None, ("dvl", "imu"), "the unexplained depth grows quadratically, as a velocity drift "
-                       "(DVL or attitude) makes it, not a depth drift", detail)
+        return Verdict(None, ("pressure", "dvl", "imu") if contradicted else ("dvl", "imu"),
+                       "the unexplained depth grows quadratically, as a velocity drift (DVL or attitude) makes it, "
+                       "not a depth drift", detail)
     if strap is None and imu is None:
         return Verdict(None, ("pressure", "dvl", "imu"), "no third source to tell the depth from the heave", detail)
     return Verdict("pressure", ("pressure",), "the depth rate departs from the DVL heave, which the IMU's "

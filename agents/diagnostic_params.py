@@ -8,6 +8,7 @@ from eaauvs import Params
 
 from .diagnostic_checks import PRODUCES, SENSOR_MODELS, StreamPolicy
 from .diagnostic_physics import PhysicsParams
+from .diagnostic_sensors import declarations
 
 __all__ = ["DiagnosticParams", "merge_policy"]
 
@@ -20,7 +21,8 @@ class DiagnosticParams(Params):
     sensors: dict[str, StreamPolicy] = Field(default_factory=dict, description="per raw sensor, merged onto "
                                              "SENSOR_POLICIES")
     watch_sensors: list[str] = Field(default_factory=lambda: list(SENSOR_MODELS),
-                                     description="raw sensors watched on sensor/<name>")
+                                     description="raw sensors watched on sensor/<name> (default: every sensor "
+                                     "that declares itself, agents/diagnostic_sensors.py)")
     produces: dict[str, list[str]] = Field(default_factory=lambda: {k: list(v) for k, v in PRODUCES.items()},
                                            description="sensor -> representation kinds a fault of it invalidates "
                                            "(each a kind, or kind/source for one source)")
@@ -131,9 +133,10 @@ class DiagnosticParams(Params):
     @field_validator("watch_sensors")
     @classmethod
     def _known_sensors(cls, v: list[str]) -> list[str]:
-        unknown = [name for name in v if name not in SENSOR_MODELS]
+        known = declarations()  # as the sensors declare themselves, a plug-in's included
+        unknown = [name for name in v if name not in known]
         if unknown:
-            raise ValueError(f"unknown sensor {', '.join(unknown)}; known: {', '.join(SENSOR_MODELS)}")
+            raise ValueError(f"unknown sensor {', '.join(unknown)}; known: {', '.join(sorted(known))}")
         return v
 
 

@@ -72,6 +72,7 @@ if TYPE_CHECKING:
 __all__ = ["NoiseModel", "PhysicsParams", "ImuCheck", "StrapdownCheck", "VerticalCheck", "Inputs"]
 
 WAIT_S = 4.0  # s an interval waits for its other inputs before it is skipped
+GROWTH_SKIP_BLOCKS = 1.0  # blocks after a fitted onset left out of the test of the residual's growth
 
 
 class PhysicsParams(Params):
@@ -234,6 +235,7 @@ class ImuCheck(_Check):
 
     sensors = ("imu",)
     BIAS_BASELINE = 20  # blocks (10 s at 0.5 s): the slope's sigma is then about 3e-4 rad/s
+    BIAS_SLOPE_SIGMA = 3e-4  # rad/s, that sigma
 
     def __init__(self, p: PhysicsParams) -> None:
         super().__init__(p, 3, p.imu_threshold)
@@ -256,6 +258,13 @@ class ImuCheck(_Check):
         self.rejected_in_block: set[int] = set()
         self.block_rejected = 0
         self.spike: tuple[float, int, float] | None = None  # (t, body axis, rad) of the last sample rejected
+        # per body axis, the residual's level before a step (t, rad), while the attitude has not stepped back:
+        # a bias is a step that stays, and its residual is consistent again after it, so without this the
+        # IMU would be trusted again with its attitude still off (issue 17: a roll bias of 0.06 rad on a REMUS
+        # was restored after 18 s, and the vehicle broached)
+        self.base: list[tuple[float, float] | None] = [None, None, None]
+        self.held: dict[int, float] = {}  # axis -> the offset still held (rad)
+        self.base_unknown = [0.0, 0.0, 0.0]
 
     def restart(self, since: float | None = None) -> None:
         super().restart(since)
@@ -270,6 +279,11 @@ class ImuCheck(_Check):
         self.recent.clear()
         self.recent_unknown.clear()
         self.block_unknown = [0.0, 0.0, 0.0]
+        self.base = [None, None, None]
+        self.held = {}
+
+    def inconsistent(self, t: float) -> bool:
+        return super().inconsistent(t) or bool(self.held)
 
     def feed(self, t: float, att: Vec3, rate: Vec3) -> Vec3:
         """One IMU sample; returns the attitude to use for it: its own, or the last good one when the sample's
@@ -377,7 +391,33 @@ class ImuCheck(_Check):
                     steps.add(i)
         if steps and not warm:
             self.step_t, self.step_axes = t, steps
-        if blocks and (warm or not self.learned or (self.cusum.fraction() < 0.5 and not self.stepped(t, 4.0))):
+            for i in steps:
+                if self.base[i] is None:  # the level before the step: the before windows', or the oldest block's
+                    self.base_unknown[i] = 0.0
+                    self.base[i] = (0.5 * (recent[0][0] + recent[1][0]), _median(before[i])) \
+                        if len(recent) == recent.maxlen else ((blocks[0][0], blocks[0][1][i]) if blocks else None)
+        for i in range(3):
+            base = self.base[i]
+            if base is None or warm:
+                continue
+            offset = medians[i] - base[1] + b[i] * (t - base[0])
+            self.base_unknown[i] += unknown[i]
+            # what the residual may have wandered since, healthy: the error of the learned gyro bias (frozen
+            # since; its slope's sigma, BIAS_SLOPE_SIGMA), and the rotation two gyro samples leave unknown, summed
+            # over the blocks since the step. The attitude's offset is thus held for as long as the gyro can
+            # vouch for it: a 0.02 rad bias for about 30 s, a 0.06 rad one for about 160 s; beyond, the IMU-vs-DVL
+            # check (gravity: 9.81 x the roll or pitch error) is the witness of roll and pitch, and nothing is of
+            # the heading
+            tolerance = p.imu_step_floor + self.BIAS_SLOPE_SIGMA * (t - base[0]) + self.base_unknown[i]
+            if abs(offset) <= tolerance and not (self.stepped(t, self.step_hold) and i in self.step_axes):
+                self.base[i] = None  # stepped back: the attitude agrees with its level before the step again
+                self.held.pop(i, None)
+            else:
+                self.held[i] = offset
+        # the bias is learned while nothing is suspect; not while a step is held (its baseline would span the step,
+        # and the slope across it would be learned as a gyro bias that eats the offset)
+        if blocks and (warm or not self.learned or (self.cusum.fraction() < 0.5 and not self.stepped(t, 4.0)
+                                                     and not self.held)):
             t1, m1, _ = blocks[0]
             if t - t1 >= min(p.imu_warmup, 0.5 * self.BIAS_BASELINE * p.imu_block_s):
                 observed = [-(medians[i] - m1[i]) / (t - t1) for i in range(3)]
@@ -556,6 +596,7 @@ class VerticalCheck(_DvlIntervals):
         super().__init__(p, 1, p.drift_threshold, inputs)
         self.source = source
         self.quadratic_run: float | None = None  # the run (its start) in which the residual grew quadratically
+        self.linear_since: float | None = None  # since when the residual's shape has been a constant rate
         self.speed = 0.0
         self.rate: float | None = None  # the residual rate (m/s) over the run, for the event
 
@@ -630,7 +671,13 @@ class VerticalCheck(_DvlIntervals):
         scale = max(1.0, min(cs, cr) / max(1, len(blocks) - 2))
         if t - min(fs, fr) < 4.0 * block:
             return None  # too few blocks after the onset to tell a ramp from a step
-        growth = self._growth(fs, t, rs / max(t - fs, 1e-3))  # the ramp that would reach the level by now
+        # the ramp that would reach the level by now; judged from the onset and from a block after it (a healthy
+        # residual's wander before a depth drift can move the fitted onset by a block, and make a step's first
+        # seconds look like a ramp's): flat if either look finds it flat (a ramp is flat from neither: its halves
+        # part by 4 sigmas), growing only if both find it growing
+        slope = rs / max(t - fs, 1e-3)
+        looks = [self._growth(fs, t, slope, k * block) for k in (0.0, GROWTH_SKIP_BLOCKS)]
+        growth = "flat" if "flat" in looks else ("growing" if all(g == "growing" for g in looks) else None)
         if cr + 9.0 * scale < cs and growth == "growing":
             return "quadratic", fr, rr, block
         if growth == "flat":
@@ -638,11 +685,15 @@ class VerticalCheck(_DvlIntervals):
         return None
 
 
-    def _growth(self, t0: float, t1: float, slope: float) -> str | None:
+    def _growth(self, t0: float, t1: float, slope: float, skip: float = 0.0) -> str | None:
         """How the residual's rate behaves after the onset t0 a step would have, from its rates over the two
-        halves of [t0, t1]: 'growing' when the second exceeds the first by 25 % and by 3 sigmas; 'flat' when
-        they agree within 2 sigmas and a ramp of ``slope`` (m/s^2, the ramp fit's) would have parted them by
-        4 sigmas (a step's halves agree; a ramp's would not have); else None (not yet clear)."""
+        halves of [t0 + skip, t1] (``skip``, a block, at most a quarter of the span: the fitted onset is
+        on a block grid, and a healthy residual's own wander before a depth drift moves it, which would make a
+        step's first seconds look slower, as a ramp's are): 'growing' when the second exceeds the first by
+        25 % and by 3 sigmas; 'flat' when they agree within 2 sigmas and a ramp of ``slope`` (m/s^2, the ramp
+        fit's) would have parted them by 4 sigmas (a step's halves agree; a ramp's would not have); else None
+        (not yet clear)."""
+        t0 += min(skip, 0.25 * (t1 - t0))
         mid = 0.5 * (t0 + t1)
         early, late = self.history.rate(t0, mid), self.history.rate(mid, t1)
         if early is None or late is None:

@@ -1,4 +1,4 @@
-"""Benchmark of the bus (issue 2): in-process latency and throughput, cross-process latency.
+"""Benchmark of the bus: in-process latency and throughput, cross-process latency.
 
 Goals: in-process delivery (``Bus.publish`` call to the receiving task's
 wake-up) under 20 us median; the bus adds at most 30 % to raw Zenoh's

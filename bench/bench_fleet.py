@@ -1,4 +1,4 @@
-"""How the real-time factor scales with the number of vehicles in one process (issue 6).
+"""How the real-time factor scales with the number of vehicles in one process.
 
 For N in 1, 4 and 16, N copies of a mission (vehicles auv1..auvN, every agent of
 each in the loop) run together on one simulated clock and one Zenoh session

@@ -1,4 +1,4 @@
-"""Benchmark of whole missions: the real-time factor on the simulated clock, every agent in the loop (issue 6).
+"""Benchmark of whole missions: the real-time factor on the simulated clock, every agent in the loop.
 
 Each mission runs in this process as ``eaauvs run`` runs it (``load_mission``,
 then :class:`eaauvs.runtime.Runtime` on the simulated clock, a Zenoh peer on a
@@ -18,7 +18,7 @@ is the runtime, the bus and asyncio. ``--camera``
 times the camera's render alone: the frames of one run (state, environment,
 active faults) rendered again by a fresh camera, ``--repeats`` passes.
 
-Goals (issue 6): ``hull-inspection`` at least 30x real time with the camera at
+Goals: ``hull-inspection`` at least 30x real time with the camera at
 10 Hz, ``torpedo-survey`` at least 100x, ``alpha-equivalent`` (MOOS-IvP's s1_alpha
 side by side) at least 600x.
 
@@ -118,9 +118,9 @@ def instrument(timers: Timers) -> None:
     """Timers on the plant's tick and integration, every sensor's measure, perception samples, agent steps."""
     import eaauvs.agent as agent
     import eaauvs.perception as perception
-    import vehicles.plant as plant
-    import vehicles.rigid_body as rigid_body
-    from vehicles.sensors.base import Sensor
+    import eaauvs.plant as plant
+    import eaauvs.rigid_body as rigid_body
+    from eaauvs.sensor import Sensor
 
     timers.wrap(plant.Plant, "step", "plant tick: the rest (truth, publishing, inputs)")
     seen: set[type] = set()

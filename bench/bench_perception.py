@@ -4,7 +4,7 @@ Frames are rendered beforehand by :class:`vehicles.sensors.camera.Camera`
 (the Searazor's camera, JPEG as the plant publishes them) from a moving pose:
 the crawler climbs a vertical plate with seams, butts and welds at 0.2 m/s,
 weaving +-15 deg about the plate normal, 10 Hz. Each frame is then timed
-through what :class:`agents.perception.camera_edges.CameraEdges` does per
+through what :class:`agents.perception.camera_edges.CameraEdges` (through :class:`agents.perception.edge_pipeline.EdgePipeline`) does per
 sample:
 
 - decode: ``CameraFrame.decode`` (base64 + JPEG);
@@ -37,12 +37,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import bench_parser, machine, median, pin, quantile, table, write_json  # noqa: E402
 
-from agents.perception.camera_edges import CameraEdges, EdgePipeline  # noqa: E402
+from agents.perception.camera_edges import CameraEdges  # noqa: E402
+from agents.perception.edge_pipeline import EdgePipeline  # noqa: E402
 from eaauvs import AcquisitionContext, Representation  # noqa: E402
-from vehicles.environment import Environment, PlateHull  # noqa: E402
-from vehicles.rigid_body import RigidBody  # noqa: E402
+from eaauvs.environment import Environment, PlateHull  # noqa: E402
+from eaauvs.rigid_body import RigidBody  # noqa: E402
 from vehicles.searazor import SearazorParams, searazor_initial_state  # noqa: E402
-from vehicles.sensors.base import build_sensors  # noqa: E402
+from eaauvs.sensor import build_sensors  # noqa: E402
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture  # noqa: E402
 
 GOAL_MS = 5.0  # per 320x240 frame, one core

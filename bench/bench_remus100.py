@@ -11,9 +11,9 @@ figure is the median of 5 repeats, measured round-robin in the same run.
   position with the new nu). It leaves out what his loop adds around the
   model (the control law, ``np.vstack`` of the log each step, the Hoerner
   table lookup inside ``crossFlowDrag``), so it is if anything faster
-  than his; the 4,500 steps/s row is the brief's figure for his loop.
+  than his; the 4,500 steps/s row is the figure the goal quotes for his loop.
 - remus100 ...: ``body.semi_implicit_euler`` / ``body.rk4`` called as
-  :meth:`vehicles.plant.Plant.step` calls them (``integrate`` only), and
+  :meth:`eaauvs.plant.Plant.step` calls them (``integrate`` only), and
   "plant substep": the same plus ``body.state`` and every contributor's
   ``advance``, i.e. Plant.step's inner loop.
 - fused: the vehicle-level numba kernel (the default); composed: the same
@@ -53,7 +53,7 @@ from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100Params, build_
 DT = 0.02
 CMD = (math.radians(10.0), 0.0, 1525.0)
 INPUTS = {"rudder_rad": CMD[0], "stern_plane_rad": CMD[1], "n_rpm": CMD[2]}
-FOSSEN_LOOP_STEPS_PER_S = 4500.0  # the brief's figure for PythonVehicleSimulator's remus100 loop
+FOSSEN_LOOP_STEPS_PER_S = 4500.0  # the goal's figure for PythonVehicleSimulator's remus100 loop
 GOAL_RATIO = 5.0
 
 

@@ -1,4 +1,4 @@
-"""Benchmark of the runtime's overhead on the simulated clock (issue 2).
+"""Benchmark of the runtime's overhead on the simulated clock.
 
 Goal: 10 agents at 50 Hz on a null plant (the ``idle`` vehicle), simulated
 clock, each step publishing one ``Counter`` that another agent receives, run

@@ -1,4 +1,4 @@
-"""Benchmark of the torpedo missions of issue 6: torpedo-survey, alpha-equivalent (MOOS-IvP s1_alpha side by side,
+"""Benchmark of the torpedo missions: torpedo-survey, alpha-equivalent (MOOS-IvP s1_alpha side by side,
 on the INS) and alpha-full-stack (the same on the IMU, pressure sensor and DVL with their estimation).
 
 The real-time factor on the simulated clock, every agent in the loop, one
@@ -22,7 +22,7 @@ simulated second. cProfile inflates every Python call, so the parts are
 shares, not absolute costs; the last column scales them to the uninstrumented
 runs' median CPU time.
 
-Goals (issue 6): torpedo-survey at least 100x real time; alpha-equivalent at
+Goals: torpedo-survey at least 100x real time; alpha-equivalent at
 least 600x (MOOS-IvP ran s1_alpha at about 390x here; its clock broke down
 above 600x).
 

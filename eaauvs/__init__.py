@@ -12,7 +12,8 @@ Importing ``eaauvs`` is cheap: each public name's module is imported when
 the name is first used (PEP 562's module ``__getattr__``), so ``eaauvs
 --help`` loads no pydantic, numpy or Zenoh, and a plug-in that needs
 ``Agent`` does not load the runtime. Nothing here loads OpenCV, numba or the
-simulated plants.
+simulated plants: the plant base and the rigid body load their numba kernels
+(:mod:`eaauvs.kinematics`, a public submodule) when a body is built.
 """
 
 from __future__ import annotations
@@ -30,8 +31,11 @@ __all__ = [
     "ActionAgent", "ActionParams", "SetpointRange",
     # behaviours
     "Behaviour", "BehaviourContext", "Status", "RUNNING", "PredictionSpec", "Dwell",
-    # vehicles
-    "Vehicle",
+    # vehicles: the base, the simulated plant, its rigid body, force contributors, environment and sensors
+    "Vehicle", "Plant", "PlantParams", "InitialState", "ActuatorSpec",
+    "RigidBody", "PlantState", "ForceContributor", "Contributor", "STATE_SIZE", "initial_state", "rk4_increment",
+    "Environment", "HullSurface", "PlateHull", "Obstacle", "Sphere", "VerticalCylinder", "VerticalWall",
+    "Sensor", "SensorParams", "ActiveFault", "NormalStream", "FAULT_TYPES", "build_sensors",
     # controllers
     "PID", "PIDGains", "RateLimiter", "RateLoop", "ThrustAllocator", "Allocation",
     # physics
@@ -41,10 +45,14 @@ __all__ = [
     "make_prediction", "Representation", "Validity", "Health",
     "ActuatorCommand", "ScalarSample", "Truth", "Control", "ProcessReport", "Prediction", "ActiveBehaviours",
     "Setpoint", "SafetyLevel", "SAFETY_LEVELS", "SEVERITY_ORDER", "SafetyState", "Acknowledge", "CandidateScore",
-    "Decision", "OperatorReply", "SignedCommand",
+    "Decision", "OperatorReply", "SignedCommand", "make_truth",
     # sensor samples
     "ImuSample", "PressureSample", "DvlSample", "SonarSample", "EncoderSample", "BatterySample", "LeakSample",
     "InternalPressureSample", "InsSample", "CameraFrame", "SENSOR_MESSAGES",
+    "make_imu_sample", "make_pressure_sample", "make_dvl_sample", "make_sonar_sample", "make_encoder_sample",
+    "make_battery_sample", "make_leak_sample", "make_internal_pressure_sample", "make_ins_sample",
+    # fault detectors for streams of values
+    "Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector",
     # the bus, the clocks, the representation database
     "Bus", "Subscription", "Clock", "SimClock", "WallClock", "RepresentationDB",
     # missions, plug-ins, running
@@ -65,21 +73,30 @@ _MODULES: dict[str, tuple[str, ...]] = {
     ".clock": ("Clock", "SimClock", "WallClock"),
     ".control": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
     ".control.allocation": ("ThrustAllocator", "Allocation"),
+    ".diagnostics": ("Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector"),
+    ".environment": ("Environment", "HullSurface", "Obstacle", "PlateHull", "Sphere", "VerticalCylinder",
+                     "VerticalWall"),
     ".errors": ("BusError", "ClockError", "EaauvsError", "MissionError", "NetworkError", "PluginError"),
     ".messages": ("AcquisitionContext", "Acknowledge", "ActiveBehaviours", "ActuatorCommand", "CandidateScore",
                   "Control", "Counter", "Decision", "Event", "Health", "Message", "Prediction", "ProcessReport",
                   "Representation", "SafetyLevel", "SafetyState", "ScalarSample", "Setpoint", "Severity", "Truth",
-                  "Validity", "make_context", "make_prediction", "make_setpoint", "OperatorReply", "SignedCommand",
-                  "SAFETY_LEVELS", "SEVERITY_ORDER"),
+                  "Validity", "make_context", "make_prediction", "make_setpoint", "make_truth", "OperatorReply",
+                  "SignedCommand", "SAFETY_LEVELS", "SEVERITY_ORDER"),
     ".mission": ("Mission", "Plan", "PlanTask", "BehaviourSpec", "Contingency", "load_mission"),
     ".perception": ("PerceptionAgent", "PerceptionParams", "acquisition_context"),
     ".physics": ("G", "P_ATM_PA", "rotation_zyx", "seawater_density"),
+    ".plant": ("ActuatorSpec", "InitialState", "Plant", "PlantParams"),
     ".registry": ("Plugin", "Registry"),
     ".representations": ("RepresentationDB",),
+    ".rigid_body": ("STATE_SIZE", "Contributor", "ForceContributor", "PlantState", "RigidBody", "initial_state",
+                    "rk4_increment"),
     ".runtime": ("MissionResult", "Runtime", "run_mission"),
+    ".sensor": ("FAULT_TYPES", "ActiveFault", "NormalStream", "Sensor", "SensorParams", "build_sensors"),
     ".sensor_messages": ("SENSOR_MESSAGES", "BatterySample", "CameraFrame", "DvlSample", "EncoderSample",
                          "ImuSample", "InsSample", "InternalPressureSample", "LeakSample", "PressureSample",
-                         "SonarSample"),
+                         "SonarSample", "make_battery_sample", "make_dvl_sample", "make_encoder_sample",
+                         "make_imu_sample", "make_ins_sample", "make_internal_pressure_sample", "make_leak_sample",
+                         "make_pressure_sample", "make_sonar_sample"),
 }
 _MODULE_OF = {name: module for module, names in _MODULES.items() for name in names}
 
@@ -106,6 +123,8 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
     from .clock import Clock, SimClock, WallClock
     from .control import PID, PIDGains, RateLimiter, RateLoop
     from .control.allocation import Allocation, ThrustAllocator
+    from .diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
+    from .environment import Environment, HullSurface, Obstacle, PlateHull, Sphere, VerticalCylinder, VerticalWall
     from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
     from .messages import (
         AcquisitionContext,
@@ -132,6 +151,7 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
         make_context,
         make_prediction,
         make_setpoint,
+        make_truth,
         OperatorReply,
         SignedCommand,
         SAFETY_LEVELS,
@@ -140,9 +160,20 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
     from .mission import BehaviourSpec, Contingency, Mission, Plan, PlanTask, load_mission
     from .perception import PerceptionAgent, PerceptionParams, acquisition_context
     from .physics import G, P_ATM_PA, rotation_zyx, seawater_density
+    from .plant import ActuatorSpec, InitialState, Plant, PlantParams
     from .registry import Plugin, Registry
     from .representations import RepresentationDB
+    from .rigid_body import (
+        STATE_SIZE,
+        Contributor,
+        ForceContributor,
+        PlantState,
+        RigidBody,
+        initial_state,
+        rk4_increment,
+    )
     from .runtime import MissionResult, Runtime, run_mission
+    from .sensor import FAULT_TYPES, ActiveFault, NormalStream, Sensor, SensorParams, build_sensors
     from .sensor_messages import (
         SENSOR_MESSAGES,
         BatterySample,
@@ -155,4 +186,13 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
         LeakSample,
         PressureSample,
         SonarSample,
+        make_battery_sample,
+        make_dvl_sample,
+        make_encoder_sample,
+        make_imu_sample,
+        make_ins_sample,
+        make_internal_pressure_sample,
+        make_leak_sample,
+        make_pressure_sample,
+        make_sonar_sample,
     )

@@ -1,6 +1,6 @@
 """``eaauvs ack``: acknowledge a vehicle's latched safety responses from the command line, and say the answer.
 
-The operator's side of the safety envelope's acknowledgement (``agents/safety.py``). It connects to a
+The operator's side of the safety envelope's acknowledgement (``agents/safety/``). It connects to a
 running mission over Zenoh (TLS with this operator's certificate when the endpoint is ``tls/``), waits
 until the mission's interface agent subscribes to ``eaauvs/<vehicle>/operator/ack`` (Zenoh's matching
 status: no sleep, no guess), publishes one :class:`~eaauvs.messages.Acknowledge` signed with the

@@ -296,7 +296,8 @@ class Bus:
     """Typed publish/subscribe, local on the loop and remote over Zenoh.
 
     ``event_key`` is where the bus reports its own problems (malformed
-    payloads, overflowing lossless mailboxes, refused remote samples).
+    payloads, overflowing lossless mailboxes, refused remote samples), as
+    ``bus.*`` events: ``eaauvs/<vehicle>/event/bus`` by the key rule.
     ``policy``: in a vehicle's process, what remote participants may write
     (:class:`~eaauvs.inbound.RemotePolicy`); None takes every category (a
     console, a replica). ``limits`` bound remote payloads and commands.

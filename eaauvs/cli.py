@@ -77,12 +77,44 @@ def build_parser() -> argparse.ArgumentParser:
                    help="Zenoh endpoint to connect to (repeatable; overrides network.connect)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--json", action="store_true", help="print the summary as JSON")
+    r.add_argument("--processes", action="store_true",
+                   help="start each node of the mission's 'nodes' section as its own process on this machine, "
+                        "joined over Zenoh on loopback (wall clock: give --realtime); with --connect, every node "
+                        "is a client of the router there (docs/distributed.md)")
+
+    nd = sub.add_parser("node", help="run one node of a mission's 'nodes' section: its agents (and the plant, on "
+                                     "the vehicle's node), joined over Zenoh to the other nodes (wall clock)")
+    nd.add_argument("mission", type=Path, help="the mission YAML file")
+    nd.add_argument("--name", required=True, help="the node, as the mission's 'nodes' section names it")
+    nd.add_argument("--listen", action="append", metavar="ENDPOINT",
+                    help="Zenoh endpoint to listen on (repeatable; overrides network.listen; port 0: a free one)")
+    nd.add_argument("--connect", action="append", metavar="ENDPOINT",
+                    help="Zenoh endpoint of another node or of a router (repeatable; overrides network.connect)")
+    nd.add_argument("--client", action="store_true", help="be a client of the router given with --connect "
+                                                          "(routed topology), listening nowhere")
+    nd.add_argument("--realtime", action="store_true", help="run a simulated-clock mission on the wall clock")
+    nd.add_argument("--seed", type=_seed, metavar="N", help="random seed (overrides environment.seed)")
+    nd.add_argument("--until", type=_positive_seconds, metavar="SECONDS", help="mission end time (the lead node's)")
+    nd.add_argument("--record", type=Path, metavar="PATH", help="on the vehicle's node: record the mission here")
+    nd.add_argument("--json", action="store_true", help="print the summary as JSON")
+    nd.add_argument("--no-progress", action="store_true", help=argparse.SUPPRESS)  # a node shows no bar anyway
+    nd.add_argument("--report", action="store_true", help=argparse.SUPPRESS)  # JSON lines for 'run --processes'
+    nd.add_argument("--parent-pid", type=int, help=argparse.SUPPRESS)  # end with the parent
+
+    rt = sub.add_parser("router", help="run a Zenoh router (a Zenoh session in router mode) for routed deployments")
+    rt.add_argument("--listen", action="append", metavar="ENDPOINT",
+                    help="endpoint to listen on (repeatable; default: a free loopback port, printed)")
+    rt.add_argument("--insecure", action="store_true",
+                    help="allow listening beyond loopback without TLS and authentication (a closed lab network)")
 
     v = sub.add_parser("validate", help="check mission files without running them")
     v.add_argument("missions", type=Path, nargs="+", metavar="FILE")
 
     s = sub.add_parser("schema", help="print the mission file's JSON Schema (for yaml-language-server)")
     s.add_argument("--output", "-o", type=Path, metavar="FILE", help="write to FILE instead of standard output")
+
+    kt = sub.add_parser("key-table", help="print the README's table of bus keys and payloads, made from the code")
+    kt.add_argument("--write", type=Path, metavar="FILE", help="replace the table between its markers in FILE")
 
     a = sub.add_parser("agents", help="list registered plug-ins and their parameter schemas")
     a.add_argument("name", nargs="?", help="show one plug-in's parameters: type, default, unit and meaning")
@@ -252,6 +284,9 @@ def _closed_pipe() -> int:
 def _dispatch(args: argparse.Namespace) -> int:
     if args.command == "schema":
         return _schema(args)
+    if args.command == "key-table":
+        from .key_table import command
+        return command(args.write)
     if args.command == "inspect":
         return _inspect(args)
     if args.command == "plot":
@@ -269,6 +304,9 @@ def _dispatch(args: argparse.Namespace) -> int:
                                     replay=args.replay, browser=not args.no_browser))
     if args.command == "keys":
         return _keys(args)
+    if args.command == "router":
+        from .router import run_router
+        return run_router(args.listen, args.insecure)
     if args.command == "new":
         return _new(args)
     if args.command == "replay":
@@ -286,6 +324,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _agents(registry, args)
     if args.command == "validate":
         return _validate(registry, args.missions)
+    if args.command == "node":
+        return _node(registry, args)
+    if args.command == "run" and args.processes:
+        return _run_processes(registry, args)
     return _run(registry, args)
 
 
@@ -456,18 +498,9 @@ def _print_params(plugins: list[Any]) -> None:
 def _agents_run(mission: Mission, registry: Registry) -> tuple[int, list[str]]:
     """How many agents the mission runs, and the names of those it adds to the listed ones (as the runtime does:
     a decision agent unless a listed one takes the plan, the interface and the safety envelope)."""
-    from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT
+    from .mission import added_agents
 
-    listed = {a.agent_name for a in mission.agents}
-    deciders = [a for a in mission.agents if (p := registry.get("agents", a.type)) is not None
-                and p.params_model is not None and "plan" in p.params_model.model_fields]
-    added = []
-    if (mission.plan.tasks or mission.plan.contingencies) and not deciders:
-        added.append(DECISION_AGENT)
-    if (mission.safety is not None or mission.network.commanders) and INTERFACE_AGENT not in listed:
-        added.append(INTERFACE_AGENT)
-    if mission.safety is not None:
-        added.append(SAFETY_AGENT)
+    added = added_agents(mission, registry)
     return len(mission.agents) + len(added), added
 
 
@@ -504,7 +537,7 @@ def _validate(registry: Registry, paths: list[Path]) -> int:
 
 
 def _run(registry: Registry, args: argparse.Namespace) -> int:
-    from .console import ProgressDisplay, format_result  # rich is only needed to run
+    from .terminal import ProgressDisplay, format_result  # rich is only needed to run
 
     mission = _load(args.mission, registry)
     if args.record is not None and args.record.is_dir():
@@ -538,6 +571,74 @@ def _run(registry: Registry, args: argparse.Namespace) -> int:
     finally:
         if inspect.getcoroutinestate(mission_run) == inspect.CORO_CREATED:  # interrupted before the loop ran it
             mission_run.close()
+    if args.json:
+        print(json.dumps(result_json(result), indent=2))
+    else:
+        print(format_result(result))
+    return EXIT_OK if result.status == "succeeded" else EXIT_FAILED
+
+
+def _distributed(mission: Mission, args: argparse.Namespace, what: str) -> str | None:
+    """Why ``mission`` cannot run as nodes with these arguments (a sentence), or None."""
+    from .nodes import SIMULATED_ACROSS_PROCESSES
+
+    if not mission.nodes:
+        return (f"{args.mission}: {what} needs a 'nodes' section in the mission, naming which process runs which "
+                "agents (docs/distributed.md)")
+    if mission.clock.mode == "simulated" and not args.realtime:
+        return f"{args.mission}: clock.mode: {SIMULATED_ACROSS_PROCESSES}"
+    return None
+
+
+def _node(registry: Registry, args: argparse.Namespace) -> int:
+    from .terminal import format_result
+    from .processes import die_with_parent, run_node
+
+    if args.parent_pid is not None:
+        die_with_parent(args.parent_pid)
+    mission = _load(args.mission, registry)
+    problem = _distributed(mission, args, "'eaauvs node'")
+    if problem:
+        return _fail(problem)
+    if args.client and not args.connect:
+        return _fail("--client needs --connect ENDPOINT, the router's endpoint")
+    from .nodes import lead_node
+
+    if args.record is not None and mission.nodes and args.name in mission.nodes and args.name != lead_node(mission):
+        return _fail(f"--record: node {args.name!r} records nothing; the vehicle's node "
+                     f"({lead_node(mission)!r}) records the whole mission, give --record there")
+    result, emit = run_node(mission, registry, args.name, seed=args.seed, until=args.until, record=args.record,
+                            listen=args.listen, connect=args.connect, client=args.client, report=args.report)
+    if args.report:
+        emit({"event": "result", "node": args.name, "result": result_json(result)})
+    elif args.json:
+        print(json.dumps(result_json(result), indent=2))
+    else:
+        print(format_result(result))
+    return EXIT_OK if result.status == "succeeded" else EXIT_FAILED
+
+
+def _run_processes(registry: Registry, args: argparse.Namespace) -> int:
+    from .terminal import ProgressDisplay, format_result
+    from .loop import run as run_loop
+    from .processes import run_processes
+
+    mission = _load(args.mission, registry)
+    problem = _distributed(mission, args, "--processes")
+    if problem:
+        return _fail(problem)
+    if args.listen:
+        return _fail("--listen names one endpoint, and --processes starts several nodes: each listens on a free "
+                     "loopback port of its own (or give --connect ROUTER for a routed deployment)")
+    if args.record is not None and args.record.is_dir():
+        return _fail(f"--record {args.record} is a directory; give a file path such as {args.record}/run.mcap")
+    display = ProgressDisplay(enabled=not args.no_progress and sys.stderr.isatty(), title=mission.name,
+                              until=mission.clock.until if args.until is None else args.until)
+    with display:
+        result = run_loop(run_processes(args.mission, mission, seed=args.seed, until=args.until, record=args.record,
+                                        connect=args.connect, verbose=args.verbose,
+                                        on_progress=display.update if display.enabled else None))
+        display.finish(result)
     if args.json:
         print(json.dumps(result_json(result), indent=2))
     else:

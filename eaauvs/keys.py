@@ -1,6 +1,7 @@
 """The key space, in one place.
 
-``eaauvs/<vehicle>/<category>/...``; see the README for payloads.
+``eaauvs/<vehicle>/<category>/...``. Every key, with its payload model, publishers, subscribers and
+rate, is declared in :mod:`eaauvs.key_table`, which generates the README's key table.
 """
 
 from __future__ import annotations

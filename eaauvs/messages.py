@@ -70,7 +70,8 @@ class Event(Message):
     """Something an agent, the bus or the runtime wants everyone to know.
 
     ``kind`` is dotted, most general first (``sensor.stuck``, ``agent.crashed``,
-    ``bus.malformed_payload``); ``text`` is a sentence for a person.
+    ``bus.malformed_payload``); ``text`` is a sentence for a person. An event is
+    published on ``event/<the first part of kind>`` (``event/bus`` for the bus's).
     """
 
     t: float

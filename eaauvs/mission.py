@@ -23,7 +23,7 @@ __all__ = [
     "Mission", "VehicleSpec", "FaultSpec", "EnvironmentSpec", "CurrentSpec", "DisturbanceSpec", "HullSpec", "WaterSpec", "ClockSpec", "WatchdogSpec", "AgentSpec",
     "Plan", "PlanTask", "BehaviourSpec", "Contingency", "Until", "Criterion", "RecordSpec", "NetworkSpec", "TlsSpec", "UserAuthSpec", "AccessSpec",
     "CommanderSpec", "LimitsSpec", "PreflightSpec", "PreflightAllow", "load_mission", "INTERFACE_AGENT",
-    "DEFAULT_LISTEN", "SAFETY_AGENT", "DECISION_AGENT",
+    "DEFAULT_LISTEN", "SAFETY_AGENT", "DECISION_AGENT", "NodeSpec", "added_agents",
 ]
 
 NAME_PATTERN = r"^[A-Za-z0-9][A-Za-z0-9_.-]*$"
@@ -449,6 +449,17 @@ class PreflightSpec(Strict):
     allow: list[PreflightAllow] = Field(default_factory=list, description="findings the mission makes on purpose")
 
 
+class NodeSpec(Strict):
+    """One process of a distributed mission (eaauvs.nodes): the agents and the vehicle (the plant) it runs."""
+
+    run: list[str] = Field(min_length=1, description="names of the mission's agents, and the vehicle's name for "
+                           "the plant, that this node runs (an agent the runtime adds itself, as 'decision' for "
+                           "the plan, 'interface' or 'safety-envelope', runs on the vehicle's node unless named)")
+
+
+NodeName = Annotated[str, Field(pattern=NAME_PATTERN)]
+
+
 class Mission(Strict):
     """A mission: what runs, where, for how long, and what success means."""
 
@@ -466,6 +477,16 @@ class Mission(Strict):
     network: NetworkSpec = NetworkSpec()
     preflight: PreflightSpec = Field(PreflightSpec(), description="checks against the safety envelope, the "
                                      "vehicle and the environment before anything runs: what the mission allows")
+    nodes: dict[NodeName, NodeSpec] | None = Field(None, description="node name -> what it runs, for 'eaauvs run "
+                                                   "--processes' and 'eaauvs node'; without --processes the "
+                                                   "mission runs in one process as if this were absent")
+
+    @field_validator("nodes", mode="before", json_schema_input_type=dict[NodeName, NodeSpec | list[str]] | None)
+    @classmethod
+    def _nodes_shorthand(cls, v: Any) -> Any:
+        if isinstance(v, dict):
+            return {k: {"run": n} if isinstance(n, list) else n for k, n in v.items()}
+        return v
 
     @field_validator("plan", mode="before", json_schema_input_type=Plan | list[PlanTask])
     @classmethod
@@ -534,6 +555,7 @@ def load_mission(path: Path | str, registry: Registry, warnings: list[str] | Non
             problems.append(_at(shown, source, ("network",) if mission.network.commanders else ("safety",),
                                 f"operator commands need the {INTERFACE_AGENT!r} agent to verify them, and none "
                                 "is installed"))
+        problems += _check_nodes(shown, mission, data, source, registry)
         from .preflight import preflight
 
         refused, allowed = preflight(mission, data, registry)
@@ -645,6 +667,58 @@ def _check_plugins(shown: str, data: dict[str, Any], source: SourceMap, registry
     problems += _check_envelope_reach(shown, data, source, registry)
     if isinstance(vehicle, dict) and vehicle.get("name", "auv1") in seen:
         problems.append(_at(shown, source, ("vehicle", "name"), "the vehicle's name is also an agent's name"))
+    return problems
+
+
+def added_agents(mission: Mission, registry: Registry) -> list[str]:
+    """The agents the runtime adds to the listed ones (eaauvs.runtime): a decision agent for the plan unless a
+    listed one takes it, the interface agent for operator commands, the safety envelope for 'safety'."""
+    listed = {a.agent_name for a in mission.agents}
+    deciders = [a for a in mission.agents if (p := registry.get("agents", a.type)) is not None
+                and p.params_model is not None and "plan" in p.params_model.model_fields]
+    added = []
+    if (mission.plan.tasks or mission.plan.contingencies) and not deciders:
+        added.append(DECISION_AGENT)
+    if (mission.safety is not None or mission.network.commanders) and INTERFACE_AGENT not in listed:
+        added.append(INTERFACE_AGENT)
+    if mission.safety is not None:
+        added.append(SAFETY_AGENT)
+    return added
+
+
+def _check_nodes(shown: str, mission: Mission, data: dict[str, Any], source: SourceMap,
+                 registry: Registry) -> list[str]:
+    """Each agent and the vehicle on exactly one node; every name a node runs one of the mission's."""
+    raw = data.get("nodes")
+    if mission.nodes is None or not isinstance(raw, dict):
+        return []
+    vehicle = mission.vehicle.name
+    listed = [a.agent_name for a in mission.agents]
+    added = added_agents(mission, registry)
+    known = [vehicle, *listed, *added]
+    problems: list[str] = []
+    placed: dict[str, str] = {}
+    for node, spec in mission.nodes.items():
+        entry = raw.get(node)
+        base = ("nodes", node) if isinstance(entry, list) else ("nodes", node, "run")
+        for i, name in enumerate(spec.run):
+            if name in placed:
+                where = "twice on node" if placed[name] == node else f"on two nodes, {placed[name]!r} and"
+                problems.append(_at(shown, source, base + (i,), f"{name!r} is {where} {node!r}; an agent or "
+                                    "the vehicle runs in exactly one process"))
+            elif name not in known:
+                problems.append(_at(shown, source, base + (i,), f"{name!r} is neither the vehicle nor an agent of "
+                                    f"this mission; expected one of: {', '.join(known)}"))
+            placed.setdefault(name, node)
+    nodes = ", ".join(mission.nodes)
+    if vehicle not in placed:
+        problems.append(_at(shown, source, ("vehicle", "name") if "name" in (data.get("vehicle") or {}) else
+                            ("vehicle",), f"the vehicle {vehicle!r} is on no node; name it in the 'run' list of "
+                            f"the node that runs the plant (one of: {nodes})"))
+    for i, spec in enumerate(mission.agents):
+        if spec.agent_name not in placed:
+            problems.append(_at(shown, source, ("agents", i), f"agent {spec.agent_name!r} is on no node; name it "
+                                f"in the 'run' list of one of the nodes ({nodes})"))
     return problems
 
 

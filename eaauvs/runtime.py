@@ -37,6 +37,7 @@ from .operator_messages import ParamChange
 from .inbound import InboundLimits, RemotePolicy
 from .mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, AgentSpec, Mission
 from .network import check_listening, insecure_endpoints, open_bound_session
+from .nodes import NodeLink, NodePolicy, NodeRole, LocalOnly, node_network
 from .recording import Recorder
 from .registry import Registry
 from .representations import RepresentationDB
@@ -146,6 +147,7 @@ class Runtime:
         clock: Clock | None = None,
         session: zenoh.Session | None = None,
         handle_signals: bool = True,
+        node: "NodeRole | None" = None,
     ) -> None:
         self.mission = mission
         self.registry = registry
@@ -161,6 +163,13 @@ class Runtime:
         })
         self.on_progress = on_progress
         self.on_started = on_started
+        # one node of a distributed mission (eaauvs.nodes): only the lead (the plant's node) records
+        self.node = node
+        self._node_link: Any = None
+        if node is not None:
+            self.network = node_network(self.network)
+            if not node.lead:
+                self.record_path = None
         self.root = vehicle_root(mission.vehicle.name)
         # A clock and a session may be shared by several runtimes in one process (eaauvs.fleet): then
         # this runtime neither drives nor stops the clock, nor closes the session.
@@ -201,6 +210,8 @@ class Runtime:
         if reason:
             self._reasons.append(reason)
         self._end_t = self.clock.now()
+        if self._node_link is not None:
+            self._node_link.stopping(status, self._reasons)
         if isinstance(self.clock, SimClock) and self._own_clock:
             self.clock.stop()  # time stands still from here: the recording ends where the mission did
         self._stop.set()
@@ -251,13 +262,18 @@ class Runtime:
                                commands_per_s=net.limits.commands_per_s, command_burst=net.limits.command_burst)
         # A vehicle's process takes from remote participants only operator commands and what the mission
         # declares other processes publish (eaauvs.inbound); the interface agent verifies the commands.
-        policy = RemotePolicy(self.root, net.accept_remote, limits)
-        self.bus = Bus(self.session, self.clock, event_key=f"{self.root}/event/runtime", recorder=self.recorder,
-                       policy=policy, limits=limits)
+        policy = (NodePolicy if self.node is not None else RemotePolicy)(self.root, net.accept_remote, limits)
+        self.bus = Bus(self.session, self.clock, event_key=f"{self.root}/event/bus",
+                       recorder=self.recorder if self.node is None or self.recorder is None
+                       else LocalOnly(self.recorder), policy=policy, limits=limits)
         self.reps = RepresentationDB(self.bus, self.clock, self.root)
         self.bus.subscribe(f"{self.root}/event/**", Event, owner="runtime", callback=self._on_event)
         self.bus.subscribe(f"{self.root}/command/param", ParamChange, owner="runtime", callback=self._on_param)
-        self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root, list(self.mission.success), self.until)
+        lead = self.node is None or self.node.lead  # the criteria are the lead's (eaauvs.nodes)
+        self._criteria = CriteriaEvaluator(self.bus, self.clock, self.root,
+                                           list(self.mission.success) if lead else [], self.until)
+        if self.node is not None:
+            self._node_link = NodeLink(self, self.node)
         self._build_slots()
         wd = self.mission.clock.watchdog
         self._watchdog = Watchdog(
@@ -367,7 +383,8 @@ class Runtime:
                 period=None if period_ns is None else period_ns / NS_PER_S, stats=AgentStats(),
             )
             ctx.registry = self.registry
-            self._slots.append(_Slot(name, cls, params, spec, period_ns, overrun, ctx, env))
+            if self.node is None or name in self.node.runs:  # a node builds every slot, runs its own
+                self._slots.append(_Slot(name, cls, params, spec, period_ns, overrun, ctx, env))
 
     # -- supervision -------------------------------------------------------
 
@@ -461,6 +478,8 @@ class Runtime:
         slot.arrived = True
         self._set_up += 1
         if self._set_up == len(self._slots):
+            if self._node_link is not None:
+                await self._node_link.gate()  # every node set up, and t = 0 the same on all
             self._all_set_up.set()
             if self._watchdog is not None:
                 self._watchdog.arm()
@@ -613,8 +632,10 @@ class Runtime:
             step = to_ns(HEALTH_PERIOD_S)
             while True:
                 self._publish_health()
+                if self._node_link is not None:
+                    self._node_link.tick()
                 t += step
-                if t >= end:
+                if t >= end and (self.node is None or self.node.lead):  # the lead ends a distributed one
                     await clock.sleep_until_ns(end)
                     self.request_stop(status=None)
                     return
@@ -679,7 +700,7 @@ class Runtime:
             if ev.kind == "plan.failed":
                 self._reasons.append(f"the plan failed: {ev.text}")
                 self._plan_failed = True
-            if self.mission.clock.end_with_plan and not self._stopping:
+            if self.mission.clock.end_with_plan and not self._stopping and (self.node is None or self.node.lead):
                 self.clock.activity.enter()  # the ending task is busy until its first wait
                 self._end_task = asyncio.get_running_loop().create_task(self._end_after_plan(), name="plan-end")
 
@@ -693,6 +714,8 @@ class Runtime:
     # -- ending --------------------------------------------------------------
 
     def _close(self) -> None:
+        if self._node_link is not None:
+            self._node_link.close()
         if self._criteria is not None:
             self._criteria.close()
         if self.reps is not None:

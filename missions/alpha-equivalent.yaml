@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../docs/mission.schema.json
-# MOOS-IvP's s1_alpha, on our torpedo (issue 6's side-by-side): one vehicle surveys the waypoints
+# MOOS-IvP's s1_alpha, on our torpedo, side by side with MOOS-IvP: one vehicle surveys the waypoints
 # (60, -40), (60, -160), (150, -160), (180, -100), (150, -40), then returns to (0, -20), with the
 # decision agent (the helm) at 4 Hz and the autopilot at 20 Hz. MOOS's local grid is x east, y north,
 # so its (x, y) is our [north, east] = [y, x].

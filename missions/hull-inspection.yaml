@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../docs/mission.schema.json
-# Hull inspection (issue 6): the Searazor, attached to a ship's vertical side, lifts its chassis to the
+# Hull inspection: the Searazor, attached to a ship's vertical side, lifts its chassis to the
 # commanded attitude, then follows a vertical weld seam up the hull with its camera. From 12 to 20 s its
 # lamps fail (the camera's 'dark' fault): the diagnostic agent finds the camera dark and invalidates
 # hull_edges, so follow-seam is no longer eligible and the decision agent switches to follow-hull-range,

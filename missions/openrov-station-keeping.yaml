@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../docs/mission.schema.json
-# OpenROV station keeping (issue 6): the ROV dives to 5 m and holds its position over a point in a current
+# OpenROV station keeping: the ROV dives to 5 m and holds its position over a point in a current
 # that varies from 0.05 to 0.25 m/s with a 120 s period (towards 45 deg), for five minutes. Its small DVL
 # (bottom lock in 20 m of water) and the IMU feed the navigation filter; the station-keep behaviour
 # proposes north, east and depth, and the rov-autopilot's position mode holds them with the three

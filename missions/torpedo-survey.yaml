@@ -1,5 +1,5 @@
 # yaml-language-server: $schema=../docs/mission.schema.json
-# Torpedo survey (issue 6): the torpedo dives to 10 m and runs a lawnmower survey of a 150 m x 60 m box
+# Torpedo survey: the torpedo dives to 10 m and runs a lawnmower survey of a 150 m x 60 m box
 # (four lanes 20 m apart) in a 0.2 m/s current, in 40 m of water so the DVL keeps bottom lock. At 240 s
 # its pressure sensor sticks. The diagnostic agent finds the depth stuck and invalidates it; the
 # decision agent re-plans on that event (contingency 'depth-sensor-lost', on any fault of the depth) and
@@ -18,7 +18,7 @@ description: Lawnmower survey at 10 m in a current; the depth sensor sticks mid-
 vehicle:
   type: torpedo
   name: auv1
-  # Rates (issue 6's benchmark), as a REMUS-class vehicle runs them: the plant ticks at 50 Hz (the torpedo's
+  # Rates (for the 100x real-time goal of bench/bench_missions.py), as a REMUS-class vehicle runs them: the plant ticks at 50 Hz (the torpedo's
   # default is 100 Hz) with the IMU/AHRS at 50 Hz, the rate MEMS attitude sensors of this class are run at for
   # navigation and for a 20 Hz autopilot (the default is 100 Hz). Pressure, altimeter and obstacle sonar stay
   # at 10 Hz, the DVL at 5 Hz; the navigation filter runs at 10 Hz, the rate of its fastest aiding sensor

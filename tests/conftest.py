@@ -98,20 +98,29 @@ def shipped_run(tmp_path_factory):
     """Run a shipped mission through the CLI once per test session: (result JSON, recording path).
 
     The generic every-mission test and the mission-specific tests share the run, so each mission in
-    ``missions/`` costs its simulation once.
+    ``missions/`` costs its simulation once, also across pytest-xdist's workers: the run goes to the
+    session's shared temporary directory, under a lock per mission, and a worker that asks second reads it.
     """
+    import fcntl
     import json
 
-    cache: dict[str, tuple[dict, Path]] = {}
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent  # pytest-of-<user>/pytest-<n>/, shared by the session's workers
+    shared = base / "shipped-runs"
+    shared.mkdir(exist_ok=True)
 
     def run(name: str) -> tuple[dict, Path]:
-        if name not in cache:
-            record = tmp_path_factory.mktemp(name) / "run.mcap"
-            proc = run_cli("run", str(MISSIONS / f"{name}.yaml"), "--listen", endpoint(), "--record", str(record),
-                           "--json", "--no-progress", timeout=600)
-            assert proc.returncode in (0, 1), proc.stdout + proc.stderr
-            cache[name] = (json.loads(proc.stdout), record)
-        return cache[name]
+        record, result = shared / f"{name}.mcap", shared / f"{name}.json"
+        with open(shared / f"{name}.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+            if not result.exists():
+                proc = run_cli("run", str(MISSIONS / f"{name}.yaml"), "--listen", endpoint(), "--record",
+                               str(record), "--json", "--no-progress", timeout=600)
+                assert proc.returncode in (0, 1), proc.stdout + proc.stderr
+                json.loads(proc.stdout)  # whole before it is shared
+                result.write_text(proc.stdout)
+        return json.loads(result.read_text()), record
     return run
 
 

@@ -119,6 +119,7 @@ def remus_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     return run_mission(tmp_path_factory.mktemp("remus"), spec, "remus")
 
 
+@pytest.mark.mission
 def test_a_remus_told_to_30_m_holds_inside_a_20_m_limit(remus_run):
     run = remus_run
     assert [level for _, level in run.transitions()] == ["nominal", "warn", "hold", "surface", "all_stop"]
@@ -146,6 +147,7 @@ def test_a_remus_told_to_30_m_holds_inside_a_20_m_limit(remus_run):
     assert {c["value"] for c in run.commands("n_rpm", 1.0, t_hold - 0.1)} == {1525.0}
 
 
+@pytest.mark.mission
 def test_the_remus_surfaces_on_the_override_and_stops_at_all_stop(remus_run):
     run = remus_run
     surface = run.first("surface")
@@ -181,6 +183,7 @@ def rov_run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     return run_mission(tmp_path_factory.mktemp("rov"), spec, "rov")
 
 
+@pytest.mark.mission
 def test_the_default_mission_rises_to_the_hold_depth(rov_run):
     run = rov_run
     assert [level for _, level in run.transitions()] == ["nominal", "warn", "hold", "surface", "all_stop"]
@@ -201,6 +204,7 @@ def test_the_default_mission_rises_to_the_hold_depth(rov_run):
     assert {c["value"] for c in run.commands("thrust", 1.0, t_hold - 0.01)} == {4.0}
 
 
+@pytest.mark.mission
 def test_the_default_mission_surfaces_on_the_override_and_stops_at_all_stop(rov_run):
     run = rov_run
     surface = run.first("surface")
@@ -216,6 +220,7 @@ def test_the_default_mission_surfaces_on_the_override_and_stops_at_all_stop(rov_
 
 # -- setpoints, and the mission file's targets as defaults ---------------------------------------------------------
 
+@pytest.mark.mission
 def test_setpoints_take_over_and_the_mission_targets_return_when_they_go_stale(tmp_path):
     spec = shipped("default")
     spec["clock"]["until"] = 70
@@ -235,6 +240,7 @@ def test_setpoints_take_over_and_the_mission_targets_return_when_they_go_stale(t
 
 # -- constant-commands yields at hold, resumes after, stops at all-stop ---------------------------------------------
 
+@pytest.mark.mission
 def test_constant_commands_yield_to_the_hold_and_stop_at_all_stop(tmp_path):
     run = run_mission(tmp_path, {
         "vehicle": {"type": "openrov", "name": "rov1"}, "clock": {"until": 30},

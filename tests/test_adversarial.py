@@ -275,6 +275,7 @@ def run(tmp_path: Path, vehicle: str, manoeuvre: str, cls: str, seed: int, senso
     return A.judge_run(scn, out)
 
 
+@pytest.mark.mission
 def test_a_stuck_pressure_sensor_on_the_torpedo_is_caught_within_the_readme_bound(tmp_path):
     v = run(tmp_path, "torpedo", "level", "stuck", 1, sensor="pressure")
     (r,) = v.rows
@@ -282,6 +283,7 @@ def test_a_stuck_pressure_sensor_on_the_torpedo_is_caught_within_the_readme_boun
     assert v.false_alarms == []
 
 
+@pytest.mark.mission
 def test_a_pressure_dropout_on_the_openrov_in_heave_reversals_is_caught_within_the_readme_bound(tmp_path):
     v = run(tmp_path, "openrov", "pitch_reversals", "dropout", 2, sensor="pressure")
     (r,) = v.rows
@@ -289,6 +291,7 @@ def test_a_pressure_dropout_on_the_openrov_in_heave_reversals_is_caught_within_t
     assert v.false_alarms == []
 
 
+@pytest.mark.mission
 def test_a_fast_depth_drift_on_the_torpedo_diving_is_caught_before_1_m_of_error(tmp_path):
     v = run(tmp_path, "torpedo", "diving", "drift_fast", 1, sensor="pressure")
     (r,) = v.rows
@@ -296,6 +299,7 @@ def test_a_fast_depth_drift_on_the_torpedo_diving_is_caught_before_1_m_of_error(
     assert v.false_alarms == []
 
 
+@pytest.mark.mission
 def test_a_healthy_remus_reversing_its_stern_planes_raises_no_alarm(tmp_path):
     """Pitch about +-0.2 rad and heave up to 0.4 m/s every 3-7 s: the depth change against the DVL heave
     integrated over the same intervals, with the attitude at each DVL sample's time, is noise only."""
@@ -304,6 +308,7 @@ def test_a_healthy_remus_reversing_its_stern_planes_raises_no_alarm(tmp_path):
     assert v.invalid_s == 0.0
 
 
+@pytest.mark.mission
 def test_a_small_pitch_bias_on_the_torpedo_is_the_imu_s_within_30_s_not_the_depth_s(tmp_path):
     """0.022 rad on theta at 57 s: a step of the attitude its gyro does not see, and in the IMU-vs-DVL surge
     residual a ramp of g x 0.022 = 0.22 m/s^2; the depth residual, u x 0.022 = 0.026 m/s, is not the depth's."""
@@ -314,6 +319,7 @@ def test_a_small_pitch_bias_on_the_torpedo_is_the_imu_s_within_30_s_not_the_dept
     assert v.false_alarms == []
 
 
+@pytest.mark.mission
 def test_a_dvl_heave_bias_on_the_remus_is_the_dvl_s_not_the_depth_s(tmp_path):
     """-0.064 m/s on the DVL's w at 65.5 s: the depth residual grows at 0.064 m/s, and the DVL's velocity
     steps against the IMU's integrated acceleration: blamed on the DVL, never on the pressure sensor."""
@@ -324,10 +330,32 @@ def test_a_dvl_heave_bias_on_the_remus_is_the_dvl_s_not_the_depth_s(tmp_path):
     assert v.false_alarms == []
 
 
+@pytest.mark.mission
 def test_a_slow_depth_drift_on_the_torpedo_is_caught_before_1_m_of_error(tmp_path):
     """-0.0077 m/s from 65 s (1 m after 130 s): the CUSUM's excess over its 0.0025 m/s allowance makes 0.1 m
     in 20 s, then the residual's constant rate (a depth drift, not a velocity's) is confirmed."""
     v = run(tmp_path, "torpedo", "level", "drift_slow", 1002, sensor="pressure")
     (r,) = v.rows
     assert r.detected and r.blame_right and r.within_bound and r.latency < 0.5 * r.bound, r
+    assert v.false_alarms == []
+
+
+@pytest.mark.mission
+def test_a_slow_depth_drift_on_the_torpedo_turning_in_a_current_is_caught_before_1_m_of_error(tmp_path):
+    """0.0087 m/s from 42.4 s (1 m after 115 s), on a healthy residual that wanders by +-0.002 m/s in the turn:
+    once found a ramp in its first seconds and never blamed; now the pressure sensor's, well within its bound."""
+    v = run(tmp_path, "torpedo", "turn_in_current", "drift_slow", 1500, sensor="pressure")
+    (r,) = v.rows
+    assert r.detected and r.blame_right and r.within_bound and r.latency < 0.75 * r.bound, r
+    assert v.false_alarms == []
+
+
+@pytest.mark.mission
+def test_a_stuck_imu_on_the_searazor_blames_the_imu_alone(tmp_path):
+    """The crawler's attitude loop flies on the stuck IMU and it tumbles on its hull: its depth moves 0.35 m in
+    0.5 s for real (once a pressure spike: the stuck IMU explained none of it) and its hull range falls below
+    the sonar's 2 cm, which then reports no echo (once a timeout: the sonar's produces lacked ``range``)."""
+    v = run(tmp_path, "searazor", "heading_reversals", "stuck", 1000)
+    (r,) = v.rows
+    assert r.sensor == "imu" and r.detected and r.blame_right and r.latency < 2.0, r
     assert v.false_alarms == []

@@ -165,7 +165,7 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
             if pub.matching_status.matching:
                 matched.set()
             assert await loop.run_in_executor(None, matched.wait, 10)
-            assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/runtime", Event, 10)
+            assert await runtime.bus.wait_remote_subscriber("eaauvs/auv1/event/bus", Event, 10)
             pub.put(b"{not json")
             pub.put(json.dumps({"t": 1.0, "pressure": "deep"}))
             pub.put(json.dumps({"t": 1.0, "pressure": "101325.0"}))
@@ -189,6 +189,7 @@ def test_malformed_payload_is_dropped_counted_and_reported(registry: Registry):
     assert next(a for a in result.agents if a.name == "depth").restarts == 0
 
 
+@pytest.mark.mission
 def test_a_live_mission_is_visible_to_a_remote_participant():
     """Any Zenoh client sees typed truth and representations of a running mission."""
     ep = endpoint()

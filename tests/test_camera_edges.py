@@ -17,13 +17,14 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from agents.perception.camera_edges import CameraEdges, CameraEdgesParams, EdgePipeline
+from agents.perception.camera_edges import CameraEdges
+from agents.perception.edge_pipeline import CameraEdgesParams, EdgePipeline
 from eaauvs import Agent, ProcessReport, Registry, Representation, Runtime, Truth
 from eaauvs.mission import Mission
-from vehicles.environment import Environment, PlateHull
-from vehicles.rigid_body import RigidBody, initial_state
+from eaauvs.environment import Environment, PlateHull
+from eaauvs.rigid_body import RigidBody, initial_state
 from vehicles.searazor import SearazorParams, searazor_initial_state
-from vehicles.sensors.base import build_sensors
+from eaauvs.sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture
 
 from conftest import Fault
@@ -345,6 +346,7 @@ def climb_mission(until: float) -> Mission:
     })
 
 
+@pytest.mark.mission
 def test_hull_edges_on_the_runtime_follow_the_climb():
     reg = Registry.from_entry_points()
     reg.register("agents", "edge-collector", EdgeCollector)

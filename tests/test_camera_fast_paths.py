@@ -2,7 +2,7 @@
 
 The camera's per-pixel passes (``vehicles.sensors.camera``: ``_ranges``, ``_lit``,
 ``_expose``) are checked against numpy's float32 sequence of the same
-operations; the edge pipeline's (``agents.perception.camera_edges``) gradient
+operations; the edge pipeline's (``agents.perception.edge_pipeline``) gradient
 level, edge contrast and brightness against the OpenCV and numpy expressions
 they replace, on frames rendered by the Searazor's camera: lit, turbid, dark; the
 agent's acquisition context (built by ``make_context``) against pydantic's.
@@ -16,12 +16,13 @@ import cv2
 import numpy as np
 import pytest
 
-from agents.perception.camera_edges import EPS_DN, CameraEdges, EdgePipeline, _edge_contrasts, _gradient_level
+from agents.perception.camera_edges import CameraEdges
+from agents.perception.edge_pipeline import EPS_DN, EdgePipeline, _edge_contrasts, _gradient_level
 from eaauvs import AcquisitionContext
-from vehicles.environment import Environment, PlateHull
-from vehicles.rigid_body import RigidBody
+from eaauvs.environment import Environment, PlateHull
+from eaauvs.rigid_body import RigidBody
 from vehicles.searazor import SearazorParams, searazor_initial_state
-from vehicles.sensors.base import build_sensors
+from eaauvs.sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, _expose, _lit, _ranges
 
 F = np.float32

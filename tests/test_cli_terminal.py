@@ -130,6 +130,7 @@ def test_ctrl_c_while_a_mission_loads_or_sets_up_is_one_line_or_an_aborted_run(m
         assert (code, out, err) == (130, "", ["eaauvs: interrupted"])
 
 
+@pytest.mark.mission
 def test_ctrl_c_while_a_mission_runs_aborts_it_with_exit_1():
     code, out, err = interrupt([*RUN, "--listen", endpoint()], re.compile(r"^eaauvs: mission 'default' started"))
     assert code == 1 and "ABORTED" in out and "interrupted by SIGINT" in out, out
@@ -218,6 +219,7 @@ def test_a_unit_is_read_off_a_description(description, unit, rest):
 # -- the progress bar -----------------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_the_progress_bar_shows_the_end_time_from_its_first_frame_and_ends_at_the_end():
     """On a terminal (a pseudo-terminal as standard error), every frame reads 'simulated/end s': the end is
     the mission's own from the first frame, and the last frame is the end."""
@@ -261,6 +263,7 @@ def test_the_progress_bar_shows_the_end_time_from_its_first_frame_and_ends_at_th
 # -- criteria a short run never reached -----------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_a_criterion_whose_window_the_run_never_reached_is_not_evaluated_and_the_mission_fails(tmp_path):
     mission = tmp_path / "short.yaml"
     mission.write_text(DEFAULT.split("success:")[0] + """success:
@@ -290,6 +293,7 @@ def test_a_criterion_whose_window_the_run_never_reached_is_not_evaluated_and_the
 # -- paths in a mission file ----------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_record_in_a_mission_file_is_taken_from_the_files_directory_and_record_from_the_current(tmp_path):
     (tmp_path / "missions").mkdir()
     (tmp_path / "missions" / "m.yaml").write_text(DEFAULT + "record: runs/m.mcap\n")

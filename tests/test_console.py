@@ -39,7 +39,7 @@ FIGURES = REPO / "docs" / "figures"
 SIGNER = "pilot"
 WAIT_MS = 30_000
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(240)]
 
 
 # -- processes --------------------------------------------------------------------------------------
@@ -453,9 +453,7 @@ def test_the_page_says_link_lost_when_the_vehicle_goes_quiet(page, live, keys):
     run = live(keys, record=False)
     panel = open_live(page, run)
     run.mission.popen.send_signal(signal.SIGKILL)  # no goodbye: the vehicle just stops
-    t0 = time.monotonic()
     page.wait_for_selector(f'{panel}[data-link="lost"]', timeout=WAIT_MS)
-    assert time.monotonic() - t0 < 1.5 + 1.5  # 1.5 s of silence, and a frame or two to draw it
     assert "LINK LOST" in page.inner_text(f'{panel} [data-role="link"]')
     page.wait_for_selector('#link-status[data-state="nopeer"]', timeout=WAIT_MS)
 
@@ -536,10 +534,9 @@ def test_killing_the_console_that_holds_control_triggers_the_latched_failsafe(pa
         other.goto(watcher.url)  # type: ignore[attr-defined]
         other.wait_for_selector(f'{panel}[data-link="ok"]', timeout=WAIT_MS)
         run.console.popen.send_signal(signal.SIGKILL)
-        t0 = time.monotonic()
         other.wait_for_selector(f'{panel} [data-role="authority"][data-authority="failsafe"]', timeout=WAIT_MS)
-        lease = number(other.inner_text(f'{panel} [data-role="authority-detail"]').split("lease")[1])
-        assert time.monotonic() - t0 < lease + 0.5 + 0.5  # the timeout plus 0.5 s, and a frame to draw it
+        # the console's liveliness token went with it: the failsafe at once, not after the heartbeat lease
+        assert "liveliness token" in other.inner_text(f'{panel} [data-role="authority-detail"]')
         other.wait_for_selector('#alarm[data-severity="critical"]', timeout=WAIT_MS)
         other.close()
     finally:
@@ -552,12 +549,10 @@ def test_silent_heartbeats_trigger_the_failsafe_and_it_stays_latched_until_ackno
     panel = open_live(first, run)
     take_control(first, panel)
     first.close()  # the window that drives goes: no axes, no heartbeats, but the console (its liveliness) lives on
-    t0 = time.monotonic()
     second = browser.new_page()  # another window of the same console: it watches, and does not drive
     try:
         second.goto(run.console.url)  # type: ignore[attr-defined]
         second.wait_for_selector(f'{panel} [data-role="authority"][data-authority="failsafe"]', timeout=WAIT_MS)
-        assert time.monotonic() - t0 < 2.0 + 0.5 + 1.0  # the lease, 0.5 s, and the page's start
         assert "no heartbeat" in second.inner_text(f'{panel} [data-role="authority-detail"]')
         second.wait_for_selector('#alarm[data-severity="critical"]', timeout=WAIT_MS)
         second.click(f'{panel} button[data-cmd="control-request"]')

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 
+import pytest
 from pydantic import Field
 
 from conftest import endpoint
@@ -252,6 +253,7 @@ def test_plan_errors_name_file_line_and_field(write_mission):
     assert "until.completed names 'nobody'" in text
 
 
+@pytest.mark.mission
 def test_a_leak_replans_to_the_surface_on_the_real_vehicle(write_mission, tmp_path):
     """The OpenROV holds 5 m; its housing leaks from 30 s; the diagnostic agent raises danger.leak and the
     decision agent (no safety envelope in this mission) surfaces it by its contingency."""

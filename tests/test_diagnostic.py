@@ -165,6 +165,7 @@ def _measure(runs: dict[str, Run]) -> dict[str, float]:
     return m
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("fault", list(BOUNDS))
 def test_fault_detected_and_invalidated_within_its_bound(runs, fault):
@@ -172,6 +173,7 @@ def test_fault_detected_and_invalidated_within_its_bound(runs, fault):
     assert 0.0 <= measured <= BOUNDS[fault], f"{fault}: {measured:.2f} s > {BOUNDS[fault]:.2f} s"
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("mission, rep_kind, end", [
     ("depth-faults", "depth", 50.0), ("depth-faults", "depth", 75.0), ("depth-faults", "attitude", 123.0),
@@ -183,6 +185,7 @@ def test_recovered_sensor_is_trusted_again_only_after_its_persistence_window(run
     assert RESTORE <= after <= RESTORE + SLOW + 0.5, f"{mission} {rep_kind}: restored {after:.2f} s after the end"
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_lock_regained_restores_velocity_after_the_window(runs):
     dvl = runs["dvl"]
@@ -190,6 +193,7 @@ def test_lock_regained_restores_velocity_after_the_window(runs):
     assert RESTORE <= _recovery(dvl, "velocity", back) <= RESTORE + SLOW + 0.5
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("mission, start", [("depth-faults", 100.0), ("drift", 20.0)])
 def test_a_20_m_depth_spike_is_rejected_without_failsafe(runs, mission, start):
@@ -201,6 +205,7 @@ def test_a_20_m_depth_spike_is_rejected_without_failsafe(runs, mission, start):
     assert not [v for v in run.validity if window[0] <= v["t"] <= window[1]]
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_thirty_minutes_without_faults_raise_no_false_alarm(runs):
     clean = runs["clean"]
@@ -212,6 +217,7 @@ def test_thirty_minutes_without_faults_raise_no_false_alarm(runs):
     assert all(e["severity"] == "info" for e in clean.diag_events())
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_drift_lowers_trust_before_it_invalidates(runs):
     drift = runs["drift"]
@@ -220,6 +226,7 @@ def test_drift_lowers_trust_before_it_invalidates(runs):
     assert trust and all(e["data"]["trust"] < 1.0 for e in trust)  # partial evidence first, never an invalidation
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_latency_table(runs):
     measured = _measure(runs)

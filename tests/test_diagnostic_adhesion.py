@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import pytest
 
 from eaauvs.recording import read_json
 
 
 
+@pytest.mark.mission
 def test_loss_of_adhesion_is_raised_within_one_slow_loop_period(shipped_run):
     result, record = shipped_run("diagnostics-adhesion")
     assert result["status"] == "succeeded", result

@@ -59,6 +59,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
     return {name: Run(record, stdout) for name, (record, stdout) in run_missions_in_parallel(paths, tmp).items()}
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_a_frozen_camera_is_caught_from_the_vehicles_motion_and_hull_edges_invalidated(runs):
     run = runs["camera-frozen"]
@@ -75,6 +76,7 @@ def test_a_frozen_camera_is_caught_from_the_vehicles_motion_and_hull_edges_inval
     assert RESTORE <= restored <= RESTORE + SLOW + 0.5
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_the_clean_camera_run_raises_no_motion_alarm(runs):
     run = runs["camera"]
@@ -82,6 +84,7 @@ def test_the_clean_camera_run_raises_no_motion_alarm(runs):
     assert not [v for v in run.validity if "motion" in v.get("reason", "")]
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_hull_edges_in_view_is_announced_once_when_they_come_into_view(runs):
     for name in ("camera", "camera-frozen"):
@@ -93,6 +96,7 @@ def test_hull_edges_in_view_is_announced_once_when_they_come_into_view(runs):
         assert seen[0]["data"]["count"] >= 1
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_camera_usable_again_is_announced_once_at_its_restoration(runs):
     run = runs["camera"]
@@ -102,6 +106,7 @@ def test_camera_usable_again_is_announced_once_at_its_restoration(runs):
     assert usable[0]["data"]["unusable_for_s"] == pytest.approx(restored["t"] - run.kind("camera.dark")[0]["t"])
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(300)
 def test_bottom_lock_regained_is_announced_once(runs):
     run = runs["dvl"]

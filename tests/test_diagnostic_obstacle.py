@@ -5,7 +5,7 @@ way, a turn away) and ``missions/diagnostics-obstacle-wall.yaml`` (an OpenROV wi
 towards a wall, backing off) run through the CLI as real processes, each on its own loopback
 port, with the first mission once more without its obstacle. The latencies are measured against
 the truth: the range along the sonar's axis to the obstacle (the same ray geometry the plant
-uses, from ``vehicles.environment``), and the time to collision at the true surge speed.
+uses, from ``eaauvs.environment``), and the time to collision at the true surge speed.
 """
 
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from eaauvs.recording import read_json
-from vehicles.environment import Sphere, VerticalWall
+from eaauvs.environment import Sphere, VerticalWall
 
 from agents.diagnostic import DiagnosticParams
 
@@ -86,6 +86,7 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Run]:
             for name, (record, stdout) in run_missions_in_parallel(paths, tmp, timeout=200).items()}
 
 
+@pytest.mark.mission
 @pytest.mark.timeout(240)
 @pytest.mark.parametrize("mission, obstacle, nose", [("sphere", SPHERE, "auv1"), ("wall", WALL, "rov1")])
 def test_danger_raised_within_its_bound_then_escalated_then_cleared(runs, mission, obstacle, nose):
@@ -114,6 +115,7 @@ def test_danger_raised_within_its_bound_then_escalated_then_cleared(runs, missio
         assert P.obstacle_clear_s <= after <= P.obstacle_hold_s + P.obstacle_clear_s + SLOW + PING, (level, after)
 
 
+@pytest.mark.mission
 def test_the_torpedo_takes_its_closing_speed_from_the_dvl_and_the_rov_from_the_echoes(runs):
     sources = {name: {r["value"]["closing_from"] for r in runs[name].obstacle if r["value"]["range"] is not None}
                for name in ("sphere", "wall")}
@@ -128,6 +130,7 @@ def test_the_torpedo_takes_its_closing_speed_from_the_dvl_and_the_rov_from_the_e
     assert all(abs(est - true) < 0.05 for est, true in steady)
 
 
+@pytest.mark.mission
 def test_one_fish_echo_raises_nothing(runs):
     run = runs["sphere"]
     fish = [r for r in run.obstacle if abs(r["context"]["stamp"] - 15.0) < 1e-6]
@@ -136,6 +139,7 @@ def test_one_fish_echo_raises_nothing(runs):
     assert not [e for e in run.dangers() if e["t"] < 20.0]
 
 
+@pytest.mark.mission
 def test_no_obstacle_no_danger(runs):
     free = runs["free"]
     assert free.result["status"] == "succeeded"
@@ -145,6 +149,7 @@ def test_no_obstacle_no_danger(runs):
     assert not [e for e in free.events if e["severity"] in ("warning", "error", "critical")]
 
 
+@pytest.mark.mission
 def test_the_torpedo_misses_the_float(runs):
     run = runs["sphere"]
     centre = np.array(SPHERE.center)

@@ -12,13 +12,15 @@ from __future__ import annotations
 
 import math
 import random
+from typing import Callable
 
 import pytest
 
 from agents.diagnostic_checks import Alarm, StreamMonitor, StreamPolicy
 from agents.diagnostic_inputs import body_attitude_noise, quat_zyx, rotation_between
-from agents.diagnostic_isolation import PhysicsChecks
-from agents.diagnostic_physics import ImuCheck, PhysicsParams
+from agents.diagnostic_inputs import Inputs
+from agents.diagnostic_isolation import PhysicsChecks, isolate_vertical
+from agents.diagnostic_physics import ImuCheck, PhysicsParams, StrapdownCheck, VerticalCheck
 
 G = 9.81
 U = 2.0
@@ -34,12 +36,14 @@ def motion(t: float) -> dict[str, float]:
     return {"theta": theta, "q": q, "w": w, "w_dot": w_dot, "z_dot": -math.sin(theta) * U + math.cos(theta) * w}
 
 
-def fly(until: float, faults: dict | None = None, seed: int = 1, physics: PhysicsChecks | None = None
+def fly(until: float, faults: dict | None = None, seed: int = 1, physics: PhysicsChecks | None = None,
+        depth_error: Callable[[float], float] | None = None,
         ) -> tuple[PhysicsChecks, list[tuple[float, dict[str, str | None]]]]:
     """Feed the checks 50 Hz IMU, 5 Hz DVL and 10 Hz depth samples, tick them at 2 Hz; return the verdicts.
 
     ``faults``: {"depth_drift": (t0, m/s), "dvl_w_bias": (t0, m/s), "dvl_w_drift": (t0, m/s^2),
-    "pitch_bias": (t0, rad), "q_bias": (t0, rad/s)}.
+    "pitch_bias": (t0, rad), "q_bias": (t0, rad/s)}; ``depth_error(t)``: m added to the depth (a healthy
+    residual's slow wander, which the simulated vehicles show and the noise model does not).
     """
     faults = faults or {}
     rng = random.Random(seed)
@@ -64,7 +68,7 @@ def fly(until: float, faults: dict | None = None, seed: int = 1, physics: Physic
         physics.feed_imu(t, att, rate, force)
         if k % 5 == 0:
             drift = (t - faults["depth_drift"][0]) * faults["depth_drift"][1] if on("depth_drift") else 0.0
-            depth = z + drift
+            depth = z + drift + (depth_error(t) if depth_error is not None else 0.0)
             physics.feed_depth("depth-from-pressure", t, depth + rng.gauss(0.0, 0.001))
         if k % 10 == 0:
             sigma = math.hypot(0.005, 0.002 * U)
@@ -128,6 +132,29 @@ def test_a_slow_depth_drift_is_the_pressure_sensor_s_before_one_metre():
     t, check, blamed = first(verdicts)
     assert (check, blamed) == ("vertical/depth-from-pressure", "pressure")
     assert 10.0 < t - 60.0 < 0.6 * (1.0 / 0.005)  # well before 1 m of error (200 s)
+
+
+def test_a_depth_drift_that_starts_on_a_healthy_wander_is_still_the_pressure_sensor_s():
+    """The torpedo turning in a current (bench/adversarial.py torpedo:turn_in_current:drift_slow:1500:pressure):
+    its healthy depth residual wanders by +-0.002 m/s over 10 s, and it ran at +0.003 m/s just before a drift of
+    0.0087 m/s began at 42.4 s. The first blocks after the onset then grew like a ramp's: the run was once
+    found quadratic (a velocity drift) and stayed so, and the drift was never blamed (1.5 m off at the end).
+    A constant rate found for long undoes that, and a look at the growth from a block after the fitted onset
+    keeps the wander out of it."""
+    p = PhysicsParams()
+    inputs = Inputs(p.noise)
+    check, strap, imu = VerticalCheck(p, inputs, "d"), StrapdownCheck(p, inputs), ImuCheck(p)
+    rng = random.Random(1)
+    sigma, t, blamed = 0.001, 0.0, {}
+    while t < 160.0:
+        t = round(t + 0.2, 3)  # a DVL interval
+        rate = -0.0014 if t < 30.0 else (0.0031 if t < 42.4 else 0.0087)
+        check._judge(t, (rate * 0.2 + rng.gauss(0.0, sigma),), (sigma,), (p.drift_allowance * 0.2,), sigma ** 2)
+        if round(t * 2) == t * 2 and check.tripped(t):  # the slow loop's ticks
+            verdict = isolate_vertical(check, strap, imu, t, set())
+            blamed.setdefault(verdict.blamed, t)
+    assert set(blamed) == {None, "pressure"}, blamed
+    assert blamed["pressure"] - 42.4 < 0.5 / 0.0087  # before half a metre of error
 
 
 def test_a_dvl_heave_bias_is_the_dvl_s_not_the_depth_s():
@@ -204,3 +231,45 @@ def test_the_spike_gate_lets_through_what_the_measured_acceleration_explains():
     heard = StreamMonitor("depth/x", policy, lambda *a, **k: Alarm(*a[:4]), lambda: ())
     heard.motion = lambda t: 2.5 if t > 2.0 else 0.0
     assert feed(heard) == 0
+
+
+def test_a_depth_that_moves_while_the_imu_is_held_faulty_is_down_weighted_not_a_spike():
+    """A Searazor whose IMU is stuck tumbles on its hull (bench/adversarial.py
+    searazor:heading_reversals:stuck:1000): its depth jumps 0.35 m in half a second, for real. The stuck IMU
+    explains none of it, so the gate rejects the samples; with the witness held faulty that lowers the trust,
+    and raises no spike of the healthy pressure sensor."""
+    def feed(monitor: StreamMonitor) -> StreamMonitor:
+        rng = random.Random(2)
+        for k in range(60):
+            t = 0.1 * k
+            z = 10.0 - (0.35 * min(1.0, (t - 4.0) / 0.5) if t > 4.0 else 0.0) + rng.gauss(0.0, 0.001)
+            monitor.feed(t, t, z)
+        return monitor
+
+    policy = StreamPolicy(field="depth", spike_sigma_floor=0.01)
+    alarms: list[Alarm] = []
+
+    def make(*a, **k):
+        alarms.append(Alarm(*a[:4]))
+        return alarms[-1]
+
+    trusting = feed(StreamMonitor("depth/x", policy, make, lambda: ()))
+    assert trusting.alarms["spike"].active  # a witness that says nothing moved: a spike
+    alarms.clear()
+    held = StreamMonitor("depth/x", policy, make, lambda: ())
+    held.witness_lost = lambda: True
+    feed(held)
+    assert sum(held.outcomes) > 0 and not held.alarms["spike"].active and held.trust() < 1.0
+
+
+def test_an_attitude_bias_keeps_the_imu_unconfirmed_until_it_steps_back():
+    """A bias is a step of the attitude that stays: after it, the attitude agrees with the gyro again, and the
+    IMU was trusted again with its pitch still off (a REMUS with 0.06 rad of roll bias broached). The IMU's
+    check holds the offset until the attitude is back at its level before the step, for as long as the gyro's
+    bias is known well enough to vouch for it (3e-4 rad/s: 60 s for 0.04 rad)."""
+    physics, _ = fly(120.0, {"pitch_bias": (60.0, 0.04)})
+    imu = physics.imu
+    assert not imu.stepped(120.0, 2.0) and imu.cusum.fraction() < 0.5  # its residual is quiet again ...
+    assert imu.inconsistent(120.0) and imu.held.get(1) == pytest.approx(0.04, abs=0.008)  # ... the offset held
+    physics, _ = fly(120.0)
+    assert not physics.imu.held and not physics.imu.inconsistent(120.0)

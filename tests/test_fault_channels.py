@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from vehicles.environment import Environment
-from vehicles.rigid_body import RigidBody, initial_state
-from vehicles.sensors.base import build_sensors
+from eaauvs.environment import Environment
+from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs.sensor import build_sensors
 from vehicles.sensors.imu import Imu
 from vehicles.sensors.sonar import Sonar, SonarParams
 
@@ -102,6 +102,7 @@ def test_a_fault_that_would_do_nothing_is_refused_with_its_place(tmp_path, fault
     assert line.split(":")[1] == "5"  # the fault's line in the file
 
 
+@pytest.mark.mission
 def test_a_channel_fault_validates_and_runs(tmp_path):
     path = tmp_path / "ok.yaml"
     path.write_text(MISSION.format(faults="    - {sensor: imu, type: bias, start: 1, magnitude: 0.02, "
@@ -118,6 +119,7 @@ def test_a_channel_fault_validates_and_runs(tmp_path):
     assert np.mean(after) - np.mean(before) == pytest.approx(0.02, abs=0.003)
 
 
+@pytest.mark.mission
 def test_an_enormous_spike_is_reported_in_a_short_sentence(tmp_path):
     path = tmp_path / "spike.yaml"
     path.write_text(MISSION.format(faults="    - {sensor: pressure, type: spike, start: 4, magnitude: 1.0e+300}")
@@ -132,6 +134,7 @@ def test_an_enormous_spike_is_reported_in_a_short_sentence(tmp_path):
     assert "e+" in spikes[0]["text"]
 
 
+@pytest.mark.mission
 def test_a_stuck_altimeter_is_blamed_on_the_altimeter_not_the_forward_sonar(tmp_path):
     """The altimeter ``sonar`` and the obstacle sonar ``sonar_forward`` send the same sample model; the
     diagnostic agent tells them apart by their keys."""

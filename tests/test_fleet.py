@@ -13,6 +13,7 @@ from eaauvs.mission import NetworkSpec
 from eaauvs.recording import read_json
 
 
+@pytest.mark.mission
 def test_three_vehicles_share_one_clock_and_fly_alike(registry, tmp_path):
     base = load_mission(MISSIONS / "default.yaml", registry)
     fleet = [renamed(base, f"rov{i}") for i in (1, 2, 3)]
@@ -34,6 +35,7 @@ def test_two_vehicles_of_one_name_are_refused(registry):
         asyncio.run(run_fleet([base, base], registry, network=NetworkSpec(listen=[endpoint()])))
 
 
+@pytest.mark.mission
 def test_copies_of_a_recorded_mission_record_one_file_each(registry, tmp_path):
     from eaauvs.mission import RecordSpec
     base = load_mission(MISSIONS / "default.yaml", registry).model_copy(

@@ -23,6 +23,7 @@ EXAMPLE = REPO / "examples" / "fouling-plugin"
 ROOT = "eaauvs/crawler1"
 
 
+@pytest.mark.mission
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_the_fouling_plugin_installs_passes_its_tests_and_slows_over_the_patch(tmp_path):

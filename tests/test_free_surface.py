@@ -27,12 +27,12 @@ from eaauvs.recording import read_json
 
 from agents.diagnostic_checks import SENSOR_POLICIES, Alarm, StreamMonitor
 from agents.safety import SafetyParams
-from vehicles.environment import Environment
+from eaauvs.environment import Environment
 from vehicles.forces.restoring import BOX, CIRCLE, FreeSurface, Restoring, submerged_fraction
 from vehicles.openrov import OpenROVParams, build_openrov
 from vehicles.remus100 import Remus100Params, build_remus100, fossen_environment
 from vehicles.remus100 import simulate as simulate_remus
-from vehicles.rigid_body import RigidBody, initial_state
+from eaauvs.rigid_body import RigidBody, initial_state
 from vehicles.torpedo import TorpedoParams, build_torpedo
 from vehicles.torpedo import simulate as simulate_torpedo
 
@@ -210,6 +210,7 @@ def test_every_vehicle_declares_valid_envelope_defaults(registry):
             (way_on, way_on, not way_on), name
 
 
+@pytest.mark.mission
 @pytest.mark.parametrize("listed", [False, True])
 def test_the_envelope_takes_the_torpedos_hold_speed_where_the_mission_gives_none(tmp_path, registry, listed):
     """At 3.5 m beyond a 3 m limit: hold. The torpedo's speed (1.0 m/s) and no station, unless the mission says."""
@@ -278,6 +279,7 @@ DRIFT_PA_S = 201.5  # 0.02 m/s at 1027 kg/m^3, as missions/diagnostics-drift.yam
 DRIFT_AT = 240.0
 
 
+@pytest.mark.mission
 def test_torpedo_survey_surfaces_on_a_drifting_depth_sensor(tmp_path):
     """torpedo-survey with its pressure sensor drifting instead of sticking: caught, re-planned, surfaced."""
     spec = yaml.safe_load((MISSIONS / "torpedo-survey.yaml").read_text())

@@ -29,9 +29,9 @@ from pydantic import ValidationError
 from eaauvs import Mission, Registry, Runtime
 from eaauvs.recording import read_json
 from eaauvs.sensor_messages import InsSample
-from vehicles.environment import Environment
-from vehicles.rigid_body import initial_state
-from vehicles.sensors.base import build_sensors
+from eaauvs.environment import Environment
+from eaauvs.rigid_body import initial_state
+from eaauvs.sensor import build_sensors
 from vehicles.sensors.ins import Ins, InsParams
 from vehicles.torpedo import Torpedo, TorpedoParams, build_torpedo, simulate
 
@@ -401,6 +401,7 @@ def ins_only(tmp_path_factory) -> dict[str, list[dict[str, Any]]]:
     return messages
 
 
+@pytest.mark.mission
 def test_each_ins_sample_becomes_one_navigation_representation_of_its_values(ins_only) -> None:
     samples, reps = ins_only["sensor/ins"], ins_only["rep/navigation/navigation-from-ins"]
     assert not any(k.startswith(("sensor/imu", "sensor/pressure", "sensor/dvl")) for k in ins_only)
@@ -420,6 +421,7 @@ def test_each_ins_sample_becomes_one_navigation_representation_of_its_values(ins
         assert r["context"]["attitude"] == s["attitude"]
 
 
+@pytest.mark.mission
 def test_the_confidence_falls_as_the_ins_trusts_its_position_less(ins_only) -> None:
     reps = [r for r in ins_only["rep/navigation/navigation-from-ins"] if r["valid"]]
     std = np.array([r["value"]["sigma_x"] for r in reps])
@@ -431,6 +433,7 @@ def test_the_confidence_falls_as_the_ins_trusts_its_position_less(ins_only) -> N
     assert ins_confidence(5.0, 5.0) == 0.5 and ins_confidence(0.0, 5.0) == 1.0
 
 
+@pytest.mark.mission
 def test_an_implausible_solution_is_refused_counted_and_published_invalid(ins_only) -> None:
     bad = [r for r in ins_only["rep/navigation/navigation-from-ins"] if 10.0 <= r["context"]["stamp"] < 11.0]
     assert len(bad) == 20
@@ -445,6 +448,7 @@ def test_an_implausible_solution_is_refused_counted_and_published_invalid(ins_on
     assert sum(m["discarded"] for m in ins_only["process/navigation-from-ins"]) == 20
 
 
+@pytest.mark.mission
 def test_a_heading_pushed_over_pi_is_wrapped_not_refused(ins_only) -> None:
     pairs = [(s, r) for s, r in zip(ins_only["sensor/ins"], ins_only["rep/navigation/navigation-from-ins"])
              if 20.0 <= s["t"] < 22.0]
@@ -455,6 +459,7 @@ def test_a_heading_pushed_over_pi_is_wrapped_not_refused(ins_only) -> None:
         assert (r["value"]["phi"], r["value"]["theta"]) == tuple(s["attitude"][:2])
 
 
+@pytest.mark.mission
 def test_a_torpedo_without_the_ins_publishes_nothing_on_its_topic(tmp_path) -> None:
     status, messages = run_in_code({
         "name": "no-ins", "vehicle": {"type": "torpedo"}, "clock": {"until": 2},
@@ -468,6 +473,7 @@ def test_the_agent_is_registered() -> None:
     assert plugin is not None and plugin.obj is NavigationFromIns
 
 
+@pytest.mark.mission
 def test_the_diagnostic_agent_catches_a_stuck_ins_and_invalidates_its_navigation_only(tmp_path) -> None:
     """The INS beside the IMU, pressure sensor and DVL and the navigation filter: the INS sticks at 10 s; the
     diagnostic agent says so and invalidates navigation-from-ins's representations, not the filter's."""

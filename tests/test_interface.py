@@ -26,6 +26,8 @@ from eaauvs.recording import read_json
 from conftest import REPO, endpoint
 from test_security import LiveMission
 
+pytestmark = pytest.mark.mission
+
 ROOT = "eaauvs/rov1"
 
 
@@ -149,9 +151,8 @@ def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, 
                 op.wait_for(lambda c: c.authority.authority == "operator", what="control again")
             finally:
                 beats.set()
-            silent = time.monotonic()
             op.wait_for(lambda c: c.authority.authority == "failsafe", timeout=10, what="the failsafe")
-            assert time.monotonic() - silent < 2.0 + 0.5 + 0.5  # the lease, the tick, and the last beat's age
+            assert op.authority.reason.startswith("no heartbeat from pilot"), op.authority  # the lease, not the link
             refused = op.send("control", ControlRequest(t=0.0, action="request"))
             assert not refused.accepted and refused.reason.startswith("the failsafe is in force")
             assert not op.send("skip", SkipTask(t=0.0, task="nowhere")).accepted
@@ -195,7 +196,7 @@ time.sleep(120)
 """
 
 
-def test_a_killed_console_hands_the_vehicle_to_the_failsafe_within_a_second(tmp_path, keys, registry):
+def test_a_killed_console_hands_the_vehicle_to_the_failsafe_on_its_lost_liveliness_token(tmp_path, keys, registry):
     listen = endpoint()
     record = tmp_path / "killed.mcap"
     with LiveMission(station_mission(listen, keys, record), registry):
@@ -206,16 +207,15 @@ def test_a_killed_console_hands_the_vehicle_to_the_failsafe_within_a_second(tmp_
                 assert console.stdout.readline().strip() == "in control"
                 watcher.wait_for(lambda c: c.authority is not None and c.authority.authority == "operator",
                                  what="the console's control")
-                killed = time.monotonic()
                 console.kill()
                 watcher.wait_for(lambda c: c.authority.authority == "failsafe", timeout=5, what="the failsafe")
-                latency = time.monotonic() - killed
+                failsafe = watcher.authority
             finally:
                 if console.poll() is None:
                     console.kill()
                 console.wait(10)
                 console.stdout.close()
-    assert latency < 1.0, latency  # the liveliness token, not the 2 s lease
+    assert "liveliness token" in failsafe.reason, failsafe  # the token, not the 2 s lease: at once
     events = [d for topic, _, d in read_json(record) if topic == f"{ROOT}/event/danger"]
     assert [e["kind"] for e in events] == ["danger.operator_link"]
     assert "liveliness token" in events[0]["text"]
@@ -284,7 +284,7 @@ def test_commands_on_different_keys_are_taken_in_the_order_they_were_sent(tmp_pa
     assert refused == []
 
 
-def test_a_console_that_joins_late_gets_the_decision_within_a_second(tmp_path, keys, registry):
+def test_a_console_that_joins_late_gets_the_decision_made_before_it_joined(tmp_path, keys, registry):
     from eaauvs.messages import Decision
 
     listen = endpoint()

@@ -216,6 +216,7 @@ def searazor(tmp_path_factory) -> Run:
 # -- depth -------------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_depth_agrees_with_truth_within_the_sensor_noise(openrov):
     pairs = [(r, t) for r, t in openrov.at_truth(openrov.reps("depth", "depth-from-pressure"))
              if not 30.0 <= r["context"]["stamp"] < 36.0]  # the delayed samples are old, not wrong
@@ -230,6 +231,7 @@ def test_depth_agrees_with_truth_within_the_sensor_noise(openrov):
     assert rms(rate_errors) < 0.025
 
 
+@pytest.mark.mission
 def test_a_20_m_spike_is_rejected_counted_and_lowers_the_next_confidence(openrov):
     reps = openrov.reps("depth", "depth-from-pressure")
     assert all(abs(r["value"]["depth"]) < 6.0 for r in reps)  # 25 m never appears
@@ -245,6 +247,7 @@ def test_a_20_m_spike_is_rejected_counted_and_lowers_the_next_confidence(openrov
     assert not [e for e in openrov.messages["event/perception"] if e["severity"] != "info"]
 
 
+@pytest.mark.mission
 def test_an_impossible_pressure_is_discarded_and_counted_never_published(openrov):
     reps = openrov.reps("depth", "depth-from-pressure")
     assert not any(6.0 <= r["context"]["stamp"] < 7.0 for r in reps)
@@ -256,6 +259,7 @@ def test_an_impossible_pressure_is_discarded_and_counted_never_published(openrov
     assert any(7.0 <= r["context"]["stamp"] < 7.5 for r in reps)  # back as soon as the sensor is
 
 
+@pytest.mark.mission
 def test_late_pressure_samples_lose_confidence_with_their_age(openrov):
     reps = openrov.reps("depth", "depth-from-pressure")
     late = [r for r in reps if 31.5 <= r["stamp"] < 35.0]
@@ -279,6 +283,7 @@ def raw_imu_errors_deg(run: Run, t0: float, t1: float) -> np.ndarray:
                        for s in run.messages["sensor/imu"] if t0 <= s["t"] < t1 and round(s["t"], 6) in run.truth])
 
 
+@pytest.mark.mission
 @pytest.mark.parametrize("scenario", ["openrov", "torpedo_turn"])
 def test_ahrs_attitude_error_is_below_half_a_degree_rms(scenario, request):
     run: Run = request.getfixturevalue(scenario)
@@ -294,12 +299,14 @@ def test_ahrs_attitude_error_is_below_half_a_degree_rms(scenario, request):
     assert all(heading[r["context"]["stamp"]] == r["value"]["psi"] for r in run.reps("attitude", "ahrs"))
 
 
+@pytest.mark.mission
 def test_ahrs_rates_are_the_gyro_less_its_bias(torpedo_turn):
     pairs = [(r, t) for r, t in torpedo_turn.at_truth(torpedo_turn.reps("attitude", "ahrs"))]
     errors = [[r["value"][n] - t["nu"][3 + i] for i, n in enumerate(("p", "q", "r"))] for r, t in pairs]
     assert np.sqrt(np.mean(np.square(errors), axis=0)).max() < 0.008  # the gyro's 5 mrad/s white noise
 
 
+@pytest.mark.mission
 def test_ahrs_confidence_falls_when_the_imu_disagrees_with_its_gyro(openrov):
     reps = openrov.reps("attitude", "ahrs")
     nominal = confidences(reps, 5.0, 38.0)
@@ -309,6 +316,7 @@ def test_ahrs_confidence_falls_when_the_imu_disagrees_with_its_gyro(openrov):
     assert confidences(reps, 46.0, 50.0).min() > 0.8
 
 
+@pytest.mark.mission
 def test_ahrs_filters_a_crawler_at_the_euler_singularity(searazor):
     """On the wall theta is 84-90 deg: phi and psi split arbitrarily, the rotation does not."""
     pairs = searazor.at_truth(searazor.reps("attitude", "ahrs"))
@@ -326,6 +334,7 @@ def test_ahrs_filters_a_crawler_at_the_euler_singularity(searazor):
 # -- altitude ----------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_altitude_tracks_the_bottom_and_counts_dropouts(torpedo_turn):
     run = torpedo_turn
     reps = run.reps("altitude", "altitude-from-sonar")
@@ -343,6 +352,7 @@ def test_altitude_tracks_the_bottom_and_counts_dropouts(torpedo_turn):
     assert confidences(reps, 38.0, 60.0).mean() > 0.95
 
 
+@pytest.mark.mission
 def test_altitude_confidence_falls_towards_the_end_of_the_sonar_range(torpedo_dive):
     reps = torpedo_dive.reps("altitude", "altitude-from-sonar")
     pairs = torpedo_dive.at_truth(reps)
@@ -357,6 +367,7 @@ def test_altitude_confidence_falls_towards_the_end_of_the_sonar_range(torpedo_di
 # -- DVL ---------------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_dvl_velocity_is_invalid_above_its_range_and_valid_below(torpedo_dive):
     run = torpedo_dive
     reps = [r for r in run.reps("velocity", "velocity-from-dvl") if r["context"]["stamp"] < 50.0]
@@ -381,6 +392,7 @@ def test_dvl_velocity_is_invalid_above_its_range_and_valid_below(torpedo_dive):
     assert [e["data"]["locked"] for e in lock_events] == [False, True]
 
 
+@pytest.mark.mission
 def test_dvl_without_bottom_is_invalid_on_every_sample(torpedo_deep_water):
     reps = torpedo_deep_water.reps("velocity", "velocity-from-dvl")
     samples = torpedo_deep_water.messages["sensor/dvl"]
@@ -401,6 +413,7 @@ def navigation_track(run: Run) -> list[tuple[float, float, float]]:
     return out
 
 
+@pytest.mark.mission
 def test_navigation_with_dvl_stays_within_a_few_centimetres(torpedo_turn):
     track = navigation_track(torpedo_turn)
     assert track[-1][0] > 59.0
@@ -413,6 +426,7 @@ def test_navigation_with_dvl_stays_within_a_few_centimetres(torpedo_turn):
     assert min(r["confidence"] for r in nav) > 0.9
 
 
+@pytest.mark.mission
 def test_navigation_without_dvl_dead_reckons_with_growing_covariance(torpedo_deep_water):
     track = navigation_track(torpedo_deep_water)
     errors = {round(t): e for t, e, _ in track}
@@ -426,6 +440,7 @@ def test_navigation_without_dvl_dead_reckons_with_growing_covariance(torpedo_dee
 # -- odometry ----------------------------------------------------------------------------------
 
 
+@pytest.mark.mission
 def test_odometry_distance_matches_the_truth_path_on_the_searazor_climb(searazor):
     run = searazor
     times = sorted(run.truth)
@@ -443,6 +458,7 @@ def test_odometry_distance_matches_the_truth_path_on_the_searazor_climb(searazor
     assert rms([r["value"]["speed"] - t["nu"][0] for r, t in moving]) < 0.01  # contact point vs origin
 
 
+@pytest.mark.mission
 def test_odometry_confidence_falls_when_its_wheel_speeds_disagree(searazor):
     reps = searazor.reps("odometry", "wheel-odometry")
     nominal = confidences(reps, 4.0, 14.0)
@@ -451,6 +467,7 @@ def test_odometry_confidence_falls_when_its_wheel_speeds_disagree(searazor):
     assert confidences(reps, 18.0, 20.0).min() > 0.8
 
 
+@pytest.mark.mission
 def test_navigation_on_the_hull_follows_the_odometry(searazor):
     pairs = searazor.at_truth(searazor.reps("navigation", "navigation"))
     errors = [np.linalg.norm(np.subtract([r["value"][k] for k in "xyz"], t["eta"][0:3])) for r, t in pairs]
@@ -481,6 +498,7 @@ class ControlScript(Agent):  # the diagnostic agent's stand-in
                                                          reason="test", by=self.ctx.name))
 
 
+@pytest.mark.mission
 def test_inhibiting_an_agent_stops_its_representations_and_activating_restores_them(tmp_path):
     registry = Registry.from_entry_points()
     registry.register("agents", "control-script", ControlScript)

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import pytest
+
 from eaauvs.recording import read_json
 
 from conftest import endpoint, run_cli
 
 
+@pytest.mark.mission
 def test_stuck_dropout_and_bias_faults_from_the_mission_file(write_mission, tmp_path):
     path = write_mission(f"""
         name: faults

@@ -32,6 +32,8 @@ from conftest import MISSIONS, REPO, endpoint, run_cli
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
+pytestmark = pytest.mark.mission
+
 
 @pytest.fixture(scope="module")
 def recordings(tmp_path_factory):

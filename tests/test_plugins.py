@@ -48,6 +48,7 @@ def make_dist(root: Path, entry_points: str, module: str = PLUGIN) -> dict[str, 
     return {"PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH", "")]))}
 
 
+@pytest.mark.mission
 def test_a_third_party_agent_registers_and_runs(tmp_path):
     env = make_dist(tmp_path / "site", "[eaauvs.agents]\necho = myplug:Echo\n")
     proc = run_cli("agents", "--json", env=env)
@@ -118,6 +119,7 @@ class NoLaw(Behaviour):
 '''
 
 
+@pytest.mark.mission
 def test_a_third_party_behaviour_registers_and_is_checked(tmp_path):
     env = make_dist(tmp_path / "site", "[eaauvs.behaviours]\ndrift = myplug:Drift\n", BEHAVIOUR_PLUGIN)
     proc = run_cli("agents", "--json", env=env)
@@ -331,6 +333,7 @@ def test_importing_eaauvs_loads_neither_opencv_nor_numba_nor_the_plants():
     assert proc.returncode == 0 and proc.stdout.strip() == "[]", proc.stdout + proc.stderr
 
 
+@pytest.mark.mission
 def test_the_examples_of_docs_plugins_md_make_their_mission_together():
     import asyncio
     import re

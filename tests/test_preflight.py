@@ -30,7 +30,7 @@ agents:
   - type: torpedo-autopilot
 """
 
-# the issue's cases: (text, line, field, what the sentence says)
+# missions that break a preflight check: (text, line, field, what the sentence says)
 CASES = {
     "plan task below max_depth": (
         TORPEDO + "plan:\n  - name: dive\n    behaviours:\n      - {type: hold-depth, params: {depth: 45}}\n"
@@ -80,7 +80,7 @@ def problems_by_file(stderr: str) -> dict[str, list[dict[str, str]]]:
     return out
 
 
-def test_the_issues_cases_exit_2_with_a_positioned_sentence(tmp_path):
+def test_every_preflight_case_exits_2_with_a_positioned_sentence(tmp_path):
     paths = {}
     for i, (case, (text, *_)) in enumerate(sorted(CASES.items())):
         paths[case] = tmp_path / f"case{i}.yaml"

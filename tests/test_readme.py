@@ -6,6 +6,8 @@ import re
 import subprocess
 import sys
 
+import pytest
+
 from conftest import REPO, run_cli
 
 README = (REPO / "README.md").read_text()
@@ -23,6 +25,7 @@ def test_the_two_commands_are_in_the_readme_and_ci_runs_the_test_one():
     assert test_command in ci.splitlines()
 
 
+@pytest.mark.mission
 def test_python_examples_run(tmp_path):
     code_blocks = blocks("python")
     assert len(code_blocks) == 2
@@ -37,6 +40,7 @@ def test_python_examples_run(tmp_path):
         assert proc.stdout.startswith(start), proc.stdout
 
 
+@pytest.mark.mission
 def test_console_examples_give_what_the_readme_shows():
     for block in blocks("console"):
         command, *expected = block.strip().splitlines()

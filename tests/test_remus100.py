@@ -29,7 +29,7 @@ from scipy.optimize import brentq
 from eaauvs import ActuatorCommand, Agent, Registry, Runtime
 from eaauvs.mission import Mission
 from vehicles.forces.remus_hydro import MUNK_ENTRIES
-from vehicles.kinematics import coriolis_added_times, coriolis_rb_times
+from eaauvs.kinematics import coriolis_added_times, coriolis_rb_times
 from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100, Remus100Params, _coriolis_times, build_remus100,
                                fossen_environment, simulate)
 
@@ -496,6 +496,7 @@ class FullAheadTurn(Agent):
         self.ctx.publish("actuator/rudder_rad", ActuatorCommand(t=now, value=math.radians(10), unit="rad"))
 
 
+@pytest.mark.mission
 def test_remus100_runs_as_a_plant_in_the_runtime():
     reg = Registry.from_entry_points()
     if reg.get("vehicles", "remus100") is None:

@@ -81,12 +81,14 @@ def run(tmp_path_factory):
     )
 
 
+@pytest.mark.mission
 def test_mission_succeeds_with_every_criterion(run):
     assert run.result["status"] == "succeeded"
     assert [c["passed"] for c in run.result["criteria"]] == [True, True, True]
     assert run.t[-1] == pytest.approx(300.0)
 
 
+@pytest.mark.mission
 def test_depth_settles_as_fossen_with_small_overshoot_and_steady_error(run):
     t, z = run.t, run.z
     assert settling_time(t, z, 30.0, 0.2) == pytest.approx(FOSSEN_DEPTH_SETTLE_S, abs=3.0)
@@ -97,6 +99,7 @@ def test_depth_settles_as_fossen_with_small_overshoot_and_steady_error(run):
     assert np.max(np.abs(z[t >= 250.0] - 30.0)) < 0.1
 
 
+@pytest.mark.mission
 def test_heading_settles_as_fossen_without_overshoot_beyond_the_noise(run):
     t, psi = run.t, run.psi_deg
     assert settling_time(t, psi, 50.0, 1.0) == pytest.approx(FOSSEN_HEADING_SETTLE_S, abs=4.0)
@@ -107,6 +110,7 @@ def test_heading_settles_as_fossen_without_overshoot_beyond_the_noise(run):
     assert np.sqrt(np.mean((psi[after] - 50.0) ** 2)) < 0.2
 
 
+@pytest.mark.mission
 def test_fins_are_quiet_after_settling(run):
     after = run.t >= 150.0
     for name, fin in run.fins.items():
@@ -114,18 +118,21 @@ def test_fins_are_quiet_after_settling(run):
         assert np.max(np.abs(fin)) <= math.radians(15.0) + 1e-12
 
 
+@pytest.mark.mission
 def test_perceived_depth_agrees_with_truth(run):
     after = run.rep_t >= 250.0
     truth_at = np.interp(run.rep_t[after], run.t, run.z)
     assert np.max(np.abs(run.rep_z[after] - truth_at)) < 0.01  # rho passed in the mission: about 1 mm of noise
 
 
+@pytest.mark.mission
 def test_commands_every_step_and_safe_state_last(run):
     for name, cmds in run.cmds.items():
         assert len(cmds) >= 300 * 50, name  # every fast-loop step
         assert cmds[-1]["value"] == 0.0 and cmds[-1]["t"] == pytest.approx(300.0), name
 
 
+@pytest.mark.mission
 def test_attitude_confidence_is_earned(run):
     conf = run.att_conf[run.att_t >= 1.0]
     assert 0.8 < np.median(conf) < 0.95

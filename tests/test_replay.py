@@ -24,7 +24,7 @@ from eaauvs.testing import run as run_headless
 
 from conftest import MISSIONS, endpoint, run_cli
 
-pytestmark = [pytest.mark.slow, pytest.mark.timeout(300)]
+pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(300)]
 
 
 @pytest.fixture(scope="module")

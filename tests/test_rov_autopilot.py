@@ -45,6 +45,7 @@ def station(tmp_path_factory):
                                                        "east": [(0.0, 4.0)]})], 90.0, environment=env)
 
 
+@pytest.mark.mission
 def test_station_keeping_in_a_current(station):
     error = np.hypot(station.eta[:, 0] - 6.0, station.eta[:, 1] - 4.0)
     held = station.t >= 45.0
@@ -72,6 +73,7 @@ def varying(tmp_path_factory):
         {"depth": [(0.0, 3.0)], "north": [(0.0, 0.0)], "east": [(0.0, 0.0)]})], 150.0, environment=env)
 
 
+@pytest.mark.mission
 def test_station_keeping_in_a_varying_current(varying):
     """The weathervaning hold: nose into the current whatever its speed, the position held from truth."""
     run = varying
@@ -89,6 +91,7 @@ def test_station_keeping_in_a_varying_current(varying):
     assert modes == ["transit", "hold"] or modes == ["hold"]  # captured once, never released
 
 
+@pytest.mark.mission
 def test_thruster_commands_within_limits(station):
     for name in ("thruster_port_n", "thruster_starboard_n", "thruster_vertical_n"):
         values = np.array([c["value"] for c in station.commands[name] if c["source"] == "autopilot"])
@@ -107,6 +110,7 @@ def manoeuvre(tmp_path_factory):
     return runs
 
 
+@pytest.mark.mission
 def test_depth_heading_and_speed(manoeuvre):
     run = manoeuvre["thrusters"]
     z, psi = run.eta[:, 2], np.degrees(run.eta[:, 5])
@@ -124,6 +128,7 @@ def test_depth_heading_and_speed(manoeuvre):
     assert np.mean(run.nu[cruise, 0]) == pytest.approx(0.4, abs=0.02)
 
 
+@pytest.mark.mission
 def test_allocation_reproduces_the_plant_s_own(manoeuvre):
     """Unsaturated, the agent's thruster forces are the plant's allocation of the same wrench: same motion."""
     a, b = manoeuvre["thrusters"], manoeuvre["wrench"]
@@ -139,6 +144,7 @@ def test_allocation_reproduces_the_plant_s_own(manoeuvre):
         assert np.max(np.abs(fa - fb)) < 0.3, name
 
 
+@pytest.mark.mission
 def test_saturation_reported_once_per_episode(tmp_path):
     """Full speed with a heading reversal: surge gives way to yaw; one event per episode."""
     steps = {"depth": [(0.0, 1.0)], "speed": [(0.0, 1.0)], "heading": [(0.0, 0.0), (10.0, math.pi), (20.0, 0.0)]}
@@ -154,6 +160,7 @@ def test_saturation_reported_once_per_episode(tmp_path):
     assert abs(psi[np.searchsorted(run.t, 19.5)] - 180.0) < 8.0  # turned all the way, in time (at 1 m/s)
 
 
+@pytest.mark.mission
 def test_stale_position_setpoints_to_safe_output(tmp_path):
     """north/east fall silent at 10 s: after the 5 s timeout the horizontal thrusters go to zero."""
     steps = {"depth": [(0.0, 1.0)], "north": [(0.0, 3.0)], "east": [(0.0, 0.0)]}

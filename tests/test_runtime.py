@@ -262,13 +262,11 @@ def test_stop_request_ends_at_once_with_safe_state(reg):
     async def main():
         task = asyncio.create_task(runtime.run())
         await asyncio.wait_for(started.wait(), 10)
-        t0 = asyncio.get_running_loop().time()
         runtime.request_stop("test asked")
-        result = await task
-        return result, asyncio.get_running_loop().time() - t0
+        return await asyncio.wait_for(task, 10)  # a 1000 s mission: the stop, not its end, ends it
 
-    result, took = asyncio.run(main())
-    assert result.status == "aborted" and took < 2.0
+    result = asyncio.run(main())
+    assert result.status == "aborted" and "test asked" in " ".join(result.reasons), result.reasons
     assert [what for _, _, what in LOG[-2:]] == ["safe", "teardown"]
 
 

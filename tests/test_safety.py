@@ -252,6 +252,7 @@ def depth_run(tmp_path_factory: pytest.TempPathFactory, safety_registry: Registr
         "safety": {"max_depth": DEPTH_LIMIT}}, "depth")
 
 
+@pytest.mark.mission
 def test_max_depth_responds_in_grades_after_its_persistence(depth_run):
     run = depth_run
     depth = run.reps["depth"]
@@ -268,6 +269,7 @@ def test_max_depth_responds_in_grades_after_its_persistence(depth_run):
     assert run.first("hold")["latched"] == ["max_depth"]
 
 
+@pytest.mark.mission
 def test_max_depth_overrides_hold_inside_the_envelope_then_surface(depth_run):
     hold, surface = depth_run.first("hold"), depth_run.first("surface")
     heading = hold["override"]["heading"]
@@ -276,6 +278,7 @@ def test_max_depth_overrides_hold_inside_the_envelope_then_surface(depth_run):
     assert surface["override"] == {"depth": 0.0, "heading": heading, "speed": 0.0}  # the held heading is kept
 
 
+@pytest.mark.mission
 def test_max_depth_stays_latched_until_cleared_and_acknowledged(depth_run):
     run = depth_run
     # the condition clears only past the hysteresis band: every stage in force is back below 3.0 - 0.5 m
@@ -296,6 +299,7 @@ def test_max_depth_stays_latched_until_cleared_and_acknowledged(depth_run):
     assert {s["level"] for s in run.states if s["t"] > 28.0} == {"nominal"}
 
 
+@pytest.mark.mission
 def test_a_value_hovering_at_a_threshold_does_not_flap(tmp_path, safety_registry):
     # the depth hovers across the warning depth (setpoints 2.6 and 2.8 m in turn, every 4 s); the warning
     # has no persistence here, so only the hysteresis (0.5 m) keeps it from following every crossing of 2.7 m
@@ -314,6 +318,7 @@ def test_a_value_hovering_at_a_threshold_does_not_flap(tmp_path, safety_registry
 
 # -- leak: a glitch does nothing; a leak surfaces within its persistence --------------------------------
 
+@pytest.mark.mission
 @pytest.mark.parametrize("source", ["sensor", "danger-event"])
 def test_leak_surfaces_within_its_persistence_and_a_glitch_does_nothing(tmp_path, safety_registry, source):
     leak = {"sensor": True, "events": False} if source == "sensor" else {"sensor": False, "events": True}
@@ -342,6 +347,7 @@ def test_leak_surfaces_within_its_persistence_and_a_glitch_does_nothing(tmp_path
 
 # -- battery: warn, surface, then the critical response -------------------------------------------------
 
+@pytest.mark.mission
 def test_battery_grades_on_state_of_charge(tmp_path, safety_registry):
     # soc(t) = 0.325 - 0.01 t (60 W from 1.667 Wh), sampled at 1 Hz without gauge noise
     run = run_mission(tmp_path, safety_registry, {
@@ -355,6 +361,7 @@ def test_battery_grades_on_state_of_charge(tmp_path, safety_registry):
     assert [e["data"]["level"] for e in run.safety("safety.battery")] == ["warn", "surface", "all_stop"]
 
 
+@pytest.mark.mission
 def test_the_diagnostic_agents_battery_alarm_does_not_move_the_envelopes_thresholds(tmp_path, safety_registry):
     """The diagnostic agent raises danger.low_battery below its own 0.25; the envelope surfaces below its 0.2
     all the same (the event's state of charge is read against the envelope's stages), not at 0.25."""
@@ -372,6 +379,7 @@ def test_the_diagnostic_agents_battery_alarm_does_not_move_the_envelopes_thresho
 
 # -- an action agent obeys the override and all_stop end to end -----------------------------------------
 
+@pytest.mark.mission
 def test_an_action_agent_surfaces_on_the_override_and_stops_at_all_stop(tmp_path, safety_registry):
     run = run_mission(tmp_path, safety_registry, {
         "vehicle": rov(sensors={"leak": {"housing": {"leak_start_s": 15.0}}}), "clock": {"until": 45},
@@ -409,6 +417,7 @@ def torpedo_run(tmp_path_factory: pytest.TempPathFactory, safety_registry: Regis
                    "hold_speed_m_s": 0.5, "surface_speed_m_s": 1.0, "hold_position": False}}, "torpedo")
 
 
+@pytest.mark.mission
 def test_depth_limit_works_on_navigation_when_the_pressure_sensor_is_stuck(torpedo_run):
     run = torpedo_run
     invalid = [e for e in run.events if e["kind"] == "sensor.stuck"]
@@ -423,6 +432,7 @@ def test_depth_limit_works_on_navigation_when_the_pressure_sensor_is_stuck(torpe
     assert abs(run.z(start) - 6.0) < 0.2  # the remaining estimate is good to a few cm
 
 
+@pytest.mark.mission
 def test_region_holds_at_the_boundary_then_surfaces_beyond_the_margin(torpedo_run):
     run = torpedo_run
     events = {e["data"]["level"]: e for e in run.safety("safety.region")}
@@ -440,6 +450,7 @@ def test_region_holds_at_the_boundary_then_surfaces_beyond_the_margin(torpedo_ru
 
 # -- loss of adhesion: all stop -------------------------------------------------------------------------
 
+@pytest.mark.mission
 def test_loss_of_adhesion_stops_everything(tmp_path, safety_registry):
     import yaml  # noqa: PLC0415
 
@@ -512,6 +523,7 @@ class CrashingEnvelope(SafetyEnvelope):
         super().step()
 
 
+@pytest.mark.mission
 def test_a_restarted_envelope_keeps_its_latched_responses(tmp_path):
     registry = Registry.from_entry_points()
     registry.register("agents", "crashing-envelope", CrashingEnvelope)
@@ -537,6 +549,7 @@ def test_a_restarted_envelope_keeps_its_latched_responses(tmp_path):
     assert run.z(25.9) < 2.0
 
 
+@pytest.mark.mission
 def test_an_envelope_gone_silent_is_reported_by_the_action_agents(tmp_path, safety_registry):
     registry = Registry.from_entry_points()
     for name, cls in (("test-setpoints", Setpoints), ("test-depth-pilot", DepthPilot),

@@ -29,6 +29,7 @@ def imports_of(path: Path) -> set[str]:
     return out
 
 
+@pytest.mark.mission
 @pytest.mark.slow
 @pytest.mark.timeout(300)
 @pytest.mark.parametrize("kind", KINDS)

@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 from eaauvs.mission import EnvironmentSpec
-from vehicles.environment import Environment, PlateHull
+from eaauvs.environment import Environment, PlateHull
 from vehicles.forces.vectored_thruster import VectoredThruster
-from vehicles.kinematics import quat_to_rotation
-from vehicles.rigid_body import Contributor, PlantState
+from eaauvs.kinematics import quat_to_rotation
+from eaauvs.rigid_body import Contributor, PlantState
 from vehicles.searazor import (Searazor, SearazorParams, SimRun, build_searazor, prime, searazor_initial_state,
                                simulate)
 

@@ -62,6 +62,7 @@ def run(tmp_path_factory):
     return result, path, load_signals(path)
 
 
+@pytest.mark.mission
 def test_nan_and_out_of_range_setpoints_are_refused_with_an_event_and_the_last_value_held(run):
     result, path, sig = run
     events = [d for topic, _, d in read_json(path) if "/event/setpoint" in topic]
@@ -81,6 +82,7 @@ def test_nan_and_out_of_range_setpoints_are_refused_with_an_event_and_the_last_v
     assert abs(np.mean(w[(tw > 2.0) & (tw < ALL_STOP_AT)]) - 0.1 / 0.048) < 0.3  # hull_speed 0.1 m/s held
 
 
+@pytest.mark.mission
 def test_all_stop_puts_every_actuator_to_its_safe_value(run):
     result, path, sig = run
     for name in ("actuator.thruster_angle_rad", "actuator.wheel_left_torque_nm", "actuator.wheel_right_torque_nm"):

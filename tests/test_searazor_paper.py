@@ -14,6 +14,8 @@ import pytest
 
 from eaauvs.plot import lag, load_signals, settling_time
 
+pytestmark = pytest.mark.mission
+
 
 THETA = 0.40143  # rad, 23 deg: the paper's -23 deg
 

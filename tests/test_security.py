@@ -16,6 +16,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 import zenoh
 
 from eaauvs import Mission, Registry, Runtime, load_mission
@@ -25,6 +26,8 @@ from eaauvs.pki import load_signing_key
 from eaauvs.recording import iter_messages, read_json
 
 from conftest import MISSIONS, endpoint
+
+pytestmark = pytest.mark.mission
 
 ROOT = "eaauvs/auv1"
 
@@ -136,13 +139,13 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
         (never their content or their instant); the final instant, where the run stops, is left out."""
         end = int(mission.clock.until * 1e9)
         return sorted((m.log_time_ns, m.topic, m.data) for m in iter_messages(path)
-                      if m.topic != f"{ROOT}/event/runtime" and m.log_time_ns < end)
+                      if m.topic != f"{ROOT}/event/bus" and m.log_time_ns < end)
 
     # everything the vehicle did, saw and decided is the same, message for message
     assert stream(tmp_path / "attacked.mcap") == stream(tmp_path / "clean.mcap")
     # nothing from the attacker was recorded as delivered: no channel carries a remote origin
     assert not [m for m in iter_messages(tmp_path / "attacked.mcap") if m.origin]
-    reports = [d for topic, _, d in read_json(tmp_path / "attacked.mcap") if topic == f"{ROOT}/event/runtime"]
+    reports = [d for topic, _, d in read_json(tmp_path / "attacked.mcap") if topic == f"{ROOT}/event/bus"]
     denied = {d["data"]["category"] for d in reports if d["kind"] == "bus.remote_denied"}
     assert denied >= {"actuator", "setpoint", "event", "safety", "rep", "sensor", "truth", "control", "command"}
     kinds = {d["kind"] for d in reports}

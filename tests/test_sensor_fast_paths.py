@@ -30,10 +30,10 @@ from eaauvs.sensor_messages import (BatterySample, DvlSample, EncoderSample, Imu
                                     make_battery_sample, make_dvl_sample, make_encoder_sample, make_imu_sample,
                                     make_ins_sample, make_internal_pressure_sample, make_leak_sample,
                                     make_pressure_sample, make_sonar_sample)
-from vehicles.environment import Environment, PlateHull
-from vehicles.kinematics import euler_to_quat, quat_to_euler, quat_to_euler_floats
-from vehicles.rigid_body import RigidBody, initial_state
-from vehicles.sensors.base import NORMAL_BLOCK, NormalStream, Sensor, build_sensors
+from eaauvs.environment import Environment, PlateHull
+from eaauvs.kinematics import euler_to_quat, quat_to_euler, quat_to_euler_floats
+from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs.sensor import NORMAL_BLOCK, NormalStream, Sensor, build_sensors
 from vehicles.sensors.dvl import Dvl, DvlParams
 from vehicles.sensors.encoders import INTERNAL_KEYS, WheelEncoders
 from vehicles.sensors.imu import Imu, ImuParams

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import base64
 import math
-import time
 
 import cv2
 import numpy as np
@@ -13,10 +12,10 @@ from pydantic import ValidationError
 
 from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample,
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample)
-from vehicles.environment import Environment, PlateHull
-from vehicles.kinematics import quat_to_rotation
-from vehicles.rigid_body import RigidBody, initial_state
-from vehicles.sensors.base import build_sensors
+from eaauvs.environment import Environment, PlateHull
+from eaauvs.kinematics import quat_to_rotation
+from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs.sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture, camera_rotation, make_texture
 from vehicles.sensors.dvl import Dvl, DvlParams
 from vehicles.sensors.encoders import EncoderParams, WheelEncoders
@@ -532,22 +531,14 @@ def test_weld_is_a_bright_dark_double_line():
     assert profile[0] < 0.3 * paint  # the butt at u = 0 is a dark groove
 
 
-def test_camera_render_time():
+def test_camera_frames_of_the_benchmarked_pose_are_320x240():
+    """What a frame costs is ``bench/bench_camera.py``'s; here, the frames of the pose it times."""
     env = Environment(hull=WALL)
     cam = seeded(Camera())
     s = state(position=(-1.5, 0.3, 5.0), euler=(0.05, 0.1, 0.2), env=env)
-    cam.render(s, env)  # the texture is built once
-    n = 100
-    t0 = time.perf_counter()
-    for _ in range(n):
-        cam.render(s, env)
-    render_ms = (time.perf_counter() - t0) / n * 1e3
-    t0 = time.perf_counter()
-    for k in range(n):
-        cam.measure(s, env)
-    frame_ms = (time.perf_counter() - t0) / n * 1e3
-    print(f"camera 320x240: render {render_ms:.2f} ms, render + jpeg + message {frame_ms:.2f} ms")
-    assert render_ms < 10.0
+    img = cam.render(s, env)
+    assert img.shape == (240, 320) and img.dtype == np.uint8 and img.std() > 0.0  # the wall, not a blank
+    assert cam.measure(s, env).decode().shape == (240, 320)
 
 
 @pytest.mark.parametrize("data", ["", "not base64!!", base64.b64encode(b"not an image").decode()])

@@ -1,8 +1,8 @@
 """Start-up: a command imports what it uses, and a cold numba cache says so once.
 
 What is asserted is what a process loaded (``sys.modules`` after the command, in a fresh interpreter) and what
-it printed; the one timing bound is a ratio of CPU times to an anchor measured side by side, with a wide
-margin. The figures are ``bench/bench_startup.py``'s (BENCHMARKS.md, "Start-up").
+it printed; no timing is asserted here. What a command costs (wall and CPU time against ``python -c "import
+zenoh"``) is ``bench/bench_startup.py``'s (BENCHMARKS.md, "Start-up").
 """
 
 from __future__ import annotations
@@ -10,7 +10,6 @@ from __future__ import annotations
 import ast
 import json
 import os
-import statistics
 import subprocess
 import sys
 
@@ -71,7 +70,8 @@ def test_validate_loads_the_plug_ins_the_mission_uses_and_no_other():
             "agents.action.heading_hold"}
     assert used <= modules
     others = {"vehicles.torpedo", "vehicles.remus100", "vehicles.searazor", "agents.perception.ahrs",
-              "agents.perception.filter_kernels", "agents.perception.camera_edges", "agents.decision",
+              "agents.perception.filter_kernels", "agents.perception.camera_edges", "agents.perception.edge_pipeline",
+              "agents.decision",
               "agents.safety", "agents.diagnostic", "agents.interface", "agents.behaviours.marine"}
     assert not modules & others, sorted(modules & others)
     # not OpenCV, matplotlib, scipy's solvers (numba imports the bare ``scipy`` to check its version), the
@@ -126,27 +126,6 @@ def test_the_lazy_names_of_eaauvs_are_its_public_api_and_what_type_checkers_see(
     assert set(eaauvs.__all__) <= {name for _, name in lazy} and set(eaauvs.__all__) <= set(dir(eaauvs))
     with pytest.raises(AttributeError, match="has no attribute 'Nosuch'"):
         eaauvs.Nosuch  # noqa: B018
-
-
-def _cpu_s(argv: list[str]) -> float:
-    """User + system CPU time of one run of ``argv``, every thread (wait4's resource usage of that child)."""
-    proc = subprocess.Popen(argv, cwd=REPO, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    _, status, usage = os.wait4(proc.pid, 0)
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    assert proc.returncode == 0, argv
-    return usage.ru_utime + usage.ru_stime
-
-
-def test_help_costs_a_few_bare_interpreters_not_a_framework():
-    """``eaauvs --help`` took 16 times the CPU time of ``python -c "import zenoh"`` when it imported the
-    framework (pydantic, numpy, the runtime), about 2 times since; the bound is 6, interleaved medians."""
-    anchor, helps = [], []
-    for _ in range(5):
-        anchor.append(_cpu_s([sys.executable, "-c", "import zenoh"]))
-        helps.append(_cpu_s([sys.executable, "-m", "eaauvs", "--help"]))
-    ratio = statistics.median(helps) / max(statistics.median(anchor), 1e-3)
-    assert ratio < 6, (helps, anchor)
 
 
 @pytest.mark.slow

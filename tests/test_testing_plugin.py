@@ -119,6 +119,7 @@ def test_the_plugin_is_an_entry_point_of_the_distribution():
     assert points[0].dist is not None and points[0].dist.name == "eaauvs"
 
 
+@pytest.mark.mission
 @pytest.mark.slow
 @pytest.mark.timeout(420)
 def test_a_plugin_authors_tests_use_the_fixtures_through_the_entry_point(tmp_path):

@@ -12,11 +12,11 @@ from scipy.optimize import brentq
 
 from eaauvs import ActuatorCommand, Agent, Registry, Runtime
 from eaauvs.mission import Mission
-from vehicles.environment import Environment
+from eaauvs.environment import Environment
 from vehicles.forces.fins import CX0, Fin
 from vehicles.forces.propeller import CQ, CT, J_MAX, Propeller
-from vehicles.kinematics import quat_to_euler
-from vehicles.rigid_body import RigidBody, initial_state
+from eaauvs.kinematics import quat_to_euler
+from eaauvs.rigid_body import RigidBody, initial_state
 from vehicles.torpedo import Torpedo, TorpedoParams, build_torpedo, simulate
 
 from conftest import endpoint
@@ -273,6 +273,7 @@ class Throttle(Agent):
         self.ctx.publish("actuator/n_rpm", ActuatorCommand(t=self.ctx.now(), value=1500.0, unit="rpm"))
 
 
+@pytest.mark.mission
 def test_torpedo_runs_as_a_plant_in_the_runtime():
     reg = Registry()  # only what this mission needs: independent of the installed entry points
     reg.register("vehicles", "torpedo", Torpedo)

@@ -120,6 +120,7 @@ def steps(tmp_path_factory):
                      {"type": "scripted-setpoints", "params": {"steps": script}}], 110.0, environment=SEA)
 
 
+@pytest.mark.mission
 def test_depth_step_settles_without_overshoot(steps):
     window = (steps.t >= DEPTH_STEP_AT) & (steps.t < HEADING_STEP_AT)
     t, z = steps.t[window], steps.eta[window, 2]
@@ -135,6 +136,7 @@ def test_depth_step_settles_without_overshoot(steps):
     assert np.max(np.abs(steps.eta[tail, 2] - 15.0)) < 0.05  # held
 
 
+@pytest.mark.mission
 def test_heading_step_settles_within_thirty_seconds(steps):
     window = steps.t >= HEADING_STEP_AT
     t = steps.t[window]
@@ -148,12 +150,14 @@ def test_heading_step_settles_within_thirty_seconds(steps):
     assert np.max(np.abs(steps.eta[window, 2] - 15.0)) < 0.5  # depth held through the turn
 
 
+@pytest.mark.mission
 def test_turns_the_right_way_with_prestero_rudder_sign(steps):
     k = np.searchsorted(steps.t, HEADING_STEP_AT + 3.0)
     assert steps.state[k]["rudder_rad"] < -math.radians(5.0)  # negative rudder: bow to starboard
     assert steps.nu[k, 5] > 0.0  # turning to starboard, towards 90 deg
 
 
+@pytest.mark.mission
 def test_speed_tracks_and_rpm_within_limits(steps):
     # the shaft starts at rest (1 s lag): 0.14 m/s lost, won back at full rpm, with little thrust to spare
     cruise = (steps.t >= 8.0) & (steps.t < DEPTH_STEP_AT)
@@ -165,6 +169,7 @@ def test_speed_tracks_and_rpm_within_limits(steps):
     assert rpm.max() <= 1525.0 and rpm.min() >= 0.0
 
 
+@pytest.mark.mission
 def test_fins_quiet_and_within_limits(steps):
     limit = math.radians(15.0)
     for name in ("rudder_rad", "stern_plane_rad"):
@@ -176,6 +181,7 @@ def test_fins_quiet_and_within_limits(steps):
         assert math.degrees(np.std(fin)) < 1.0, name  # sensor noise through the gains; no limit cycle
 
 
+@pytest.mark.mission
 def test_commands_every_step_and_safe_last(steps):
     for name in ("n_rpm", "rudder_rad", "stern_plane_rad"):
         cmds = [c for c in steps.commands[name] if c["source"] == "autopilot"]
@@ -201,6 +207,7 @@ def faults(tmp_path_factory):
                     40.0, environment=SEA)
 
 
+@pytest.mark.mission
 def test_non_finite_and_out_of_range_setpoints_refused_and_last_held(faults):
     refused = events_of(faults, "setpoint.refused")
     assert {e["data"]["variable"] for e in refused} == {"depth"}
@@ -213,6 +220,7 @@ def test_non_finite_and_out_of_range_setpoints_refused_and_last_held(faults):
     assert np.max(np.abs(faults.eta[after, 2] - 5.0)) < 0.1  # 5 m held throughout
 
 
+@pytest.mark.mission
 def test_stale_heading_setpoint_puts_the_rudder_to_zero(faults):
     stale = events_of(faults, "setpoint.stale")
     assert [e["data"]["variable"] for e in stale] == ["heading"]
@@ -224,6 +232,7 @@ def test_stale_heading_setpoint_puts_the_rudder_to_zero(faults):
     assert all(c["value"] == 0.0 for c in rudder if c["t"] >= t_stale)
 
 
+@pytest.mark.mission
 def test_without_a_surge_measurement_speed_by_feed_forward_said_once(faults):
     ff = events_of(faults, "autopilot.feedforward_only")
     assert len(ff) == 1 and ff[0]["t"] == pytest.approx(0.0, abs=0.05)
@@ -233,6 +242,7 @@ def test_without_a_surge_measurement_speed_by_feed_forward_said_once(faults):
     assert np.mean(faults.nu[steady, 0]) == pytest.approx(1.0, abs=0.02)  # the plant's steady relation
 
 
+@pytest.mark.mission
 def test_measurement_stale_goes_to_safe_output_and_back(tmp_path):
     """The pressure sensor drops out for 5 s (and no navigation estimate runs): the depth loop says so, flies
     level on the pitch loop alone, and resumes."""
@@ -252,6 +262,7 @@ def test_measurement_stale_goes_to_safe_output_and_back(tmp_path):
     assert np.max(np.abs(run.eta[run.t >= 20.0, 2] - 5.0)) < 0.3
 
 
+@pytest.mark.mission
 def test_buoyant_hull_holds_depth_with_its_trim(tmp_path):
     """Prestero's 9 N of buoyancy: a 5 m step at 1.2 m/s; the integrals find the trim, and it holds."""
     script = {"speed": [(0.0, 1.2)], "depth": [(0.0, 5.0), (5.0, 10.0)], "heading": [(0.0, 0.0)]}

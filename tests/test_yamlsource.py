@@ -595,32 +595,14 @@ def test_the_cli_refuses_an_oversized_mission_with_a_sentence(tmp_path: pathlib.
                                                "at most 1 MiB (1048576 bytes)")
 
 
-def test_a_1_mib_mission_loads_in_a_few_times_what_pure_python_yaml_takes_for_100_kib(
-        tmp_path: pathlib.Path, registry) -> None:
-    """The anchor is PyYAML's pure-Python safe loader on a 100 KiB mission of the same shape, measured here
-    (CPU time, best of three): the whole load of ten times as much (parse, positions, validation,
-    preflight) takes under 6 times as long: about 3 on the development machine, where it takes 1 s, while
-    the pure-Python parser with the collector running takes 11 to 15 times the anchor for the 1 MiB."""
-    import time
-
-    import yaml
-
+def test_a_1_mib_mission_loads_whole(tmp_path: pathlib.Path, registry) -> None:
+    """A mission at the size limit loads, every point in it (what the load costs against PyYAML's pure-Python
+    loader is ``bench/bench_mission_load.py``'s)."""
     from eaauvs.mission import load_mission
 
-    def cpu(f, times: int = 3):
-        best, result = float("inf"), None
-        for _ in range(times):
-            t0 = time.process_time()
-            result = f()
-            best = min(best, time.process_time() - t0)
-        return best, result
-
-    small = big_mission(100 * 1024)
     path = tmp_path / "big.yaml"
     path.write_text(big_mission(MAX_FILE_BYTES))
     assert MAX_FILE_BYTES - 100 < path.stat().st_size <= MAX_FILE_BYTES
-    anchor, _ = cpu(lambda: yaml.load(small, Loader=yaml.SafeLoader))
-    took, mission = cpu(lambda: load_mission(path, registry), times=2)
+    mission = load_mission(path, registry)
     points = mission.plan.tasks[0].behaviours[0].params["points"]
     assert len(points) == path.read_text().count("- [")
-    assert took < 6 * anchor, f"a 1 MiB mission took {took:.2f} s of CPU, the anchor {anchor:.2f} s"

@@ -30,12 +30,11 @@ from __future__ import annotations
 import numpy as np
 from pydantic import Field, PositiveFloat
 
-from eaauvs import ThrustAllocator
-from .environment import Environment
+from eaauvs import (ActuatorSpec, Contributor, Environment, ForceContributor, Plant, PlantParams, PlantState,
+                    RigidBody, ThrustAllocator)
+
 from .forces import Damping, Restoring
 from .forces.restoring import FreeSurface
-from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import Contributor, ForceContributor, PlantState, RigidBody
 from .sensors import Camera, CameraParams, Dvl, DvlParams, Imu, PressureSensor, Sensor, power_sensors
 
 __all__ = ["OpenROV", "OpenROVParams", "THRUSTER_INPUTS", "Thrusters"]

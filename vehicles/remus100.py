@@ -15,7 +15,7 @@ thrust deduction) and first-order actuator lags (0.1 s fins, 1.0 s rpm,
 |delta| <= 15 deg, |n| <= 1525 rpm, the lag *state* saturated before use and
 before integration). Composition on the hub:
 
-- shared: :class:`~vehicles.rigid_body.RigidBody` (M, C_RB, C_A, kinematics),
+- shared: :class:`eaauvs.RigidBody` (M, C_RB, C_A, kinematics),
   :class:`~vehicles.forces.Restoring` (W = B = m g, CG 2 cm below the CO;
   ``buoyancy_n`` for a buoyant vehicle), with a free surface: near the
   surface B follows the submerged fraction of the hull's circular section
@@ -36,7 +36,7 @@ Inputs (actuators): ``rudder_rad``, ``stern_plane_rad``, ``n_rpm``.
 u_c = V_c cos(beta_c - psi), v_c = V_c sin(beta_c - psi), w_c = 0, with
 Dnu_c = [r v_c, -r u_c, 0, 0, 0, 0]. That is the NED current
 (V_c cos beta_c, V_c sin beta_c, 0) flowing *towards* beta_c, as in our
-:class:`~vehicles.environment.Environment` (``current_direction = beta_c``):
+:class:`eaauvs.Environment` (``current_direction = beta_c``):
 his standard case beta_c = 170 deg is ``direction_deg: 170`` in a mission. The projection uses the yaw
 only (roll and pitch ignored); ``current_model="fossen"`` (the default)
 keeps that, ``"hub"`` uses the hub's exact R^T v_c and v_c x omega instead.
@@ -84,17 +84,16 @@ import numpy as np
 from numba import njit
 from pydantic import Field, PositiveFloat, PositiveInt
 
-from .environment import Environment
+from eaauvs import (STATE_SIZE, ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, PlantState, RigidBody,
+                    rk4_increment)
+from eaauvs.kinematics import euler_to_quat, quat_derivative, quat_to_euler, quat_to_rotation
+
 from .forces.remus_actuators import LaggedContributor, RemusFins, RemusPropeller, lag_rates, saturate
 from .forces.remus_actuators import fin_forces, propeller_force
 from .forces.remus_hydro import CrossFlowDrag, FadingLinearDamping, HullLiftDrag, ZeroedMunkTerms
 from .forces.remus_hydro import cross_flow_drag, fading_linear_damping, hull_lift_drag, zeroed_munk_terms
 from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
-from .kinematics import euler_to_quat, quat_derivative, quat_to_euler
-from .kinematics import quat_to_rotation
 from .sensors import Dvl, Imu, PressureSensor, Sensor, Sonar, power_sensors
-from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import STATE_SIZE, ForceContributor, PlantState, RigidBody, rk4_increment
 
 __all__ = ["Remus100", "Remus100Params", "Remus100Body", "Trajectory", "build_remus100", "fossen_environment",
            "simulate", "spheroid_mass", "SEMI_IMPLICIT_VS_FOSSEN_M"]

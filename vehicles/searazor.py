@@ -46,7 +46,7 @@ Fast path: :class:`SearazorBody` integrates the contributors of
 (``vehicles.forces.wheels.pair_force``: tyre, adhesion, traction, the lateral
 stick/slip spring from the step's anchors), the thrust, damping, restoring and
 the disturbance, summed in the contributors' order, then the hub's
-``_derivative``. The wheels advance in one compiled call
+``hub_derivative``. The wheels advance in one compiled call
 (``pair_advance``). Any other contributor list or hull, or ``fused=False``,
 takes the composed path (the hub's loop over the contributors), which
 ``tests/test_searazor_fused.py`` checks it against, step for step (they agree
@@ -73,16 +73,16 @@ import numpy as np
 from numba import njit
 from pydantic import Field, PositiveFloat
 
-from .environment import Environment, PlateHull
+from eaauvs import (STATE_SIZE, ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, PlateHull, RigidBody,
+                    Sensor)
+from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity
+
 from .forces.damping import Damping
 from .forces.disturbance import Disturbance
 from .forces.restoring import Restoring
 from .forces.vectored_thruster import SV_ALPHA, SV_LIMITED, VectoredThruster, _thrust, servo_step
 from .forces.wheels import WORK_SIZE, MagneticWheel, WheelPair, pair_advance, pair_force
 from .sensors import Camera, CameraParams, Imu, PressureSensor, Sonar, SonarParams, WheelEncoders, power_sensors
-from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import ForceContributor, RigidBody, STATE_SIZE, _derivative, _normalise, _relative
-from .sensors.base import Sensor
 
 __all__ = ["Searazor", "SearazorParams", "SearazorBody", "build_searazor", "searazor_initial_state", "simulate",
            "SimRun", "prime", "WALL"]
@@ -185,7 +185,7 @@ def _f_searazor(x: np.ndarray, cur: np.ndarray, plate: np.ndarray, wc_l: np.ndar
                 weight: float, buoyancy: float, f_dis: float, minv: np.ndarray, ma: np.ndarray, packed: np.ndarray,
                 e: np.ndarray, tau: np.ndarray) -> np.ndarray:
     """x_dot with the contributors of build_searazor, summed in their order (``thrust``: the thruster's tau)."""
-    r, nu_r = _relative(x, cur)
+    r, nu_r = relative_velocity(x, cur)
     pair_force(x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e, tau)  # the wheel pair: left + right
     down0, down1, down2 = r[2, 0], r[2, 1], r[2, 2]  # restoring: NED z in the body frame
     fw0, fw1, fw2 = weight * down0, weight * down1, weight * down2
@@ -204,7 +204,7 @@ def _f_searazor(x: np.ndarray, cur: np.ndarray, plate: np.ndarray, wc_l: np.ndar
         damp = -lin - k[K_DQUAD + i] * abs(nu_r[i]) * nu_r[i]
         dis = f_dis * k[K_DIR + i] if i < 3 else f_dis * k[K_MPN + i - 3]
         tau[i] = (((tau[i] + thrust[i]) + damp) + rest[i]) + dis
-    return _derivative(minv, ma, packed, x, r, nu_r, tau)
+    return hub_derivative(minv, ma, packed, x, r, nu_r, tau)
 
 
 @njit(cache=True)
@@ -244,7 +244,7 @@ def _rk4_searazor(x: np.ndarray, h: float, c0: np.ndarray, c1: np.ndarray, c2: n
     h6 = h / 6.0
     for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
         y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
-    return _normalise(y)
+    return normalise_quaternion(y)
 
 
 @njit(cache=True)
@@ -262,7 +262,7 @@ def _tick_searazor(x: np.ndarray, h: float, steps: int, cur: np.ndarray, dis: np
         j = 2 * s
         x = _rk4_searazor(x, h, cur[j], cur[j + 1], cur[j + 2], dis[j], dis[j + 1], dis[j + 2], plate, wc_l, ws_l,
                           tq_l, wc_r, ws_r, tq_r, sv[SV_ALPHA], k, weight, buoyancy, minv, ma, packed, e)
-        r, _ = _relative(x, cur[j + 2])  # body.state(t + h, x): R
+        r, _ = relative_velocity(x, cur[j + 2])  # body.state(t + h, x): R
         pair_advance(h, x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e_adv)
         servo_step(sv)
     return x, r
@@ -464,7 +464,7 @@ def searazor_initial_state(p: SearazorParams, env: Environment) -> np.ndarray:
     x = np.zeros(STATE_SIZE)
     x[7:13] = i.nu
     if not p.on_hull:
-        from .kinematics import euler_to_quat
+        from eaauvs.kinematics import euler_to_quat
         x[0:3] = i.position
         x[3:7] = euler_to_quat(*[math.radians(a) for a in i.euler_deg])
         return x
@@ -506,7 +506,7 @@ def simulate(body: RigidBody, contributors: Sequence[ForceContributor], env: Env
              t_end: float, h: float = 0.001, inputs: dict[str, float] | None = None,
              control: Callable[[float, np.ndarray, dict[str, float]], dict[str, float]] | None = None,
              sample: float = 0.01) -> SimRun:
-    """Integrate as :class:`vehicles.plant.Plant` does (RK4 then ``advance``), from t = 0.
+    """Integrate as :class:`eaauvs.Plant` does (RK4 then ``advance``), from t = 0.
 
     ``inputs`` are held; ``control(t, x, internal)``, if given, returns new inputs at every sample.
     """

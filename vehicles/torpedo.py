@@ -8,7 +8,7 @@ the centre of buoyancy, x forward, z down. The propeller and fin laws are
 seed 001's (section 5.2) in :mod:`vehicles.forces.propeller` and
 :mod:`vehicles.forces.fins`.
 
-Model (Fossen 2021, eq. 10.137, on the hub of :mod:`vehicles.rigid_body`):
+Model (Fossen 2021, eq. 10.137, on the hub of :class:`eaauvs.RigidBody`):
 
     (M_RB + M_A) nu_r_dot + C_RB(nu_r) nu_r + C_A(nu_r) nu_r = tau_restoring + tau_damping + tau_prop + tau_fins
 
@@ -66,7 +66,7 @@ geometry is used (nose at x = +0.611 m, tail at x = -0.72 m).
 Fast path: :class:`TorpedoBody` integrates the same contributors with one
 compiled Runge-Kutta step that calls the contributors' own kernels
 (``submerged_fraction`` and ``_restoring``, ``_damping``, ``propeller_kernel``, ``fin_kernel``) and the
-hub's (``_relative``, ``_derivative``, ``_normalise``); it is
+hub's (``relative_velocity``, ``hub_derivative``, ``normalise_quaternion``); it is
 used only when the contributor list is the one it was built with, and a test
 checks it against the composed :meth:`RigidBody.rk4` to 1e-12.
 """
@@ -80,15 +80,14 @@ import numpy as np
 from numba import njit
 from pydantic import Field, PositiveFloat
 
-from .environment import Environment
+from eaauvs import ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, RigidBody, Sensor, initial_state
+from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity
+
 from .forces.damping import Damping, _damping
 from .forces.fins import Fin, fin_kernel
 from .forces.propeller import RPM_TO_RPS, Propeller, propeller_kernel
 from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
 from .sensors import Dvl, Imu, PressureSensor, Sonar, power_sensors
-from .plant import ActuatorSpec, Plant, PlantParams
-from .rigid_body import ForceContributor, RigidBody, _derivative, _normalise, _relative, initial_state
-from .sensors.base import Sensor
 
 __all__ = ["Torpedo", "TorpedoParams", "TorpedoBody", "build_torpedo", "simulate", "added_mass_matrix"]
 
@@ -175,10 +174,10 @@ def _tau_fused(r: np.ndarray, nu_r: np.ndarray, z: float, sc: np.ndarray, r_g: n
 @njit(cache=True)
 def _f_fused(x, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
              f_coef):
-    r, nu_r = _relative(x, cur)
+    r, nu_r = relative_velocity(x, cur)
     tau = _tau_fused(r, nu_r, x[2], sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
                      f_coef)
-    return _derivative(minv, ma, packed, x, r, nu_r, tau)
+    return hub_derivative(minv, ma, packed, x, r, nu_r, tau)
 
 
 @njit(cache=True)
@@ -205,7 +204,7 @@ def _rk4_fused(x, h, c0, c1, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, 
     h6 = h / 6.0
     for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
         y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
-    return _normalise(y)
+    return normalise_quaternion(y)
 
 
 @njit(cache=True)

@@ -12,8 +12,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 
 @njit(cache=True)

@@ -11,8 +11,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 
 class Disturbance(Contributor):

@@ -58,8 +58,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 __all__ = ["Fin", "fin_kernel", "lift_slope", "CX0", "INDUCED_DRAG", "CP_CHORD_FRACTION", "N_COEF"]
 

@@ -40,8 +40,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 __all__ = ["Propeller", "CT", "CQ", "J_MAX", "propeller_kernel", "thrust_torque"]
 

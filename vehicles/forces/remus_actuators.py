@@ -37,8 +37,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 __all__ = ["Lag", "LaggedContributor", "RemusFins", "RemusPropeller", "fin_forces", "propeller_force", "lag_rates", "saturate"]
 

@@ -28,8 +28,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 __all__ = ["FadingLinearDamping", "HullLiftDrag", "CrossFlowDrag", "ZeroedMunkTerms", "fading_linear_damping",
            "hull_lift_drag", "cross_flow_drag", "zeroed_munk_terms", "MUNK_ENTRIES"]

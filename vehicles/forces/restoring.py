@@ -44,8 +44,7 @@ from typing import Literal, Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState
 
 __all__ = ["Restoring", "FreeSurface", "submerged_fraction", "SECTION_CODES"]
 

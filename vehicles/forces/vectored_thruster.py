@@ -34,8 +34,7 @@ from typing import Sequence
 import numpy as np
 from numba import njit
 
-from ..environment import Environment, PlateHull
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState, PlateHull
 
 __all__ = ["VectoredThruster", "surface_pitch", "servo_step"]
 

@@ -50,7 +50,7 @@ Fused path. Each wheel keeps its spin, slip and contact state in one float
 vector ``ws`` (the attributes ``angle``, ``speed``, ``slipping``, ``s_y``,
 ``r_cp0``, ... read and write it; the arrays are views) and its coefficients in
 ``wc`` (read once, by :meth:`WheelPair.fuse`). On a flat plate
-(:class:`~vehicles.environment.PlateHull`) the kernels :func:`pair_force`
+(:class:`eaauvs.PlateHull`) the kernels :func:`pair_force`
 and :func:`pair_advance` evaluate ``force`` and ``advance`` with the same
 operations in one compiled call (scalars, and the same BLAS products), so that
 :class:`vehicles.searazor.SearazorBody` runs a whole Runge-Kutta step in one
@@ -65,8 +65,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..environment import Environment, PlateHull
-from ..rigid_body import Contributor, PlantState
+from eaauvs import Contributor, Environment, PlantState, PlateHull
 
 __all__ = ["MagneticWheel", "WheelPair", "surface_heading", "pair_force", "pair_advance", "WS_SIZE",
            "WC_SIZE"]

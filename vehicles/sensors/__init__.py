@@ -1,6 +1,6 @@
 """Sensor models: each samples the plant state at its own rate, with noise and injectable faults."""
 
-from .base import FAULT_TYPES, Sensor, SensorParams, build_sensors
+from eaauvs import FAULT_TYPES, Sensor, SensorParams, build_sensors  # the base, re-exported for the built-ins
 from .camera import Camera, CameraParams
 from .dvl import Dvl, DvlParams
 from .encoders import EncoderParams, WheelEncoders

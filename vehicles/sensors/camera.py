@@ -59,11 +59,7 @@ import numpy as np
 from numba import njit
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from eaauvs import Params
-from eaauvs.sensor_messages import CameraFrame
-
-from ..environment import PlateHull
-from .base import FAULT_TYPES, ActiveFault, Sensor, SensorParams
+from eaauvs import FAULT_TYPES, ActiveFault, CameraFrame, Params, PlateHull, Sensor, SensorParams
 
 __all__ = ["Camera", "CameraParams", "FoulingPatch", "HullTexture", "Texture", "make_texture", "camera_rotation", "encode_image",
            "Plane", "scene_plane", "SEA_FLOOR"]
@@ -442,6 +438,9 @@ class Camera(Sensor):
     Params: ClassVar[type[SensorParams]] = CameraParams
     fields: ClassVar[tuple[str, ...]] = ()  # the camera applies the numeric faults to the image itself
     fault_types: ClassVar[frozenset[str]] = frozenset(FAULT_TYPES)  # dark too: its lights fail
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): timeout, lighting, motion
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"camera": {
+        "sample": CameraFrame, "policy": {}, "produces": ["hull_edges"], "role": "camera"}}
 
     def __init__(self, params: CameraParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

@@ -15,9 +15,7 @@ from typing import Any, ClassVar, Mapping
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, model_validator
 
-from eaauvs.sensor_messages import DvlSample, make_dvl_sample
-
-from .base import Sensor, SensorParams
+from eaauvs import DvlSample, Sensor, SensorParams, make_dvl_sample
 
 __all__ = ["Dvl", "DvlParams"]
 
@@ -44,6 +42,10 @@ class Dvl(Sensor):
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("velocity",)
     field_sizes: ClassVar[Mapping[str, int]] = {"velocity": 3}
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"dvl": {
+        "sample": DvlSample, "policy": {"field": "velocity.0", "spike_sigma_floor": 0.02},
+        "produces": ["velocity"], "role": "dvl"}}
 
     def measure(self, state: Any, env: Any) -> DvlSample:
         p: DvlParams = self.params  # type: ignore[assignment]

@@ -18,9 +18,7 @@ from typing import Any, ClassVar
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt
 
-from eaauvs.sensor_messages import EncoderSample, make_encoder_sample
-
-from .base import Sensor, SensorParams
+from eaauvs import EncoderSample, Sensor, SensorParams, make_encoder_sample
 
 __all__ = ["WheelEncoders", "EncoderParams", "INTERNAL_KEYS"]
 
@@ -38,6 +36,9 @@ class WheelEncoders(Sensor):
     Params: ClassVar[type[SensorParams]] = EncoderParams
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("left_speed", "right_speed")
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"encoders": {
+        "sample": EncoderSample, "policy": {"field": "left_speed"}, "produces": ["odometry"]}}
 
     def measure(self, state: Any, env: Any) -> EncoderSample | None:
         p: EncoderParams = self.params  # type: ignore[assignment]

@@ -23,10 +23,8 @@ from typing import Any, ClassVar, Mapping
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.sensor_messages import ImuSample, make_imu_sample
-
-from ..kinematics import quat_to_euler_floats
-from .base import Sensor, SensorParams
+from eaauvs import ImuSample, Sensor, SensorParams, make_imu_sample
+from eaauvs.kinematics import quat_to_euler_floats
 
 __all__ = ["Imu", "ImuParams"]
 
@@ -48,6 +46,11 @@ class Imu(Sensor):
     Params: ClassVar[type[SensorParams]] = ImuParams
     fields: ClassVar[tuple[str, ...]] = ("attitude", "angular_rate", "specific_force")
     field_sizes: ClassVar[Mapping[str, int]] = {"attitude": 3, "angular_rate": 3, "specific_force": 3}
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py); theta, not psi or phi: they are
+    #: not unique at 90 deg of pitch
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"imu": {
+        "sample": ImuSample, "policy": {"field": "attitude.1", "spike_sigma_floor": 0.01},
+        "produces": ["attitude", "heading"], "role": "imu"}}
 
     def __init__(self, params: ImuParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

@@ -38,7 +38,7 @@ Faults act on ``position``, ``velocity``, ``attitude`` and ``angular_rate``
 own report about its solution, which a faulty solution does not change (a
 stuck INS repeats the last one, its ``position_std`` included).
 
-Noise is drawn through the base's :class:`~vehicles.sensors.base.NormalStream`,
+Noise is drawn through the base's :class:`eaauvs.NormalStream`,
 all a sample needs in one request, in this order: the walk's two steps (north,
 east; none when the step is 0), the three attitude errors, the three rate
 errors, the three velocity errors, the depth error (each group only when its
@@ -53,10 +53,8 @@ from typing import Any, ClassVar, Mapping
 
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.sensor_messages import InsSample, make_ins_sample
-
-from ..kinematics import quat_to_euler_floats
-from .base import Sensor, SensorParams
+from eaauvs import InsSample, Sensor, SensorParams, make_ins_sample
+from eaauvs.kinematics import quat_to_euler_floats
 
 __all__ = ["Ins", "InsParams"]
 
@@ -98,6 +96,11 @@ class Ins(Sensor):
     Params: ClassVar[type[SensorParams]] = InsParams
     fields: ClassVar[tuple[str, ...]] = ("position", "velocity", "attitude", "angular_rate")
     field_sizes: ClassVar[Mapping[str, int]] = {"position": 3, "velocity": 3, "attitude": 3, "angular_rate": 3}
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): theta, as the IMU's; it produces
+    #: its own navigation source, not the navigation filter's, which fuses others
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"ins": {
+        "sample": InsSample, "policy": {"field": "attitude.1", "spike_sigma_floor": 0.01},
+        "produces": ["navigation/navigation-from-ins"]}}
 
     def __init__(self, params: InsParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)

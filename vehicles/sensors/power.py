@@ -28,11 +28,8 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt
 
-from eaauvs import Params
-from eaauvs.sensor_messages import (BatterySample, InternalPressureSample, LeakSample, make_battery_sample,
-                                    make_internal_pressure_sample, make_leak_sample)
-
-from .base import ActiveFault, Sensor, SensorParams
+from eaauvs import (ActiveFault, BatterySample, InternalPressureSample, LeakSample, Params, Sensor, SensorParams,
+                    make_battery_sample, make_internal_pressure_sample, make_leak_sample)
 
 __all__ = [
     "Battery", "BatteryParams", "LeakDetector", "LeakParams", "InternalPressure", "InternalPressureParams",
@@ -89,6 +86,10 @@ class Battery(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = BatteryParams
     fields: ClassVar[tuple[str, ...]] = ("voltage",)
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): the voltage, not the state of
+    #: charge, which clips at 1.0 and repeats
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"battery": {
+        "sample": BatterySample, "policy": {"field": "voltage"}, "produces": [], "role": "battery"}}
 
     def measure(self, state: Any, env: Any) -> BatterySample:
         p: BatteryParams = self.params  # type: ignore[assignment]
@@ -125,6 +126,9 @@ class LeakDetector(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = LeakParams
     fields: ClassVar[tuple[str, ...]] = ()  # the numeric faults act on the probe before the threshold
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"leak": {
+        "sample": LeakSample, "policy": {"field": "probe_voltage"}, "produces": [], "role": "leak"}}
 
     def __init__(self, params: LeakParams | None = None, name: str | None = None) -> None:
         super().__init__(params, name)
@@ -170,6 +174,10 @@ class InternalPressure(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = InternalPressureParams
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): it corroborates a leak
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"internal_pressure": {
+        "sample": InternalPressureSample, "policy": {"field": "pressure"}, "produces": [],
+        "role": "housing_pressure"}}
 
     def measure(self, state: Any, env: Any) -> InternalPressureSample:
         p: InternalPressureParams = self.params  # type: ignore[assignment]

@@ -18,9 +18,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs.sensor_messages import PressureSample, make_pressure_sample
-
-from .base import Sensor, SensorParams
+from eaauvs import PressureSample, Sensor, SensorParams, make_pressure_sample
 
 __all__ = ["PressureSensor", "PressureParams", "hydrostatic_pressure", "depth_from_pressure", "P_ATM"]
 
@@ -67,6 +65,10 @@ class PressureSensor(Sensor):
     Params: ClassVar[type[SensorParams]] = PressureParams
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): sample, check policy, products
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"pressure": {
+        "sample": PressureSample, "policy": {"field": "pressure", "spike_sigma_floor": 100.0},  # Pa: 1 cm of water
+        "produces": ["depth"], "role": "pressure"}}
 
     def measure(self, state: Any, env: Any) -> PressureSample:
         p: PressureParams = self.params  # type: ignore[assignment]

@@ -11,7 +11,7 @@ The beam leaves the sensor (vehicle position plus the lever arm) along
   pointing down (equal to ``env.altitude`` for a level vehicle and a
   vertical beam);
 - the obstacles (``env.obstacles``: spheres, vertical cylinders and walls;
-  see ``vehicles/environment.py``);
+  see ``eaauvs/environment.py``);
 
 and reports the nearer hit. A beam of width ``beam_width_deg`` > 0 (full
 angle at -3 dB) is approximated by its axis and ``beam_rays`` rays on the
@@ -38,9 +38,7 @@ from typing import Any, ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
-from eaauvs.sensor_messages import SonarSample, make_sonar_sample
-
-from .base import Sensor, SensorParams
+from eaauvs import Sensor, SensorParams, SonarSample, make_sonar_sample
 
 __all__ = ["Sonar", "SonarParams", "ray_range", "beam_rays", "forward_sonar", "FORWARD_SONAR"]
 
@@ -130,6 +128,12 @@ class Sonar(Sensor):
     reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = SonarParams
     fields: ClassVar[tuple[str, ...]] = ("range",)
+    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py), per sensor name: the altimeter
+    #: (or a range to the hull: altitude-from-sonar with kind range) and the obstacle sonar are two streams of
+    #: one model; ranges jump at edges: no spike gate
+    diagnostics: ClassVar[dict[str, dict[str, Any]]] = {
+        "sonar": {"sample": SonarSample, "policy": {"field": "range"}, "produces": ["altitude", "range"]},
+        "sonar_forward": {"sample": SonarSample, "policy": {"field": "range"}, "produces": ["obstacle"]}}
     # block_normals stays False: a ping draws a uniform (the lost echo) before its normal, so the normals of
     # the generator cannot be drawn ahead
 

@@ -1,6 +1,11 @@
 """The simulated plant on the bus: integrates a rigid body under its force contributors.
 
-A plant is a :class:`eaauvs.Vehicle`. At each control tick (the agent's
+A plant is a :class:`eaauvs.Vehicle`; :class:`Plant` is the base of the
+built-in simulated vehicles and of any plug-in's. A subclass defines
+``build(env)`` (its :class:`eaauvs.RigidBody` and force contributors),
+``actuators()`` (:class:`ActuatorSpec`) and ``sensor_models()``
+(:class:`eaauvs.Sensor`), and its ``Params`` (a :class:`PlantParams`).
+At each control tick (the agent's
 ``loop`` rate) it
 
 1. publishes the sensors that are due and the truth, for the state at t;
@@ -22,19 +27,19 @@ from typing import Any, ClassVar, Literal, Sequence
 import numpy as np
 from pydantic import BaseModel, Field, PositiveFloat
 
-from eaauvs import ActuatorCommand, Params, Vehicle
-from eaauvs.messages import make_truth
-
+from .agent import Params, Vehicle
 from .environment import Environment
-from .kinematics import quat_to_euler_floats
+from .messages import ActuatorCommand, make_truth
 from .rigid_body import ForceContributor, PlantState, RigidBody, initial_state
-from .sensors.base import Sensor, build_sensors
+from .sensor import Sensor, build_sensors
 
 __all__ = ["Plant", "PlantParams", "InitialState", "ActuatorSpec"]
 
 
 @dataclass(frozen=True)
 class ActuatorSpec:
+    """An actuator: its input ``name`` (``actuator/<name>``), unit, range [low, high] and safe value."""
+
     name: str
     unit: str
     low: float
@@ -43,6 +48,8 @@ class ActuatorSpec:
 
 
 class InitialState(Params):
+    """Where the vehicle starts: its position, attitude and velocity."""
+
     position: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="NED, m")
     euler_deg: tuple[float, float, float] = Field((0.0, 0.0, 0.0), description="phi, theta, psi, deg (ZYX)")
     nu: tuple[float, float, float, float, float, float] = Field(
@@ -60,7 +67,7 @@ class PlantParams(Params):
 
 def _fault_problems(sensor: Any, override: dict[str, Any], fault: dict[str, Any]) -> list[tuple[tuple[Any, ...], str]]:
     """Why a fault on ``sensor`` would do nothing (or could not be applied), as (location, text)."""
-    from .sensors.base import NUMERIC_FAULTS, parse_channel
+    from .sensor import NUMERIC_FAULTS, parse_channel
 
     enabled = override.get("enabled", sensor.params.enabled)
     if enabled is False:
@@ -284,6 +291,8 @@ class Plant(Vehicle):
             internal.update(c.internal())
 
     def publish_truth(self, state: PlantState) -> None:
+        from .kinematics import quat_to_euler_floats  # loaded with the body's kernels; plain Python
+
         xs = state.x.tolist()
         eta = (xs[0], xs[1], xs[2], *quat_to_euler_floats(xs[3], xs[4], xs[5], xs[6]))  # PlantState.eta()
         extra = {k: float(v) for k, v in self.internal.items()}

@@ -1,4 +1,11 @@
-"""Rigid-body kinematics and kinetics kernels (compiled with numba).
+"""Rigid-body kinematics and kinetics kernels (compiled with numba): a public submodule, ``eaauvs.kinematics``.
+
+Not re-exported from ``eaauvs`` (importing this module loads numba): a vehicle
+imports it where it needs the kernels, as the built-in plants and sensors do.
+The hub's own kernels are at the end (:func:`hub_derivative`,
+:func:`relative_velocity`, :func:`normalise_quaternion`): what
+:class:`eaauvs.RigidBody` calls, and what a vehicle that compiles its whole
+tick in numba calls from its own kernel.
 
 SNAME notation, NED inertial frame, body frame x forward, y starboard, z
 down. The attitude is a unit quaternion q = (q0, q1, q2, q3) (scalar first)
@@ -19,7 +26,8 @@ from numba import njit
 
 __all__ = [
     "skew", "quat_to_rotation", "quat_to_euler", "quat_to_euler_floats", "euler_to_quat", "quat_derivative", "mass_matrix_rb",
-    "coriolis_rb_times", "coriolis_added_times", "euler_rate_matrix",
+    "coriolis_rb_times", "coriolis_added_times", "euler_rate_matrix", "hub_derivative", "relative_velocity",
+    "normalise_quaternion",
 ]
 
 
@@ -151,3 +159,107 @@ def coriolis_added_times(ma: np.ndarray, nu: np.ndarray) -> np.ndarray:
     out[0:3] = -(skew(a1) @ w)
     out[3:6] = -(skew(a1) @ v) - (skew(a2) @ w)
     return out
+
+
+# -- the rigid-body hub's kernels (eaauvs.RigidBody calls them; a fused vehicle kernel may too) --------
+
+@njit(cache=True)
+def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple:
+    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+@njit(cache=True)
+def _matvec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """a @ v for the small matrices of the hub, summed left to right (no BLAS call: it costs more than the sum)."""
+    n, m = a.shape
+    out = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for j in range(m):
+            s += a[i, j] * v[j]
+        out[i] = s
+    return out
+
+
+@njit(cache=True)
+def hub_derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
+                x: np.ndarray, r: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """x_dot of the 13-state x under the summed generalised force tau (eq. 10.137 and the kinematics).
+
+    ``minv`` is M^-1 and ``ma`` M_A (:class:`eaauvs.RigidBody` ``M_inv``, ``m_a``); ``r``, ``nu_r`` are
+    :func:`relative_velocity` of x.
+
+    ``body`` packs m, r_g (3) and I_o (3x3, row-major). C_RB(nu_r) nu_r is
+    eq. 3.63 and C_A(nu_r) nu_r eq. 6.43, written out as cross products.
+    """
+    m = body[0]
+    gx, gy, gz = body[1], body[2], body[3]
+    u, v, w, p, q, rr = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
+    # C_RB nu = [m w x v - m w x (w x r_g)... in the form m S(w) v - m S(w) S(r_g) w, m S(r_g) S(w) v - S(I_o w) w]
+    wv = _cross(p, q, rr, u, v, w)
+    rgw = _cross(gx, gy, gz, p, q, rr)
+    wrgw = _cross(p, q, rr, rgw[0], rgw[1], rgw[2])
+    rgwv = _cross(gx, gy, gz, wv[0], wv[1], wv[2])
+    io_w0 = body[4] * p + body[5] * q + body[6] * rr
+    io_w1 = body[7] * p + body[8] * q + body[9] * rr
+    io_w2 = body[10] * p + body[11] * q + body[12] * rr
+    iow_w = _cross(io_w0, io_w1, io_w2, p, q, rr)
+    c = np.empty(6)
+    c[0] = m * (wv[0] - wrgw[0])
+    c[1] = m * (wv[1] - wrgw[1])
+    c[2] = m * (wv[2] - wrgw[2])
+    c[3] = m * rgwv[0] - iow_w[0]
+    c[4] = m * rgwv[1] - iow_w[1]
+    c[5] = m * rgwv[2] - iow_w[2]
+    # C_A nu = [-a1 x w, -a1 x v - a2 x w] with a = M_A nu
+    a = _matvec(ma, nu_r)
+    a1w = _cross(a[0], a[1], a[2], p, q, rr)
+    a1v = _cross(a[0], a[1], a[2], u, v, w)
+    a2w = _cross(a[3], a[4], a[5], p, q, rr)
+    c[0] -= a1w[0]
+    c[1] -= a1w[1]
+    c[2] -= a1w[2]
+    c[3] -= a1v[0] + a2w[0]
+    c[4] -= a1v[1] + a2w[1]
+    c[5] -= a1v[2] + a2w[2]
+    for i in range(6):
+        c[i] = tau[i] - c[i]
+    acc = _matvec(minv, c)
+    # nu_c_dot for a current constant in NED: d/dt (R^T v_c) = -S(w) R^T v_c = v_c,b x w
+    wa, wb, wc = x[10], x[11], x[12]
+    vc0, vc1, vc2 = x[7] - u, x[8] - v, x[9] - w
+    acc[0] += vc1 * wc - vc2 * wb
+    acc[1] += vc2 * wa - vc0 * wc
+    acc[2] += vc0 * wb - vc1 * wa
+    dx = np.empty(13)
+    for i in range(3):
+        dx[i] = r[i, 0] * x[7] + r[i, 1] * x[8] + r[i, 2] * x[9]
+    q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
+    dx[3] = 0.5 * (-q1 * wa - q2 * wb - q3 * wc)
+    dx[4] = 0.5 * (q0 * wa - q3 * wb + q2 * wc)
+    dx[5] = 0.5 * (q3 * wa + q0 * wb - q1 * wc)
+    dx[6] = 0.5 * (-q2 * wa + q1 * wb + q0 * wc)
+    for i in range(6):
+        dx[7 + i] = acc[i]
+    return dx
+
+
+@njit(cache=True)
+def relative_velocity(x: np.ndarray, current_ned: np.ndarray) -> tuple:
+    """(R(q), nu_r) of the 13-state x: body to NED, and the velocity relative to the water (nu - R^T v_c)."""
+    r = quat_to_rotation(x[3:7])
+    nu_r = x[7:13].copy()
+    c0, c1, c2 = current_ned[0], current_ned[1], current_ned[2]
+    for i in range(3):  # R^T v_c
+        nu_r[i] -= r[0, i] * c0 + r[1, i] * c1 + r[2, i] * c2
+    return r, nu_r
+
+
+@njit(cache=True)
+def normalise_quaternion(x: np.ndarray) -> np.ndarray:
+    """A copy of the 13-state x with its quaternion (x[3:7]) scaled to unit norm."""
+    y = x.copy()
+    n = math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2 + y[6] ** 2)
+    for i in range(3, 7):
+        y[i] /= n
+    return y

@@ -32,7 +32,7 @@ from typing import Protocol
 
 import numpy as np
 
-from eaauvs.physics import G, seawater_density
+from .physics import G, seawater_density
 
 __all__ = ["seawater_density", "Environment", "HullSurface", "PlateHull", "G", "Obstacle", "Sphere",
            "VerticalCylinder", "VerticalWall", "obstacle_from_spec"]

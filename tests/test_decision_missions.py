@@ -1,6 +1,6 @@
 """The decision-agent missions of missions/, from their recordings: what they do, when, and why.
 
-Each mission runs once per session (``shipped_run``, shared with the generic every-mission test).
+Each mission runs once per test run (``shipped_run``, shared with the generic every-mission test).
 """
 
 from __future__ import annotations
@@ -9,6 +9,8 @@ import pytest
 
 from conftest import run_cli
 from eaauvs.recording import read_json
+
+pytestmark = pytest.mark.mission
 
 
 def _decisions(record, vehicle):

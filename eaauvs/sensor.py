@@ -1,4 +1,4 @@
-"""The sensor base and fault injection.
+"""The sensor base and fault injection: :class:`eaauvs.Sensor`, the base of every simulated sensor.
 
 A sensor has a rate, a noise model (its ``Params``) and a ``measure`` that
 turns the true plant state into a message with noise. Faults named in the
@@ -48,8 +48,9 @@ from typing import Any, ClassVar, Mapping, Sequence
 import numpy as np
 from pydantic import Field, PositiveFloat, ValidationError
 
-from eaauvs import Message, Params
-from eaauvs.errors import MissionError
+from .agent import Params
+from .errors import MissionError
+from .messages import Message
 
 __all__ = ["Sensor", "SensorParams", "FAULT_TYPES", "NUMERIC_FAULTS", "build_sensors", "ActiveFault", "NormalStream",
            "parse_channel"]
