@@ -293,7 +293,7 @@ class DecisionAgent(Agent[DecisionParams]):
             return
         now = self.ctx.now()
         if self.held:
-            if now - self._last_active_t >= self.params.active_period:  # type: ignore[attr-defined]
+            if now - self._last_active_t >= self.params.active_period:
                 self._publish_active_none(now)
             return
         if self._resume_contingency is not None:

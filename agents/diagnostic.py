@@ -146,7 +146,7 @@ SURFACE_SIGMA_M = 0.1  # m: the depth's spike-gate sigma near the surface (a bro
 Vec3 = tuple[float, float, float]
 
 
-class Diagnostic(Agent):
+class Diagnostic(Agent[DiagnosticParams]):
     """Watches representations, sensors and processes; invalidates, restores, inhibits and reports."""
 
     Params = DiagnosticParams
@@ -155,7 +155,7 @@ class Diagnostic(Agent):
 
     async def setup(self) -> None:
         ctx = self.ctx
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         self.dt = ctx.period or 0.5
         # the sensors as each declares itself (agents/diagnostic_sensors.py), those of plug-ins imported since the
         # agent's module included: what to subscribe to, how to check it, what it feeds, what its faults invalidate
@@ -270,7 +270,7 @@ class Diagnostic(Agent):
         inbox.append((self.ctx.now(), msg, key))
 
     def _alarm(self, event: str, subject: str, on: float, off: float, **kw: Any) -> Alarm:
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         alarm = Alarm(event, subject, on, off, flap_window=p.flap_window, max_off=max(off, p.max_restore_after)
                       if math.isfinite(off) else off, **kw)
         self.alarms.append(alarm)
@@ -315,7 +315,7 @@ class Diagnostic(Agent):
 
     def _singular(self) -> bool:
         """Near theta = +-90 deg (a crawler on a wall) the heading is not unique: it is not spike-gated."""
-        limit = math.radians(self.params.max_pitch_deg)  # type: ignore[attr-defined]
+        limit = math.radians(self.params.max_pitch_deg)
         return self.attitude is not None and abs(self.attitude[2]) > limit
 
     def _no_echo(self, ident: tuple[str, str], now: float) -> bool:
@@ -382,9 +382,9 @@ class Diagnostic(Agent):
         ident = (rep.kind, rep.source)
         mon = self.reps.get(ident)
         if mon is None:
-            if len(self.reps) >= self.params.max_streams:  # type: ignore[attr-defined]
+            if len(self.reps) >= self.params.max_streams:
                 return
-            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            p: DiagnosticParams = self.params
             mon = self.reps[ident] = StreamMonitor(f"{rep.kind}/{rep.source}",
                                                    merge_policy(REP_POLICIES.get(rep.kind), p.streams.get(rep.kind)),
                                                    self._alarm, lambda ident=ident: (ident,))
@@ -403,7 +403,7 @@ class Diagnostic(Agent):
         floor = None
         if rep.kind == "depth":  # within the surface's reach a broach moves a pressure depth for real
             last = mon.last_accepted()
-            if last is not None and last < self.params.physics.drift_min_depth:  # type: ignore[attr-defined]
+            if last is not None and last < self.params.physics.drift_min_depth:
                 floor = SURFACE_SIGMA_M
         mon.feed(t, arrival, read(rep.value) if read is not None and rep.valid else None, gated, floor)
         self._spike_note(mon)
@@ -444,7 +444,7 @@ class Diagnostic(Agent):
             if rep.valid and theta is not None:
                 self.hull_theta = (t, theta)
         elif kind == "hull_edges":
-            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            p: DiagnosticParams = self.params
             b = extract(value, "brightness")
             brightness = None if b is None else b / p.full_scale_dn
             self._camera(t, brightness, extract(value, "contrast"), p.min_edge_contrast, extract(value, "coherence"))
@@ -463,7 +463,7 @@ class Diagnostic(Agent):
         """
         if hull_range is None:
             return
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         theta = 0.0
         if self.hull_theta is not None and t - self.hull_theta[0] <= 1.0:
             theta = self.hull_theta[1]
@@ -493,7 +493,7 @@ class Diagnostic(Agent):
         floor = None
         if role == "pressure":  # likewise for the raw pressure near the surface
             last = mon.last_accepted()
-            if last is not None and last < P_ATM + PA_PER_M * self.params.physics.drift_min_depth:  # type: ignore
+            if last is not None and last < P_ATM + PA_PER_M * self.params.physics.drift_min_depth:
                 floor = SURFACE_SIGMA_M * PA_PER_M
         mon.feed(msg.t, arrival, value, True, floor)
         self._spike_note(mon)
@@ -514,7 +514,7 @@ class Diagnostic(Agent):
             if not self._prefer_rep("hull_edges", arrival):
                 self.frames.append(msg)
         elif role == "leak":
-            corroborated = self._housing_rise() >= self.params.leak_corroboration_pa  # type: ignore[attr-defined]
+            corroborated = self._housing_rise() >= self.params.leak_corroboration_pa
             self.leak.detail = {"probe_voltage": msg.probe_voltage, "corroborated": corroborated,
                                 "housing_rise_pa": self._housing_rise()}
             self.leak.update(t, msg.detected)
@@ -523,7 +523,7 @@ class Diagnostic(Agent):
                 self.housing_baseline.append(msg.pressure)
             self.housing_pressure = msg.pressure
         elif role == "battery":
-            p: DiagnosticParams = self.params  # type: ignore[assignment]
+            p: DiagnosticParams = self.params
             self.low_battery.detail = self.critical_battery.detail = {"soc": msg.soc, "voltage": msg.voltage}
             self.low_battery.update(t, msg.soc < p.low_battery_soc)
             self.critical_battery.update(t, msg.soc < p.critical_battery_soc)
@@ -552,7 +552,7 @@ class Diagnostic(Agent):
 
     def _cross_checks(self, now: float) -> None:
         self._physics(now)
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         if not self.yaw:
             return  # no odometer reports a yaw rate: nothing to hold the gyro against
         t1 = now - p.yaw_window
@@ -624,7 +624,7 @@ class Diagnostic(Agent):
     def _camera(self, t: float, brightness: float | None, contrast: float | None, min_contrast: float,
                 coherence: float | None) -> None:
         dark, low, incoherent = self.camera.feed(brightness, contrast, min_contrast, coherence)
-        turning = self.gyro_r and abs(self.gyro_r[-1][1]) > self.params.coherence_max_turn_rate  # type: ignore
+        turning = self.gyro_r and abs(self.gyro_r[-1][1]) > self.params.coherence_max_turn_rate
         detail = {"brightness": brightness, "contrast": contrast, "coherence": coherence}
         self.dark.detail = self.low_contrast.detail = self.incoherent.detail = detail
         self.dark.update(t, dark)
@@ -640,13 +640,13 @@ class Diagnostic(Agent):
             except ValueError:
                 self._camera(frame.t, 0.0, 0.0, 1.0, None)  # an undecodable frame shows nothing
                 continue
-            scale = self.params.full_scale_dn  # type: ignore[attr-defined]
+            scale = self.params.full_scale_dn
             self._camera(frame.t, float(img.mean()) / scale, float(img.std()) / scale,
-                         self.params.min_contrast, None)  # type: ignore[attr-defined]
+                         self.params.min_contrast, None)
 
     def _camera_motion(self, t: float, rep: Representation, brightness: float | None) -> None:
         """The lines' motion in the image against the vehicle's own (CameraMotionCheck); edges coming into view."""
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         value = rep.value
         dominant = extract(value, "dominant_angle") if rep.valid else None
         lit = brightness is not None and brightness >= p.dark_level
@@ -713,13 +713,13 @@ class Diagnostic(Agent):
         if self.edges_seen:
             seen, self.edges_seen = self.edges_seen, {}
             ctx.event("opportunity.hull_edges_in_view", f"hull edges in view: {seen['count']} line(s) seen for "
-                      f"{self.params.in_view_persist:g} s; a behaviour can start following the seams",  # type: ignore
+                      f"{self.params.in_view_persist:g} s; a behaviour can start following the seams",
                       "info", **{k: _json(v) for k, v in seen.items()})
 
     # -- internal coupling --------------------------------------------------
 
     def _coupling(self, now: float) -> None:
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         keep: list[Prediction] = []
         for pred in self.predictions:
             if pred.t_for > now:
@@ -748,7 +748,7 @@ class Diagnostic(Agent):
     # -- resources ----------------------------------------------------------
 
     def _resources(self, now: float) -> None:
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         load, loads = self.resources.load(now)
         self.overload.detail = {"load": load, "budget": p.load_budget, "loads": loads}  # type: ignore[dict-item]
         self.overload.update(now, load > p.load_budget)
@@ -800,7 +800,7 @@ class Diagnostic(Agent):
                     self.trust_published[(kind, source)] = 1.0
 
     def _trust(self, now: float) -> None:
-        p: DiagnosticParams = self.params  # type: ignore[assignment]
+        p: DiagnosticParams = self.params
         suspicion = self.physics.suspicion()
         for (kind, source), mon in self.reps.items():
             ident = (kind, source)

@@ -1,7 +1,7 @@
 """The checks of the diagnostic agent, each a small object fed with samples and ticked by the slow loop.
 
 - :class:`Alarm`: one fault condition of one subject, debounced by a
-  :class:`~eaauvs.diagnostics.Persistence` (raise after ``on`` s, clear after
+  :class:`~eaauvs._diagnostics.Persistence` (raise after ``on`` s, clear after
   ``off`` s), with DUNE-style flap damping: every raise within
   ``flap_window`` doubles the clearing window, up to ``max_off``.
 - :class:`StreamMonitor`: one stream (a representation (kind, source) or a

@@ -1,12 +1,12 @@
 """The interface agent: the operator's one door to the vehicle, and the vehicle's summary for consoles.
 
 **Commands.** Operator commands arrive from remote participants on ``operator/<command>`` as
-:class:`~eaauvs.messages.SignedCommand` messages (the bus delivers nothing else there from outside a
+:class:`~eaauvs._messages.SignedCommand` messages (the bus delivers nothing else there from outside a
 vehicle's process). Each is checked end to end (:mod:`eaauvs.commands`: known signer, valid Ed25519
 signature, the signer's role, a sequence number above the last, sent within the time window, after this
 mission started, a body that is the command's model), then against what the vehicle can do now (a task
 that exists, a tunable parameter within its bounds, control while no failsafe holds, ...). Every command
-is answered on ``operator/reply`` (:class:`~eaauvs.messages.OperatorReply`: accepted, or refused and
+is answered on ``operator/reply`` (:class:`~eaauvs._messages.OperatorReply`: accepted, or refused and
 why) and raises ``operator.command_accepted`` or ``operator.command_refused`` (warning). An accepted
 command is republished in this process on ``command/<command>`` with ``by`` set to the authenticated
 signer and ``t`` to the mission's clock, for the agent that carries it out: the safety envelope
@@ -77,7 +77,7 @@ class InterfaceParams(Params):
         default_factory=dict, description="agent -> parameter -> [low, high] tunable at run time (the runtime gives them)")
     start: Literal["auto", "operator"] = Field("auto", description="the plan starts by itself, or on an operator's start")
     chart: dict[str, Any] | None = Field(None, description="the plan view's chart, a PlanChart without 't' "
-                                         "(the runtime gives it from the mission: eaauvs.chart)")
+                                         "(the runtime gives it from the mission: eaauvs._chart)")
     chart_period_s: PositiveFloat = Field(5.0, description="s between two publications of the chart")
     telemetry_hz: PositiveFloat = Field(5.0, description="Hz")
     camera_hz: NonNegativeFloat = Field(2.0, description="Hz; 0: no camera images")

@@ -663,9 +663,9 @@ def run_scenario(scn: Scenario, workdir: Path, keep: bool = False) -> RunOutput:
     """Run one scenario's mission in this process on the simulated clock, recorded; read back its events."""
     global _REGISTRY
     from eaauvs import Registry
-    from eaauvs.mission import Mission
-    from eaauvs.recording import read_json, summarize
-    from eaauvs.runtime import Runtime
+    from eaauvs._mission import Mission
+    from eaauvs._recording import read_json, summarize
+    from eaauvs._runtime import Runtime
 
     if str(REPO) not in sys.path:
         sys.path.insert(0, str(REPO))
@@ -708,7 +708,7 @@ def run_scenario(scn: Scenario, workdir: Path, keep: bool = False) -> RunOutput:
 
 def _run_loop(coro: Any) -> Any:
     try:
-        from eaauvs.loop import run
+        from eaauvs._loop import run
     except ImportError:  # pragma: no cover - an older tree
         run = asyncio.run
     return run(coro)

@@ -16,7 +16,7 @@ on 127.0.0.1. Three variants run interleaved, in blocks, in the same run:
 - raw+asyncio: the same Zenoh traffic, but the waiter is an asyncio task woken
   through ``call_soon_threadsafe``, as any asyncio program must be (shows how
   much of the bus's cost is the loop wake-up itself);
-- bus: both sides use ``eaauvs.bus.Bus`` and ``Counter`` messages; the peer is
+- bus: both sides use ``eaauvs._bus.Bus`` and ``Counter`` messages; the peer is
   an asyncio task that awaits its subscription and publishes a new Counter.
 
 Usage::
@@ -43,9 +43,9 @@ from _common import (  # noqa: E402
 
 import zenoh  # noqa: E402
 
-from eaauvs.bus import Bus  # noqa: E402
-from eaauvs.clock import WallClock  # noqa: E402
-from eaauvs.messages import Counter  # noqa: E402
+from eaauvs._bus import Bus  # noqa: E402
+from eaauvs._clock import WallClock  # noqa: E402
+from eaauvs._messages import Counter  # noqa: E402
 
 EVENT_KEY = "eaauvs/b/event/bus"
 RAW_PING, RAW_PONG = "bench/raw/ping", "bench/raw/pong"

@@ -27,9 +27,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
-from eaauvs.environment import Environment, PlateHull  # noqa: E402
-from eaauvs.rigid_body import RigidBody, initial_state  # noqa: E402
-from eaauvs.sensor import build_sensors  # noqa: E402
+from eaauvs._environment import Environment, PlateHull  # noqa: E402
+from eaauvs._rigid_body import RigidBody, initial_state  # noqa: E402
+from eaauvs._sensor import build_sensors  # noqa: E402
 from vehicles.sensors.camera import Camera  # noqa: E402
 
 BODY = RigidBody(50.0, (0.0, 0.0, 0.02), np.diag((1.0, 5.0, 5.0)), np.diag((5.0, 40.0, 40.0, 0.5, 5.0, 5.0)))

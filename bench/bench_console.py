@@ -238,8 +238,8 @@ def start_console(ep: str, keys: Path, tick: bool = False) -> tuple[Proc, str]:
 
 def serve_tick(argv: list[str]) -> int:
     """The baseline console: frames on the 10 Hz tick only, none pushed when something arrives."""
-    from eaauvs.cli import main as cli_main
-    from eaauvs.operator_console import server
+    from eaauvs._cli import main as cli_main
+    from eaauvs._operator_console import server
 
     server.PUSHED = frozenset()  # type: ignore[misc]
     return cli_main(argv)
@@ -605,7 +605,7 @@ def main() -> None:
     rng = random.Random(13)
     from playwright.sync_api import sync_playwright
 
-    from eaauvs.pki import init_keys
+    from eaauvs._pki import init_keys
 
     info = machine()
     info["loadavg_start"] = os.getloadavg()

@@ -39,11 +39,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import free_port, machine, median, pin, quantile, table, write_json, zenoh_config  # noqa: E402
 
-from eaauvs.agent import AgentContext, AgentStats  # noqa: E402
-from eaauvs.bus import Bus  # noqa: E402
-from eaauvs.clock import Activity, Clock, to_ns  # noqa: E402
-from eaauvs.messages import AcquisitionContext, Representation  # noqa: E402
-from eaauvs.representations import RepresentationDB  # noqa: E402
+from eaauvs._agent import AgentContext, AgentStats  # noqa: E402
+from eaauvs._bus import Bus  # noqa: E402
+from eaauvs._clock import Activity, Clock, to_ns  # noqa: E402
+from eaauvs._messages import AcquisitionContext, Representation  # noqa: E402
+from eaauvs._representations import RepresentationDB  # noqa: E402
 
 from agents.diagnostic import Diagnostic, DiagnosticParams  # noqa: E402
 

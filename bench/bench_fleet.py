@@ -2,7 +2,7 @@
 
 For N in 1, 4 and 16, N copies of a mission (vehicles auv1..auvN, every agent of
 each in the loop) run together on one simulated clock and one Zenoh session
-(:func:`eaauvs.fleet.run_fleet`), on one pinned core. Reported per N, medians
+(:func:`eaauvs._fleet.run_fleet`), on one pinned core. Reported per N, medians
 of the repeats: the per-vehicle factor (simulated time / wall time) and the
 fleet's (N x that: vehicle-seconds simulated per wall second), and the
 fleet's against one vehicle's measured in the same run (1.0: N vehicles cost
@@ -26,8 +26,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from _common import bench_parser, free_port, machine, median, pin, run_loop, table, write_json  # noqa: E402
 
 from eaauvs import Registry, load_mission  # noqa: E402
-from eaauvs.fleet import renamed, run_fleet  # noqa: E402
-from eaauvs.mission import NetworkSpec  # noqa: E402
+from eaauvs._fleet import renamed, run_fleet  # noqa: E402
+from eaauvs._mission import NetworkSpec  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 

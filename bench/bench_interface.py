@@ -1,7 +1,7 @@
 """Benchmark of the interface agent: operator command to actuator command, and its own cost.
 
 A vehicle process (an OpenROV holding station on the wall clock, on one pinned core) and this process (the
-operator, an :class:`~eaauvs.operator_client.OperatorClient`, on the other core) on loopback TCP. The
+operator, an :class:`~eaauvs._operator_client.OperatorClient`, on the other core) on loopback TCP. The
 operator takes control, then alternates the surge axis between 0 and 1 at 5 Hz; each change is signed,
 put on ``operator/axes``, verified by the interface agent, turned into a speed setpoint at once, and
 tracked by the ROV autopilot at the fast loop (50 Hz), which publishes new thruster commands. The
@@ -35,10 +35,10 @@ from _common import bench_parser, free_port, latency_summary_us, machine, pin, t
 
 import zenoh  # noqa: E402
 
-from eaauvs.messages import ActuatorCommand, Health  # noqa: E402
-from eaauvs.operator_client import OperatorClient  # noqa: E402
+from eaauvs._messages import ActuatorCommand, Health  # noqa: E402
+from eaauvs._operator_client import OperatorClient  # noqa: E402
 from eaauvs.operator_messages import Axes, ControlRequest  # noqa: E402
-from eaauvs.pki import init_keys  # noqa: E402
+from eaauvs._pki import init_keys  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -1,4 +1,4 @@
-"""Benchmark of loading a mission file at the size limit (``eaauvs.yamlsource.MAX_FILE_BYTES``, 1 MiB).
+"""Benchmark of loading a mission file at the size limit (``eaauvs._yamlsource.MAX_FILE_BYTES``, 1 MiB).
 
 Rows, CPU time (``time.process_time``, best of the rounds), on one pinned core:
 
@@ -29,8 +29,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import bench_parser, machine, pin, table, write_json  # noqa: E402
 
 from eaauvs import Registry  # noqa: E402
-from eaauvs.mission import load_mission  # noqa: E402
-from eaauvs.yamlsource import MAX_FILE_BYTES  # noqa: E402
+from eaauvs._mission import load_mission  # noqa: E402
+from eaauvs._yamlsource import MAX_FILE_BYTES  # noqa: E402
 
 HEAD = """\
 name: big

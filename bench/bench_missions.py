@@ -1,7 +1,7 @@
 """Benchmark of whole missions: the real-time factor on the simulated clock, every agent in the loop.
 
 Each mission runs in this process as ``eaauvs run`` runs it (``load_mission``,
-then :class:`eaauvs.runtime.Runtime` on the simulated clock, a Zenoh peer on a
+then :class:`eaauvs._runtime.Runtime` on the simulated clock, a Zenoh peer on a
 free loopback port, recording off), pinned to one core with Zenoh's threads.
 The figure is ``MissionResult.real_time_factor``: simulated time over the wall
 time of ``Runtime.run`` (agent setup and the Zenoh session included), the
@@ -50,8 +50,8 @@ DEFAULT = ["missions/hull-inspection.yaml"]
 
 def run_mission(path: Path, registry: Any, until: float | None = None) -> dict[str, Any]:
     """One run, in this process: the mission's result and the CPU time it took."""
-    from eaauvs.mission import load_mission
-    from eaauvs.runtime import Runtime
+    from eaauvs._mission import load_mission
+    from eaauvs._runtime import Runtime
 
     mission = load_mission(path, registry)
     runtime = Runtime(mission, registry, until=until, record=None, listen=[f"tcp/127.0.0.1:{free_port()}"],
@@ -116,11 +116,11 @@ class Timers:
 
 def instrument(timers: Timers) -> None:
     """Timers on the plant's tick and integration, every sensor's measure, perception samples, agent steps."""
-    import eaauvs.agent as agent
-    import eaauvs.perception as perception
-    import eaauvs.plant as plant
-    import eaauvs.rigid_body as rigid_body
-    from eaauvs.sensor import Sensor
+    import eaauvs._agent as agent
+    import eaauvs._perception as perception
+    import eaauvs._plant as plant
+    import eaauvs._rigid_body as rigid_body
+    from eaauvs._sensor import Sensor
 
     timers.wrap(plant.Plant, "step", "plant tick: the rest (truth, publishing, inputs)")
     seen: set[type] = set()
@@ -145,8 +145,8 @@ def instrument(timers: Timers) -> None:
 
 def breakdown(path: Path, registry: Any) -> dict[str, Any]:
     """One instrumented run: the exclusive wall time of each part."""
-    from eaauvs.mission import load_mission
-    from eaauvs.runtime import Runtime
+    from eaauvs._mission import load_mission
+    from eaauvs._runtime import Runtime
 
     timers = Timers()
     instrument(timers)
@@ -200,7 +200,7 @@ def main() -> int:
     ap.add_argument("--camera", action="store_true", help="the camera's render alone, over a run's frames")
     args = ap.parse_args()
     core = pin(args.core)
-    from eaauvs.registry import Registry
+    from eaauvs._registry import Registry
 
     registry = Registry.from_entry_points()
     paths = [Path(m) if Path(m).is_absolute() else ROOT / m for m in args.missions]

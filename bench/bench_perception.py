@@ -40,10 +40,10 @@ from _common import bench_parser, machine, median, pin, quantile, table, write_j
 from agents.perception.camera_edges import CameraEdges  # noqa: E402
 from agents.perception.edge_pipeline import EdgePipeline  # noqa: E402
 from eaauvs import AcquisitionContext, Representation  # noqa: E402
-from eaauvs.environment import Environment, PlateHull  # noqa: E402
-from eaauvs.rigid_body import RigidBody  # noqa: E402
+from eaauvs._environment import Environment, PlateHull  # noqa: E402
+from eaauvs._rigid_body import RigidBody  # noqa: E402
 from vehicles.searazor import SearazorParams, searazor_initial_state  # noqa: E402
-from eaauvs.sensor import build_sensors  # noqa: E402
+from eaauvs._sensor import build_sensors  # noqa: E402
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture  # noqa: E402
 
 GOAL_MS = 5.0  # per 320x240 frame, one core

@@ -1,6 +1,6 @@
 """Benchmark of the plants: integration steps per second on one core.
 
-Each vehicle is integrated as :meth:`eaauvs.plant.Plant.step` does between
+Each vehicle is integrated as :meth:`eaauvs._plant.Plant.step` does between
 two control ticks: ``body.rk4`` at the vehicle's integration step with the
 inputs held, then ``body.state`` and every contributor's ``advance``. Rows:
 
@@ -43,8 +43,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
-from eaauvs.environment import Environment  # noqa: E402
-from eaauvs.rigid_body import RigidBody, initial_state  # noqa: E402
+from eaauvs._environment import Environment  # noqa: E402
+from eaauvs._rigid_body import RigidBody, initial_state  # noqa: E402
 from vehicles.torpedo import TorpedoParams, build_torpedo  # noqa: E402
 
 GOAL_STEPS = 20_000.0

@@ -13,7 +13,7 @@ figure is the median of 5 repeats, measured round-robin in the same run.
   table lookup inside ``crossFlowDrag``), so it is if anything faster
   than his; the 4,500 steps/s row is the figure the goal quotes for his loop.
 - remus100 ...: ``body.semi_implicit_euler`` / ``body.rk4`` called as
-  :meth:`eaauvs.plant.Plant.step` calls them (``integrate`` only), and
+  :meth:`eaauvs._plant.Plant.step` calls them (``integrate`` only), and
   "plant substep": the same plus ``body.state`` and every contributor's
   ``advance``, i.e. Plant.step's inner loop.
 - fused: the vehicle-level numba kernel (the default); composed: the same

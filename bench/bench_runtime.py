@@ -45,10 +45,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
 
-from eaauvs.messages import Counter  # noqa: E402
-from eaauvs.mission import Mission  # noqa: E402
-from eaauvs.registry import Registry  # noqa: E402
-from eaauvs.runtime import Runtime  # noqa: E402
+from eaauvs._messages import Counter  # noqa: E402
+from eaauvs._mission import Mission  # noqa: E402
+from eaauvs._registry import Registry  # noqa: E402
+from eaauvs._runtime import Runtime  # noqa: E402
 
 N_AGENTS = 10
 RATE_HZ = 50.0

@@ -34,11 +34,11 @@ from _common import bench_parser, free_port, latency_summary_us, machine, pin, t
 
 import zenoh  # noqa: E402
 
-from eaauvs.ack import operator_network  # noqa: E402
+from eaauvs._ack import operator_network  # noqa: E402
 from eaauvs.commands import Commander, CommandVerifier, Signer  # noqa: E402
-from eaauvs.messages import Acknowledge, OperatorReply  # noqa: E402
-from eaauvs.network import open_session  # noqa: E402
-from eaauvs.pki import init_keys, load_signing_key, load_verify_key  # noqa: E402
+from eaauvs._messages import Acknowledge, OperatorReply  # noqa: E402
+from eaauvs._network import open_session  # noqa: E402
+from eaauvs._pki import init_keys, load_signing_key, load_verify_key  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 ACK = Acknowledge(t=0.0, by="pilot", limits=["max_depth"], text="checked")

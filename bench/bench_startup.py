@@ -124,10 +124,10 @@ def measure(row: Row) -> tuple[float, float, str]:
         return to_started(row, env) if row.until_started else to_end(row, env)
 
 
-#: runs ``eaauvs.cli.main(ARGS)``, then prints the modules the process holds (its last line on stderr)
+#: runs ``eaauvs._cli.main(ARGS)``, then prints the modules the process holds (its last line on stderr)
 WRAPPER = """
 import sys
-from eaauvs.cli import main
+from eaauvs._cli import main
 try:
     main(sys.argv[1:])
 except SystemExit:

@@ -108,7 +108,7 @@ def one_run(path: Path, registry: Any, until: float | None) -> dict[str, Any]:
 def child(args: Any) -> int:
     """One timed run in this process; prints its figures as JSON on the last line."""
     pin(args.core)
-    from eaauvs.registry import Registry
+    from eaauvs._registry import Registry
 
     registry = Registry.from_entry_points()
     path = Path(args.child)
@@ -139,8 +139,8 @@ def breakdown(path: Path, registry: Any, rtf_wall: float | None) -> dict[str, An
     import gc
 
     from _common import free_port
-    from eaauvs.mission import load_mission
-    from eaauvs.runtime import Runtime
+    from eaauvs._mission import load_mission
+    from eaauvs._runtime import Runtime
 
     mission = load_mission(path, registry)
     runtime = Runtime(mission, registry, record=None, listen=[f"tcp/127.0.0.1:{free_port()}"], handle_signals=False)
@@ -179,7 +179,7 @@ def main() -> int:
     runs: dict[tuple[str, str], list[dict[str, Any]]] = {(t, p.stem): [] for t, _ in trees for p in paths}
     registry = None
     if not args.tree:
-        from eaauvs.registry import Registry
+        from eaauvs._registry import Registry
 
         registry = Registry.from_entry_points()
         for p in paths:  # warm-up: numba's cache, imports
@@ -220,7 +220,7 @@ def main() -> int:
             figures[p.stem]["after_over_before"] = {"rtf": ratio, "rtf_cpu": ratio_cpu}
             print(f"{p.stem}: after / before = {ratio:.2f} (wall), {ratio_cpu:.2f} (CPU time)")
     if args.breakdown:
-        from eaauvs.registry import Registry
+        from eaauvs._registry import Registry
 
         registry = registry or Registry.from_entry_points()
         for p in paths:

@@ -1,4 +1,4 @@
-"""Benchmark of the watchdog's cost (eaauvs.watchdog).
+"""Benchmark of the watchdog's cost (eaauvs._watchdog).
 
 Rows, each measured against its baseline in the same process, interleaved:
 
@@ -35,10 +35,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _common import bench_parser, free_port, machine, median, pin, table, write_json  # noqa: E402
 
-from eaauvs.agent import AgentStats  # noqa: E402
-from eaauvs.mission import Mission  # noqa: E402
-from eaauvs.registry import Registry  # noqa: E402
-from eaauvs.runtime import Runtime  # noqa: E402
+from eaauvs._agent import AgentStats  # noqa: E402
+from eaauvs._mission import Mission  # noqa: E402
+from eaauvs._registry import Registry  # noqa: E402
+from eaauvs._runtime import Runtime  # noqa: E402
 
 N_AGENTS = 10
 RATE_HZ = 50.0

@@ -66,33 +66,33 @@ __all__ = [
 #: use. A new public name goes in ``__all__``, here, and in the ``TYPE_CHECKING`` imports at the end (what type
 #: checkers and editors read); tests/test_startup.py checks that the three agree.
 _MODULES: dict[str, tuple[str, ...]] = {
-    ".action": ("ActionAgent", "ActionParams", "SetpointRange"),
-    ".agent": ("Agent", "AgentContext", "AgentStats", "NoParams", "Params", "Vehicle"),
-    ".behaviour": ("RUNNING", "Behaviour", "BehaviourContext", "Dwell", "PredictionSpec", "Status"),
-    ".bus": ("Bus", "Subscription"),
-    ".clock": ("Clock", "SimClock", "WallClock"),
-    ".control": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
-    ".control.allocation": ("ThrustAllocator", "Allocation"),
-    ".diagnostics": ("Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector"),
-    ".environment": ("Environment", "HullSurface", "Obstacle", "PlateHull", "Sphere", "VerticalCylinder",
+    "._action": ("ActionAgent", "ActionParams", "SetpointRange"),
+    "._agent": ("Agent", "AgentContext", "AgentStats", "NoParams", "Params", "Vehicle"),
+    "._behaviour": ("RUNNING", "Behaviour", "BehaviourContext", "Dwell", "PredictionSpec", "Status"),
+    "._bus": ("Bus", "Subscription"),
+    "._clock": ("Clock", "SimClock", "WallClock"),
+    "._control": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
+    "._control.allocation": ("ThrustAllocator", "Allocation"),
+    "._diagnostics": ("Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector"),
+    "._environment": ("Environment", "HullSurface", "Obstacle", "PlateHull", "Sphere", "VerticalCylinder",
                      "VerticalWall"),
-    ".errors": ("BusError", "ClockError", "EaauvsError", "MissionError", "NetworkError", "PluginError"),
-    ".messages": ("AcquisitionContext", "Acknowledge", "ActiveBehaviours", "ActuatorCommand", "CandidateScore",
+    "._errors": ("BusError", "ClockError", "EaauvsError", "MissionError", "NetworkError", "PluginError"),
+    "._messages": ("AcquisitionContext", "Acknowledge", "ActiveBehaviours", "ActuatorCommand", "CandidateScore",
                   "Control", "Counter", "Decision", "Event", "Health", "Message", "Prediction", "ProcessReport",
                   "Representation", "SafetyLevel", "SafetyState", "ScalarSample", "Setpoint", "Severity", "Truth",
                   "Validity", "make_context", "make_prediction", "make_setpoint", "make_truth", "OperatorReply",
                   "SignedCommand", "SAFETY_LEVELS", "SEVERITY_ORDER"),
-    ".mission": ("Mission", "Plan", "PlanTask", "BehaviourSpec", "Contingency", "load_mission"),
-    ".perception": ("PerceptionAgent", "PerceptionParams", "acquisition_context"),
+    "._mission": ("Mission", "Plan", "PlanTask", "BehaviourSpec", "Contingency", "load_mission"),
+    "._perception": ("PerceptionAgent", "PerceptionParams", "acquisition_context"),
     ".physics": ("G", "P_ATM_PA", "rotation_zyx", "seawater_density"),
-    ".plant": ("ActuatorSpec", "InitialState", "Plant", "PlantParams"),
-    ".registry": ("Plugin", "Registry"),
-    ".representations": ("RepresentationDB",),
-    ".rigid_body": ("STATE_SIZE", "Contributor", "ForceContributor", "PlantState", "RigidBody", "initial_state",
+    "._plant": ("ActuatorSpec", "InitialState", "Plant", "PlantParams"),
+    "._registry": ("Plugin", "Registry"),
+    "._representations": ("RepresentationDB",),
+    "._rigid_body": ("STATE_SIZE", "Contributor", "ForceContributor", "PlantState", "RigidBody", "initial_state",
                     "rk4_increment"),
-    ".runtime": ("MissionResult", "Runtime", "run_mission"),
-    ".sensor": ("FAULT_TYPES", "ActiveFault", "NormalStream", "Sensor", "SensorParams", "build_sensors"),
-    ".sensor_messages": ("SENSOR_MESSAGES", "BatterySample", "CameraFrame", "DvlSample", "EncoderSample",
+    "._runtime": ("MissionResult", "Runtime", "run_mission"),
+    "._sensor": ("FAULT_TYPES", "ActiveFault", "NormalStream", "Sensor", "SensorParams", "build_sensors"),
+    "._sensor_messages": ("SENSOR_MESSAGES", "BatterySample", "CameraFrame", "DvlSample", "EncoderSample",
                          "ImuSample", "InsSample", "InternalPressureSample", "LeakSample", "PressureSample",
                          "SonarSample", "make_battery_sample", "make_dvl_sample", "make_encoder_sample",
                          "make_imu_sample", "make_ins_sample", "make_internal_pressure_sample", "make_leak_sample",
@@ -116,17 +116,17 @@ def __dir__() -> list[str]:
 
 
 if TYPE_CHECKING:  # what type checkers and editors see: the same names, imported at once
-    from .action import ActionAgent, ActionParams, SetpointRange
-    from .agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
-    from .behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
-    from .bus import Bus, Subscription
-    from .clock import Clock, SimClock, WallClock
-    from .control import PID, PIDGains, RateLimiter, RateLoop
-    from .control.allocation import Allocation, ThrustAllocator
-    from .diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
-    from .environment import Environment, HullSurface, Obstacle, PlateHull, Sphere, VerticalCylinder, VerticalWall
-    from .errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
-    from .messages import (
+    from ._action import ActionAgent, ActionParams, SetpointRange
+    from ._agent import Agent, AgentContext, AgentStats, NoParams, Params, Vehicle
+    from ._behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
+    from ._bus import Bus, Subscription
+    from ._clock import Clock, SimClock, WallClock
+    from ._control import PID, PIDGains, RateLimiter, RateLoop
+    from ._control.allocation import Allocation, ThrustAllocator
+    from ._diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
+    from ._environment import Environment, HullSurface, Obstacle, PlateHull, Sphere, VerticalCylinder, VerticalWall
+    from ._errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
+    from ._messages import (
         AcquisitionContext,
         Acknowledge,
         ActiveBehaviours,
@@ -157,13 +157,13 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
         SAFETY_LEVELS,
         SEVERITY_ORDER,
     )
-    from .mission import BehaviourSpec, Contingency, Mission, Plan, PlanTask, load_mission
-    from .perception import PerceptionAgent, PerceptionParams, acquisition_context
+    from ._mission import BehaviourSpec, Contingency, Mission, Plan, PlanTask, load_mission
+    from ._perception import PerceptionAgent, PerceptionParams, acquisition_context
     from .physics import G, P_ATM_PA, rotation_zyx, seawater_density
-    from .plant import ActuatorSpec, InitialState, Plant, PlantParams
-    from .registry import Plugin, Registry
-    from .representations import RepresentationDB
-    from .rigid_body import (
+    from ._plant import ActuatorSpec, InitialState, Plant, PlantParams
+    from ._registry import Plugin, Registry
+    from ._representations import RepresentationDB
+    from ._rigid_body import (
         STATE_SIZE,
         Contributor,
         ForceContributor,
@@ -172,9 +172,9 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
         initial_state,
         rk4_increment,
     )
-    from .runtime import MissionResult, Runtime, run_mission
-    from .sensor import FAULT_TYPES, ActiveFault, NormalStream, Sensor, SensorParams, build_sensors
-    from .sensor_messages import (
+    from ._runtime import MissionResult, Runtime, run_mission
+    from ._sensor import FAULT_TYPES, ActiveFault, NormalStream, Sensor, SensorParams, build_sensors
+    from ._sensor_messages import (
         SENSOR_MESSAGES,
         BatterySample,
         CameraFrame,

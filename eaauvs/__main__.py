@@ -1,9 +1,9 @@
-"""``python -m eaauvs``: the command line (:func:`eaauvs.cli.main`)."""
+"""``python -m eaauvs``: the command line (:func:`eaauvs._cli.main`)."""
 
 import sys
 
 try:
-    from .cli import main
+    from ._cli import main
 
     code = main()
 except KeyboardInterrupt:  # Ctrl-C before main() could answer it (it answers from its first line on)

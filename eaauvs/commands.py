@@ -5,7 +5,7 @@ and could forge or replay. So an operator command carries its own proof: the sen
 Ed25519 key (:class:`Signer`), and the vehicle's interface agent checks it (:class:`CommandVerifier`)
 against the public keys the mission names for each role before anything on the vehicle acts on it.
 
-A :class:`~eaauvs.messages.SignedCommand` is refused, with a reason, when:
+A :class:`~eaauvs._messages.SignedCommand` is refused, with a reason, when:
 
 - it names another vehicle;
 - its signer is not one the mission names;
@@ -34,8 +34,8 @@ import pydantic
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
-from .messages import Acknowledge, Message, SignedCommand
-from .pki import load_verify_key
+from ._messages import Acknowledge, Message, SignedCommand
+from ._pki import load_verify_key
 from .operator_messages import Axes, BehaviourCommand, ControlRequest, Heartbeat, MissionCommand, ParamChange, SkipTask
 
 __all__ = [

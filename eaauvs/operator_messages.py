@@ -7,14 +7,14 @@ From the vehicle (written by its interface agent only; remote participants canno
   2 Hz and 320 px wide by default;
 - ``eaauvs/<vehicle>/telemetry/authority``: :class:`AuthorityState`, on every change and once a second;
 - ``eaauvs/<vehicle>/telemetry/decision``: the decision agent's latest
-  :class:`~eaauvs.messages.Decision` again, once a second (it publishes ``behaviour/decision`` on change
+  :class:`~eaauvs._messages.Decision` again, once a second (it publishes ``behaviour/decision`` on change
   only), so that a console that joins late shows the choice;
 - ``eaauvs/<vehicle>/telemetry/chart``: :class:`PlanChart`, what the plan view draws besides the track: the
   plan's waypoints per task, the safety envelope's region and depth limit, the obstacles the mission
   declares; once at the start and every few seconds (for consoles that join late);
-- ``eaauvs/<vehicle>/operator/reply``: :class:`~eaauvs.messages.OperatorReply`, one per command.
+- ``eaauvs/<vehicle>/operator/reply``: :class:`~eaauvs._messages.OperatorReply`, one per command.
 
-To the vehicle: ``eaauvs/<vehicle>/operator/<command>``, each a :class:`~eaauvs.messages.SignedCommand`
+To the vehicle: ``eaauvs/<vehicle>/operator/<command>``, each a :class:`~eaauvs._messages.SignedCommand`
 whose ``body`` is the command's model below (:data:`eaauvs.commands.COMMAND_MODELS` maps the names).
 Everything else a console shows comes from keys that exist already (``rep/**``, ``event/**``,
 ``health/**``, ``behaviour/decision``, ``safety/state``, ``truth`` in simulation).
@@ -39,7 +39,7 @@ from typing import ClassVar, Literal
 
 from pydantic import Field
 
-from .messages import Message, SafetyLevel
+from ._messages import Message, SafetyLevel
 
 __all__ = [
     "Authority", "Telemetry", "CameraImage", "AuthorityState", "PlanChart", "ChartRoute", "ChartRegion",

@@ -46,14 +46,14 @@ from typing import TYPE_CHECKING, Any, Callable
 
 from pydantic import BaseModel, ValidationError
 
-from .action import ActionAgent, SetpointRange
-from .behaviour import Behaviour
-from .errors import PluginError
-from .yamlsource import render_loc
+from ._action import ActionAgent, SetpointRange
+from ._behaviour import Behaviour
+from ._errors import PluginError
+from ._yamlsource import render_loc
 
 if TYPE_CHECKING:
-    from .mission import EnvironmentSpec, Mission
-    from .registry import Registry
+    from ._mission import EnvironmentSpec, Mission
+    from ._registry import Registry
 
 __all__ = ["Target", "Command", "SetpointValue", "Limit", "ActuatorRange", "VehicleFacts", "World", "CHECKS",
            "preflight", "action_targets"]
@@ -372,7 +372,7 @@ def preflight(mission: "Mission", data: dict[str, Any], registry: "Registry") ->
     ``data`` is the file as parsed, for the locations; ``mission`` the validated tree. A plug-in whose
     parameters do not validate is skipped here: the loader reports those.
     """
-    from .mission import SAFETY_AGENT  # mission imports this module
+    from ._mission import SAFETY_AGENT  # mission imports this module
 
     # the plug-ins and their validated parameters, each with the location of its params
     sites: list[tuple[str, Loc, Any, BaseModel]] = []  # (label, params loc, class, params)

@@ -77,7 +77,7 @@ def registry() -> Registry:
 def keys(tmp_path_factory) -> Path:
     """A directory of keys as ``eaauvs keys init`` makes them: a CA, the vehicle's, operator's and viewer's
     TLS certificates and keys, and their Ed25519 command-signing keys."""
-    from eaauvs.pki import init_keys
+    from eaauvs._pki import init_keys
 
     directory = tmp_path_factory.mktemp("keys")
     init_keys(directory)

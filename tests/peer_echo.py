@@ -8,11 +8,11 @@ from __future__ import annotations
 import asyncio
 import sys
 
-from eaauvs.bus import Bus
-from eaauvs.clock import WallClock
-from eaauvs.messages import Counter
-from eaauvs.mission import NetworkSpec
-from eaauvs.network import open_session
+from eaauvs._bus import Bus
+from eaauvs._clock import WallClock
+from eaauvs._messages import Counter
+from eaauvs._mission import NetworkSpec
+from eaauvs._network import open_session
 
 
 async def main(endpoint: str) -> None:

@@ -13,7 +13,7 @@ import threading
 from typing import Any
 
 from eaauvs import Agent, Event, Mission, Registry, Runtime
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 from conftest import endpoint, run_cli
 

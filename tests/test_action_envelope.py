@@ -21,9 +21,9 @@ import yaml
 
 from agents.action.remus_autopilot import rpm_for_speed
 from eaauvs import Agent, Registry, Runtime
-from eaauvs.messages import SafetyState
-from eaauvs.mission import Mission
-from eaauvs.recording import read_json
+from eaauvs._messages import SafetyState
+from eaauvs._mission import Mission
+from eaauvs._recording import read_json
 
 from conftest import MISSIONS, endpoint, run_cli
 from test_plugins import make_dist
@@ -322,7 +322,7 @@ def test_a_mission_whose_envelope_cannot_act_is_refused_at_load(tmp_path):
     proc = run_cli("validate", str(tmp_path / "section.yaml"), str(tmp_path / "listed.yaml"), env=env)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stderr
     lines = proc.stderr.splitlines()
-    tail = ("publishes actuator commands but is not an action agent (eaauvs.action.ActionAgent), so the safety "
+    tail = ("publishes actuator commands but is not an action agent (eaauvs._action.ActionAgent), so the safety "
             "envelope could not hold, surface or stop the vehicle through it; drive these actuators with an action "
             "agent, or remove the safety envelope from this mission")
     assert f"{tmp_path / 'section.yaml'}:6:6: agents[1].type: agent 'pusher' {tail}" in lines, lines
@@ -334,7 +334,7 @@ def test_a_mission_whose_envelope_cannot_act_is_refused_at_load(tmp_path):
 
 def test_every_shipped_mission_may_take_a_safety_section(registry, tmp_path):
     """No shipped agent is out of the envelope's reach: each mission with a safety section added still loads."""
-    from eaauvs.mission import load_mission
+    from eaauvs._mission import load_mission
 
     for path in sorted(MISSIONS.glob("*.yaml")):
         spec = yaml.safe_load(path.read_text())

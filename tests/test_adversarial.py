@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from eaauvs.mission import Mission
+from eaauvs._mission import Mission
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "bench"))

@@ -12,12 +12,12 @@ import pytest
 import zenoh
 
 from eaauvs import Event, Mission, Registry, Runtime
-from eaauvs.bus import Bus
-from eaauvs.clock import SimClock, WallClock
-from eaauvs.errors import BusError
-from eaauvs.messages import Counter, ScalarSample, Truth
-from eaauvs.mission import NetworkSpec
-from eaauvs.network import open_session
+from eaauvs._bus import Bus
+from eaauvs._clock import SimClock, WallClock
+from eaauvs._errors import BusError
+from eaauvs._messages import Counter, ScalarSample, Truth
+from eaauvs._mission import NetworkSpec
+from eaauvs._network import open_session
 
 from conftest import REPO, endpoint
 
@@ -220,7 +220,7 @@ def test_a_live_mission_is_visible_to_a_remote_participant():
 def test_a_recording_names_the_session_each_remote_sample_came_from(tmp_path):
     """A console's or replica's recording keeps a vehicle's samples on channels marked with the vehicle's
     Zenoh session id (its bus names itself as the source of every put); its own messages carry no origin."""
-    from eaauvs.recording import Recorder, iter_messages
+    from eaauvs._recording import Recorder, iter_messages
 
     ep = endpoint()
 

@@ -20,11 +20,11 @@ from pydantic import ValidationError
 from agents.perception.camera_edges import CameraEdges
 from agents.perception.edge_pipeline import CameraEdgesParams, EdgePipeline
 from eaauvs import Agent, ProcessReport, Registry, Representation, Runtime, Truth
-from eaauvs.mission import Mission
-from eaauvs.environment import Environment, PlateHull
-from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs._mission import Mission
+from eaauvs._environment import Environment, PlateHull
+from eaauvs._rigid_body import RigidBody, initial_state
 from vehicles.searazor import SearazorParams, searazor_initial_state
-from eaauvs.sensor import build_sensors
+from eaauvs._sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture
 
 from conftest import Fault

@@ -19,10 +19,10 @@ import pytest
 from agents.perception.camera_edges import CameraEdges
 from agents.perception.edge_pipeline import EPS_DN, EdgePipeline, _edge_contrasts, _gradient_level
 from eaauvs import AcquisitionContext
-from eaauvs.environment import Environment, PlateHull
-from eaauvs.rigid_body import RigidBody
+from eaauvs._environment import Environment, PlateHull
+from eaauvs._rigid_body import RigidBody
 from vehicles.searazor import SearazorParams, searazor_initial_state
-from eaauvs.sensor import build_sensors
+from eaauvs._sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, _expose, _lit, _ranges
 
 F = np.float32

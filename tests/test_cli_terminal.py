@@ -21,7 +21,7 @@ import pytest
 import yaml
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
-from eaauvs.params_table import split_unit
+from eaauvs._params_table import split_unit
 from eaauvs.testing import load
 
 DEFAULT = (MISSIONS / "default.yaml").read_text()
@@ -101,15 +101,15 @@ RUN = ["run", "missions/default.yaml", "--realtime", "--until", "600", "--no-pro
 # Moments before the mission is loaded: nothing has started, so one line and 130. (Before the first of them the
 # interpreter itself is starting, and a Ctrl-C is Python's to answer.)
 EARLY = {
-    "right after start: the command line importing": module("eaauvs.errors"),
-    "the command line imported": module("eaauvs.cli"),
-    "the plug-in registry imported": module("eaauvs.registry"),
+    "right after start: the command line importing": module("eaauvs._errors"),
+    "the command line imported": module("eaauvs._cli"),
+    "the plug-in registry imported": module("eaauvs._registry"),
 }
 # Moments from loading the mission on: the runtime may have taken SIGINT over by the time it lands.
 LATER = {
-    "loading the mission file": module("eaauvs.mission"),
+    "loading the mission file": module("eaauvs._mission"),
     "checking it (preflight)": module("eaauvs.preflight"),
-    "the runtime imported, about to start": module("eaauvs.runtime"),
+    "the runtime imported, about to start": module("eaauvs._runtime"),
 }
 
 
@@ -137,7 +137,7 @@ def test_ctrl_c_while_a_mission_runs_aborts_it_with_exit_1():
 
 
 def test_ctrl_c_in_a_command_that_runs_no_mission_exits_130():
-    code, out, err = interrupt(["validate", "missions/default.yaml"], module("eaauvs.mission"))
+    code, out, err = interrupt(["validate", "missions/default.yaml"], module("eaauvs._mission"))
     assert (code, out, err) == (130, "", ["eaauvs: interrupted"])
 
 

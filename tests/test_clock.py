@@ -11,9 +11,9 @@ import logging
 
 import pytest
 
-from eaauvs.clock import YIELD_EVERY, SimClock, Ticker
-from eaauvs.loop import run
-from eaauvs.mailbox import Mailbox
+from eaauvs._clock import YIELD_EVERY, SimClock, Ticker
+from eaauvs._loop import run
+from eaauvs._mailbox import Mailbox
 
 MS = 1_000_000
 

@@ -11,8 +11,8 @@ import json
 import pytest
 
 from eaauvs.commands import Commander, CommandRefused, CommandVerifier, Signer, signed_bytes
-from eaauvs.messages import Acknowledge, SignedCommand
-from eaauvs.pki import load_signing_key, load_verify_key
+from eaauvs._messages import Acknowledge, SignedCommand
+from eaauvs._pki import load_signing_key, load_verify_key
 
 S = 1_000_000_000
 T0 = 1_800_000_000 * S  # the mission's start, UNIX ns

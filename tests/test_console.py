@@ -1,7 +1,7 @@
 """``eaauvs console`` in headless Chromium: a real console process, real missions on the wall clock.
 
 Each test starts ``python -m eaauvs run MISSION --realtime --listen EP`` (a shipped mission whose
-``network.commanders`` names the operator key of ``eaauvs.pki.init_keys``) and ``python -m eaauvs
+``network.commanders`` names the operator key of ``eaauvs._pki.init_keys``) and ``python -m eaauvs
 console --connect EP --port N ...``, opens the page in Debian's Chromium through Playwright, and acts as
 an operator would: reads the page, presses buttons, confirms dialogs, holds keys. Everything waits on
 the page's own state (Playwright's waits, with timeouts) or on the processes' output, never on a sleep.
@@ -28,7 +28,7 @@ from typing import Any, Iterator
 import pytest
 import yaml
 
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 

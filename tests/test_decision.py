@@ -16,8 +16,8 @@ from pydantic import Field
 
 from conftest import endpoint
 from eaauvs import Agent, Params, Registry, Runtime, load_mission
-from eaauvs.behaviour import RUNNING, Behaviour, PredictionSpec, Status
-from eaauvs.recording import read_json as _read_json
+from eaauvs._behaviour import RUNNING, Behaviour, PredictionSpec, Status
+from eaauvs._recording import read_json as _read_json
 
 
 def read_json(record, prefixes):

@@ -8,7 +8,7 @@ from __future__ import annotations
 import pytest
 
 from conftest import run_cli
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 pytestmark = pytest.mark.mission
 

@@ -25,10 +25,10 @@ import pytest
 from pydantic import Field
 
 from eaauvs import Agent, Params, Registry, Runtime
-from eaauvs.messages import ActiveBehaviours, Prediction
-from eaauvs.mission import Mission
-from eaauvs.perception import PerceptionAgent, PerceptionParams
-from eaauvs.recording import read_json
+from eaauvs._messages import ActiveBehaviours, Prediction
+from eaauvs._mission import Mission
+from eaauvs._perception import PerceptionAgent, PerceptionParams
+from eaauvs._recording import read_json
 
 from agents.diagnostic import DiagnosticParams, SENSOR_POLICIES
 from agents.diagnostic_checks import Alarm, interpolate, slope
@@ -401,7 +401,7 @@ def test_processes_no_behaviour_needs_are_inhibited_and_reactivated(tmp_path):
         {"type": "process", "name": "edges-proc", "params": {"kind": "hull_edges"}},
         {"type": "process", "name": "depth-proc", "params": {"kind": "depth"}},
         {"type": "scripted-decision"}], until=30.0, diagnostic={"watch_sensors": [], "load_budget": 0.25})
-    # the process's own acknowledgements (eaauvs/perception.py spells the first 'perception.inhibitd')
+    # the process's own acknowledgements (eaauvs/_perception.py spells the first 'perception.inhibitd')
     inhibited = [e for e in run.events if e["kind"].startswith("perception.inhibit")]
     activated = [e for e in run.events if e["kind"] == "perception.activated"]
     assert [e["source"] for e in inhibited] == ["edges-proc"]  # depth is kept for the safety envelope

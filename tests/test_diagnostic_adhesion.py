@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 
 

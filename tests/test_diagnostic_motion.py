@@ -16,7 +16,7 @@ from typing import Any
 
 import pytest
 
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 from agents.diagnostic import DiagnosticParams
 from agents.diagnostic_checks import CameraMotionCheck, rotation_from_quaternion

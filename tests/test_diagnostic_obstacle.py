@@ -5,7 +5,7 @@ way, a turn away) and ``missions/diagnostics-obstacle-wall.yaml`` (an OpenROV wi
 towards a wall, backing off) run through the CLI as real processes, each on its own loopback
 port, with the first mission once more without its obstacle. The latencies are measured against
 the truth: the range along the sonar's axis to the obstacle (the same ray geometry the plant
-uses, from ``eaauvs.environment``), and the time to collision at the true surge speed.
+uses, from ``eaauvs._environment``), and the time to collision at the true surge speed.
 """
 
 from __future__ import annotations
@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from eaauvs.recording import read_json
-from eaauvs.environment import Sphere, VerticalWall
+from eaauvs._recording import read_json
+from eaauvs._environment import Sphere, VerticalWall
 
 from agents.diagnostic import DiagnosticParams
 

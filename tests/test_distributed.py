@@ -20,7 +20,7 @@ import time
 import pytest
 
 from eaauvs import MissionError, load_mission
-from eaauvs.recording import summarize
+from eaauvs._recording import summarize
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 

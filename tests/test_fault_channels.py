@@ -10,13 +10,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaauvs.environment import Environment
-from eaauvs.rigid_body import RigidBody, initial_state
-from eaauvs.sensor import build_sensors
+from eaauvs._environment import Environment
+from eaauvs._rigid_body import RigidBody, initial_state
+from eaauvs._sensor import build_sensors
 from vehicles.sensors.imu import Imu
 from vehicles.sensors.sonar import Sonar, SonarParams
 
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 from conftest import Fault, endpoint, run_cli
 

@@ -1,4 +1,4 @@
-"""Several vehicles in one process on one simulated clock (eaauvs.fleet)."""
+"""Several vehicles in one process on one simulated clock (eaauvs._fleet)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 
 from conftest import MISSIONS, endpoint
 from eaauvs import MissionError, load_mission
-from eaauvs.fleet import renamed, run_fleet
-from eaauvs.mission import NetworkSpec
-from eaauvs.recording import read_json
+from eaauvs._fleet import renamed, run_fleet
+from eaauvs._mission import NetworkSpec
+from eaauvs._recording import read_json
 
 
 @pytest.mark.mission
@@ -37,7 +37,7 @@ def test_two_vehicles_of_one_name_are_refused(registry):
 
 @pytest.mark.mission
 def test_copies_of_a_recorded_mission_record_one_file_each(registry, tmp_path):
-    from eaauvs.mission import RecordSpec
+    from eaauvs._mission import RecordSpec
     base = load_mission(MISSIONS / "default.yaml", registry).model_copy(
         update={"record": RecordSpec(path=tmp_path / "shared.mcap")})
     fleet = [renamed(base, f"rov{i}") for i in (1, 2)]

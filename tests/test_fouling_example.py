@@ -17,7 +17,7 @@ import yaml
 from conftest import REPO
 from plugin_venv import make_venv
 
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 EXAMPLE = REPO / "examples" / "fouling-plugin"
 ROOT = "eaauvs/crawler1"

@@ -22,17 +22,17 @@ import yaml
 from scipy.optimize import brentq
 
 from eaauvs import Runtime
-from eaauvs.mission import Mission
-from eaauvs.recording import read_json
+from eaauvs._mission import Mission
+from eaauvs._recording import read_json
 
 from agents.diagnostic_checks import SENSOR_POLICIES, Alarm, StreamMonitor
 from agents.safety import SafetyParams
-from eaauvs.environment import Environment
+from eaauvs._environment import Environment
 from vehicles.forces.restoring import BOX, CIRCLE, FreeSurface, Restoring, submerged_fraction
 from vehicles.openrov import OpenROVParams, build_openrov
 from vehicles.remus100 import Remus100Params, build_remus100, fossen_environment
 from vehicles.remus100 import simulate as simulate_remus
-from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs._rigid_body import RigidBody, initial_state
 from vehicles.torpedo import TorpedoParams, build_torpedo
 from vehicles.torpedo import simulate as simulate_torpedo
 

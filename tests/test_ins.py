@@ -27,11 +27,11 @@ import pytest
 from pydantic import ValidationError
 
 from eaauvs import Mission, Registry, Runtime
-from eaauvs.recording import read_json
-from eaauvs.sensor_messages import InsSample
-from eaauvs.environment import Environment
-from eaauvs.rigid_body import initial_state
-from eaauvs.sensor import build_sensors
+from eaauvs._recording import read_json
+from eaauvs._sensor_messages import InsSample
+from eaauvs._environment import Environment
+from eaauvs._rigid_body import initial_state
+from eaauvs._sensor import build_sensors
 from vehicles.sensors.ins import Ins, InsParams
 from vehicles.torpedo import Torpedo, TorpedoParams, build_torpedo, simulate
 

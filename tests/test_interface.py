@@ -2,7 +2,7 @@
 authority, the failsafe on a lost operator link, refusals with their reasons, abort.
 
 Real runtime, real Zenoh on loopback, an OpenROV holding station; the operator is an
-:class:`~eaauvs.operator_client.OperatorClient` in this process (or, for the killed console, in a process
+:class:`~eaauvs._operator_client.OperatorClient` in this process (or, for the killed console, in a process
 of its own). Outcomes are read from the vehicle's truth and the recording; waits are on messages.
 """
 
@@ -18,10 +18,10 @@ from pathlib import Path
 import pytest
 
 from eaauvs import Mission, Registry, Setpoint, Truth
-from eaauvs.operator_client import OperatorClient
+from eaauvs._operator_client import OperatorClient
 from eaauvs.operator_messages import Axes, ControlRequest, MissionCommand, SkipTask
-from eaauvs.messages import Acknowledge
-from eaauvs.recording import read_json
+from eaauvs._messages import Acknowledge
+from eaauvs._recording import read_json
 
 from conftest import REPO, endpoint
 from test_security import LiveMission
@@ -186,7 +186,7 @@ def test_pause_teleoperation_release_failsafe_and_abort_on_a_live_rov(tmp_path, 
 CONSOLE = """
 import sys, time
 from pathlib import Path
-from eaauvs.operator_client import OperatorClient
+from eaauvs._operator_client import OperatorClient
 from eaauvs.operator_messages import ControlRequest
 op = OperatorClient("rov1", [sys.argv[1]], Path(sys.argv[2]), signer="pilot")
 assert op.send("control", ControlRequest(t=0.0, action="request")).accepted
@@ -285,7 +285,7 @@ def test_commands_on_different_keys_are_taken_in_the_order_they_were_sent(tmp_pa
 
 
 def test_a_console_that_joins_late_gets_the_decision_made_before_it_joined(tmp_path, keys, registry):
-    from eaauvs.messages import Decision
+    from eaauvs._messages import Decision
 
     listen = endpoint()
     with LiveMission(station_mission(listen, keys, tmp_path / "late.mcap", until=60), registry) as live:
@@ -354,7 +354,7 @@ def test_camera_images_for_consoles_are_small_jpegs_with_the_hull_edges_drawn(tm
 
     base = load_mission(MISSIONS / "hull-inspection.yaml", registry)
     record = tmp_path / "hull.mcap"
-    from eaauvs.mission import CommanderSpec
+    from eaauvs._mission import CommanderSpec
     network = base.network.model_copy(update={"listen": [endpoint()], "commanders": [
         CommanderSpec(name="pilot", role="operator", public_key=keys / "operator.sign.pub")]})
     mission = base.model_copy(update={"network": network, "clock": base.clock.model_copy(update={"until": 30.0}),

@@ -10,11 +10,11 @@ import pytest
 import zenoh
 
 from eaauvs import Event, Mission, Registry, Runtime
-from eaauvs import key_table
+from eaauvs import _key_table as key_table
 from eaauvs.commands import COMMAND_MODELS
-from eaauvs.keys import CATEGORIES
-from eaauvs.recording import iter_messages, summarize
-from eaauvs.sensor_messages import SENSOR_MESSAGES
+from eaauvs._keys import CATEGORIES
+from eaauvs._recording import iter_messages, summarize
+from eaauvs._sensor_messages import SENSOR_MESSAGES
 
 from conftest import REPO, endpoint, run_cli
 

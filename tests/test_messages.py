@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from eaauvs.messages import AcquisitionContext, Representation, make_context, make_representation
+from eaauvs._messages import AcquisitionContext, Representation, make_context, make_representation
 
 CTX = AcquisitionContext(stamp=1.5, position=(1.0, 2.0, 3.0), attitude=(0.1, 0.2, 0.3))
 
@@ -86,7 +86,7 @@ def test_contexts_pydantic_refuses_are_refused(kw: dict) -> None:
 
 # -- make_command, make_setpoint, make_truth: the same results and refusals as pydantic's constructors ------------
 
-from eaauvs.messages import (ActuatorCommand, Prediction, Setpoint, Truth, make_command, make_prediction,  # noqa: E402
+from eaauvs._messages import (ActuatorCommand, Prediction, Setpoint, Truth, make_command, make_prediction,  # noqa: E402
                              make_setpoint, make_truth)
 
 COMMANDS = [dict(t=1.0, value=-0.25, source="autopilot"), dict(t=0.0, value=1500.0, source="a", unit="rpm"),

@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from eaauvs.recording import iter_messages, read_json, summarize
+from eaauvs._recording import iter_messages, read_json, summarize
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 

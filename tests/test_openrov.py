@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from eaauvs import ThrustAllocator
-from eaauvs.environment import Environment
+from eaauvs._environment import Environment
 from vehicles.openrov import OpenROVParams, build_openrov
-from eaauvs.rigid_body import initial_state
+from eaauvs._rigid_body import initial_state
 
 
 def simulate(inputs: dict[str, float], seconds: float, env: Environment | None = None, h: float = 0.01):

@@ -24,7 +24,7 @@ import pytest
 from pydantic import Field
 
 from eaauvs import Agent, Control, Mission, Params, Registry, Runtime
-from eaauvs.recording import read_json
+from eaauvs._recording import read_json
 
 from eaauvs import rotation_zyx
 from eaauvs import seawater_density

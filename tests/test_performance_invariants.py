@@ -16,7 +16,7 @@ import pytest
 
 from agents.perception.navigation import _inv, _solve
 from eaauvs.kinematics import quat_to_euler
-from eaauvs.rigid_body import initial_state
+from eaauvs._rigid_body import initial_state
 from vehicles.torpedo import TorpedoParams, build_torpedo, simulate
 
 MANOEUVRE = {"n_rpm": 1500.0, "rudder_rad": math.radians(10.0), "stern_plane_rad": math.radians(-3.0)}

@@ -16,7 +16,7 @@ from cryptography.hazmat.primitives.asymmetric import ec, ed25519
 from cryptography.x509 import verification
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from eaauvs.pki import (CA_NAME, PkiError, certificate_expiry, check_issued_by, check_key_pair, describe, init_keys,
+from eaauvs._pki import (CA_NAME, PkiError, certificate_expiry, check_issued_by, check_key_pair, describe, init_keys,
                         load_certificate, load_private_key, load_signing_key, load_verify_key)
 
 from conftest import free_port

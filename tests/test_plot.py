@@ -23,9 +23,9 @@ import pytest
 
 from pydantic import BaseModel, ConfigDict
 
-from eaauvs.plot import chart_of, faults_of, lag, load_signals, mission_of, settling_time
-from eaauvs.plot_overview import overview_figure
-from eaauvs.recording import Recorder, iter_messages, read_json, read_metadata
+from eaauvs._plot import chart_of, faults_of, lag, load_signals, mission_of, settling_time
+from eaauvs._plot_overview import overview_figure
+from eaauvs._recording import Recorder, iter_messages, read_json, read_metadata
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 
@@ -77,7 +77,7 @@ def overview(registry):
 
 
 def truth(path, index: int) -> tuple[np.ndarray, np.ndarray]:
-    """The recorded truth's eta/nu element ``index`` (0-5 eta, 6-11 nu), read without eaauvs.plot."""
+    """The recorded truth's eta/nu element ``index`` (0-5 eta, 6-11 nu), read without eaauvs._plot."""
     rows = [(d["t"], (d["eta"] + d["nu"])[index]) for topic, _, d in read_json(path) if topic.endswith("/truth")]
     a = np.array(rows)
     return a[:, 0], a[:, 1]

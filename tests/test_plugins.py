@@ -63,7 +63,7 @@ def test_a_third_party_agent_registers_and_runs(tmp_path):
     record = tmp_path / "p.mcap"
     proc = run_cli("run", str(mission), "--record", str(record), "--no-progress", env=env)
     assert proc.returncode == 0, proc.stderr
-    from eaauvs.recording import read_json
+    from eaauvs._recording import read_json
     assert [d["n"] for _, _, d in read_json(record, ["eaauvs/auv1/bench/echo"])] == [3 * k for k in range(11)]
     bad = tmp_path / "bad.yaml"
     bad.write_text(mission.read_text().replace("gain: 3", "gian: 3"))
@@ -94,7 +94,7 @@ def test_a_broken_plugin_is_named_with_what_it_lacks(tmp_path):
 BEHAVIOUR_PLUGIN = '''
 from pydantic import Field
 from eaauvs import Params
-from eaauvs.behaviour import Behaviour
+from eaauvs._behaviour import Behaviour
 
 
 class DriftParams(Params):

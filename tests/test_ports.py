@@ -15,10 +15,10 @@ from pathlib import Path
 
 import pytest
 
-from eaauvs import network
-from eaauvs.errors import NetworkError
-from eaauvs.mission import NetworkSpec
-from eaauvs.network import free_port_wanted, open_bound_session, open_session
+from eaauvs import _network as network
+from eaauvs._errors import NetworkError
+from eaauvs._mission import NetworkSpec
+from eaauvs._network import free_port_wanted, open_bound_session, open_session
 
 from conftest import REPO, run_cli
 
@@ -58,9 +58,9 @@ def test_two_default_missions_at_once_each_listen_on_a_port_of_their_own_and_say
 
 
 def test_a_console_reaches_a_mission_at_the_endpoint_it_printed():
-    from eaauvs.bus import Bus
-    from eaauvs.clock import WallClock
-    from eaauvs.messages import Truth
+    from eaauvs._bus import Bus
+    from eaauvs._clock import WallClock
+    from eaauvs._messages import Truth
 
     proc = run_default("--realtime", "--until", "60")
     killer = threading.Timer(120, proc.kill)  # should the mission never say it started

@@ -14,7 +14,7 @@ from pydantic import Field
 
 from conftest import MISSIONS, run_cli
 from eaauvs import MissionError, Params, PluginError, Registry, load_mission
-from eaauvs.behaviour import Behaviour
+from eaauvs._behaviour import Behaviour
 from eaauvs.preflight import CHECKS, Limit, Target
 
 LINE = re.compile(r"^(?P<file>[^:]+):(?P<line>\d+):(?P<col>\d+): (?P<field>\S+): (?P<text>.*)$")

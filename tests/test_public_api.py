@@ -83,10 +83,10 @@ def test_a_built_in_plug_in_imports_only_the_public_api(path):
 
 def test_the_check_finds_an_internal_import(tmp_path):
     bad = tmp_path / "bad.py"
-    bad.write_text("from eaauvs.messages import make_truth\n\ndef f():\n    from vehicles.environment import G\n")
-    assert [m for _, m in imports_of(bad)] == ["eaauvs.messages", "vehicles.environment"]
+    bad.write_text("from eaauvs._messages import make_truth\n\ndef f():\n    from vehicles.environment import G\n")
+    assert [m for _, m in imports_of(bad)] == ["eaauvs._messages", "vehicles.environment"]
     assert [w.split(": ", 1)[1] for w in wrong_imports(bad, "agents")] == [
-        "eaauvs.messages (internal)", "vehicles.environment (the built-in vehicles: not a public API)"]
+        "eaauvs._messages (internal)", "vehicles.environment (the built-in vehicles: not a public API)"]
 
 
 def test_the_check_finds_a_vehicle_that_imports_the_framework_s_internals(tmp_path):
@@ -98,15 +98,15 @@ def test_the_check_finds_a_vehicle_that_imports_the_framework_s_internals(tmp_pa
                        "from vehicles.forces import Damping\n"
                        "from .sensors import Imu\n")
     assert wrong_imports(vehicle, "vehicles") == []
-    vehicle.write_text("from eaauvs.sensor_messages import make_imu_sample\n"
-                       "from eaauvs.sensor import Sensor\n"
+    vehicle.write_text("from eaauvs._sensor_messages import make_imu_sample\n"
+                       "from eaauvs._sensor import Sensor\n"
                        "from eaauvs import Plant, _MODULES\n"
                        "from eaauvs.kinematics import _cross\n"
-                       "import eaauvs.plant\n"
+                       "import eaauvs._plant\n"
                        "from agents.perception.depth import DepthFromPressure\n")
     assert [w.split(": ", 1)[1] for w in wrong_imports(vehicle, "vehicles")] == [
-        "eaauvs.sensor_messages (internal)", "eaauvs.sensor (internal)", "_MODULES from eaauvs (not in its __all__)",
-        "_cross from eaauvs.kinematics (not in its __all__)", "eaauvs.plant (internal)",
+        "eaauvs._sensor_messages (internal)", "eaauvs._sensor (internal)", "_MODULES from eaauvs (not in its __all__)",
+        "_cross from eaauvs.kinematics (not in its __all__)", "eaauvs._plant (internal)",
         "agents.perception.depth (the built-in agents: not a public API)"]
 
 
@@ -166,7 +166,7 @@ def test_the_vehicle_of_docs_plugins_md_needs_only_the_public_api_and_runs_its_m
 def test_a_scaffold_s_code_imports_only_the_public_api(tmp_path, kind):
     """What ``eaauvs new KIND`` writes is held to the rule of the built-ins (tests/test_scaffold.py installs and
     runs it)."""
-    from eaauvs.scaffold import create
+    from eaauvs._scaffold import create
 
     scaffold, written = create(kind, "public-api-probe", tmp_path / kind)
     sources = [scaffold.directory / rel for rel in written if rel.parts[0] == "src" and rel.suffix == ".py"]

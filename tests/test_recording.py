@@ -1,4 +1,4 @@
-"""Tests for eaauvs.recording (real MCAP files under tmp_path)."""
+"""Tests for eaauvs._recording (real MCAP files under tmp_path)."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from mcap.reader import make_reader
 from pydantic import BaseModel, ConfigDict
 
-from eaauvs.recording import (
+from eaauvs._recording import (
     Recorder,
     RecordingClosed,
     RecordingError,
@@ -246,11 +246,11 @@ def test_a_remote_message_under_overlapping_subscriptions_is_recorded_once(tmp_p
 
     import zenoh
 
-    from eaauvs.bus import Bus
-    from eaauvs.clock import WallClock
-    from eaauvs.messages import Counter
-    from eaauvs.mission import NetworkSpec
-    from eaauvs.network import open_session
+    from eaauvs._bus import Bus
+    from eaauvs._clock import WallClock
+    from eaauvs._messages import Counter
+    from eaauvs._mission import NetworkSpec
+    from eaauvs._network import open_session
 
     from conftest import endpoint
 

@@ -27,7 +27,7 @@ from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from eaauvs import ActuatorCommand, Agent, Registry, Runtime
-from eaauvs.mission import Mission
+from eaauvs._mission import Mission
 from vehicles.forces.remus_hydro import MUNK_ENTRIES
 from eaauvs.kinematics import coriolis_added_times, coriolis_rb_times
 from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100, Remus100Params, _coriolis_times, build_remus100,

@@ -32,9 +32,9 @@ import pytest
 from agents.action.remus_autopilot import (IntegralSMC, ReferenceModel3, RemusDepthAutopilot,
                                            RemusDepthParams, RemusHeadingAutopilot, RemusHeadingParams, ssa)
 from agents.perception.attitude import AttitudeFromImu, AttitudeParams
-from eaauvs.messages import SafetyState
-from eaauvs.recording import read_json
-from eaauvs.sensor_messages import ImuSample
+from eaauvs._messages import SafetyState
+from eaauvs._recording import read_json
+from eaauvs._sensor_messages import ImuSample
 
 from conftest import MISSIONS, REPO, endpoint
 

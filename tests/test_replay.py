@@ -15,9 +15,9 @@ import pytest
 
 from agents.perception.depth import DepthFromPressure
 from eaauvs import Agent, Event
-from eaauvs.cli import main
-from eaauvs.recording import Recorder, iter_messages
-from eaauvs.replay import ReplayError, replay
+from eaauvs._cli import main
+from eaauvs._recording import Recorder, iter_messages
+from eaauvs._replay import ReplayError, replay
 from eaauvs.testing import agent, assert_differs, assert_identical, behaviour, mission, task, write_mission
 from eaauvs.testing import replay as replay_into
 from eaauvs.testing import run as run_headless

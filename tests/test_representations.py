@@ -8,11 +8,11 @@ import json
 import pytest
 
 from eaauvs import AcquisitionContext, Representation, Validity
-from eaauvs.bus import Bus
-from eaauvs.clock import SimClock
-from eaauvs.mission import NetworkSpec
-from eaauvs.network import open_session
-from eaauvs.representations import RepresentationDB
+from eaauvs._bus import Bus
+from eaauvs._clock import SimClock
+from eaauvs._mission import NetworkSpec
+from eaauvs._network import open_session
+from eaauvs._representations import RepresentationDB
 
 from conftest import endpoint
 

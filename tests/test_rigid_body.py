@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from eaauvs.environment import Environment, PlateHull, seawater_density
+from eaauvs._environment import Environment, PlateHull, seawater_density
 from vehicles.forces import Damping, Restoring
 from eaauvs.kinematics import euler_rate_matrix, euler_to_quat, quat_to_euler, quat_to_rotation
-from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs._rigid_body import RigidBody, initial_state
 
 
 def body(r_g=(0.01, -0.005, 0.02)) -> RigidBody:

@@ -12,7 +12,7 @@ import pytest
 from pydantic import Field
 
 from eaauvs import ActuatorCommand, Agent, Counter, Event, Params, Registry, Runtime
-from eaauvs.mission import Mission
+from eaauvs._mission import Mission
 
 from conftest import endpoint
 
@@ -271,7 +271,7 @@ def test_stop_request_ends_at_once_with_safe_state(reg):
 
 
 def test_malformed_agent_is_refused_when_registered():
-    from eaauvs.errors import PluginError
+    from eaauvs._errors import PluginError
 
     class Loose(Params):
         model_config = {"extra": "allow"}

@@ -22,10 +22,10 @@ import pytest
 from pydantic import Field, ValidationError
 
 from eaauvs import Agent, Params, Registry, Runtime
-from eaauvs.action import ActionAgent, ActionParams, SetpointRange
-from eaauvs.messages import Acknowledge, Setpoint, make_command
-from eaauvs.mission import Mission
-from eaauvs.recording import read_json
+from eaauvs._action import ActionAgent, ActionParams, SetpointRange
+from eaauvs._messages import Acknowledge, Setpoint, make_command
+from eaauvs._mission import Mission
+from eaauvs._recording import read_json
 
 from agents.action.constant import ConstantParams
 from agents.safety import MaxDepth, Region, SafetyEnvelope, SafetyParams

@@ -70,7 +70,7 @@ def test_scaffold_templates_are_package_data():
 
     data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     templates = REPO / "eaauvs" / "scaffold" / "templates"
-    patterns = data["eaauvs.scaffold"]
+    patterns = data["eaauvs._scaffold"]
     for path in templates.rglob("*"):
         if path.is_file():
             rel = path.relative_to(templates.parent)

@@ -17,8 +17,8 @@ import yaml
 from jsonschema import Draft202012Validator
 
 from eaauvs import MissionError
-from eaauvs.mission import load_mission
-from eaauvs.schema import DRAFT, mission_schema
+from eaauvs._mission import load_mission
+from eaauvs._schema import DRAFT, mission_schema
 
 from conftest import MISSIONS, REPO, run_cli
 

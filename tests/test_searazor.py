@@ -14,11 +14,11 @@ import math
 import numpy as np
 import pytest
 
-from eaauvs.mission import EnvironmentSpec
-from eaauvs.environment import Environment, PlateHull
+from eaauvs._mission import EnvironmentSpec
+from eaauvs._environment import Environment, PlateHull
 from vehicles.forces.vectored_thruster import VectoredThruster
 from eaauvs.kinematics import quat_to_rotation
-from eaauvs.rigid_body import Contributor, PlantState
+from eaauvs._rigid_body import Contributor, PlantState
 from vehicles.searazor import (Searazor, SearazorParams, SimRun, build_searazor, prime, searazor_initial_state,
                                simulate)
 

@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from eaauvs import Agent, Mission, Params, Runtime
-from eaauvs.messages import SafetyState, Setpoint
-from eaauvs.plot import load_signals
-from eaauvs.recording import read_json
+from eaauvs._messages import SafetyState, Setpoint
+from eaauvs._plot import load_signals
+from eaauvs._recording import read_json
 from agents.action.setpoint_profile import ProfileParams
 
 from conftest import endpoint

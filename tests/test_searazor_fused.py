@@ -24,8 +24,8 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from eaauvs.environment import Environment, PlateHull
-from eaauvs.rigid_body import Contributor
+from eaauvs._environment import Environment, PlateHull
+from eaauvs._rigid_body import Contributor
 from vehicles.searazor import SearazorBody, SearazorParams, build_searazor, prime, searazor_initial_state
 
 REL = 1e-12  # on max(1, |value|), per step

@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from eaauvs.plot import lag, load_signals, settling_time
+from eaauvs._plot import lag, load_signals, settling_time
 
 pytestmark = pytest.mark.mission
 

@@ -1,7 +1,7 @@
 """The secure deployment end to end: mutual TLS, access control by role, signed commands, a router between.
 
 Real Zenoh sessions on loopback with explicit endpoints and no scouting, keys made by ``eaauvs keys init``
-(``eaauvs.pki.init_keys``), missions loaded from YAML and run by a real runtime on the wall clock in a
+(``eaauvs._pki.init_keys``), missions loaded from YAML and run by a real runtime on the wall clock in a
 thread. Every wait is on an event (matching status, a reply, a sample); a "nothing arrives" is given
 ``ABSENCE_S`` only after a positive control has shown that the same path delivers.
 """
@@ -19,14 +19,14 @@ import pytest
 import zenoh
 
 from eaauvs import Mission, Registry, Runtime, load_mission
-from eaauvs.ack import operator_network
+from eaauvs._ack import operator_network
 from eaauvs.commands import Signer
-from eaauvs.errors import NetworkError
-from eaauvs.messages import Acknowledge, OperatorReply, SignedCommand
-from eaauvs.mission import AccessSpec, NetworkSpec, TlsSpec
-from eaauvs.network import access_control_config, open_session, zenoh_config
-from eaauvs.pki import certificate_expiry, init_keys, load_signing_key
-from eaauvs.recording import iter_messages, read_json
+from eaauvs._errors import NetworkError
+from eaauvs._messages import Acknowledge, OperatorReply, SignedCommand
+from eaauvs._mission import AccessSpec, NetworkSpec, TlsSpec
+from eaauvs._network import access_control_config, open_session, zenoh_config
+from eaauvs._pki import certificate_expiry, init_keys, load_signing_key
+from eaauvs._recording import iter_messages, read_json
 
 from conftest import free_port, run_cli
 

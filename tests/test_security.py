@@ -21,9 +21,9 @@ import zenoh
 
 from eaauvs import Mission, Registry, Runtime, load_mission
 from eaauvs.commands import Signer
-from eaauvs.messages import Acknowledge, OperatorReply
-from eaauvs.pki import load_signing_key
-from eaauvs.recording import iter_messages, read_json
+from eaauvs._messages import Acknowledge, OperatorReply
+from eaauvs._pki import load_signing_key
+from eaauvs._recording import iter_messages, read_json
 
 from conftest import MISSIONS, endpoint
 

@@ -6,7 +6,7 @@ Three things are held here:
   is ``0.0 + s * z`` for the generator's next n standard normals z, and one
   draw of n standard normals is the same as several smaller draws adding up
   to n (so ``NormalStream`` hands out what ``rng.normal`` would have drawn);
-- the ``make_*`` sample builders of ``eaauvs.sensor_messages`` against the
+- the ``make_*`` sample builders of ``eaauvs._sensor_messages`` against the
   models' constructors: the same instances for plain values, pydantic's own
   conversions and ValidationErrors for anything else;
 - every sensor against a reference: the sensor's measurement as it was
@@ -25,15 +25,15 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from eaauvs.sensor_messages import (BatterySample, DvlSample, EncoderSample, ImuSample, InsSample,
+from eaauvs._sensor_messages import (BatterySample, DvlSample, EncoderSample, ImuSample, InsSample,
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample,
                                     make_battery_sample, make_dvl_sample, make_encoder_sample, make_imu_sample,
                                     make_ins_sample, make_internal_pressure_sample, make_leak_sample,
                                     make_pressure_sample, make_sonar_sample)
-from eaauvs.environment import Environment, PlateHull
+from eaauvs._environment import Environment, PlateHull
 from eaauvs.kinematics import euler_to_quat, quat_to_euler, quat_to_euler_floats
-from eaauvs.rigid_body import RigidBody, initial_state
-from eaauvs.sensor import NORMAL_BLOCK, NormalStream, Sensor, build_sensors
+from eaauvs._rigid_body import RigidBody, initial_state
+from eaauvs._sensor import NORMAL_BLOCK, NormalStream, Sensor, build_sensors
 from vehicles.sensors.dvl import Dvl, DvlParams
 from vehicles.sensors.encoders import INTERNAL_KEYS, WheelEncoders
 from vehicles.sensors.imu import Imu, ImuParams

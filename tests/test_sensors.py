@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from eaauvs.sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample,
+from eaauvs._sensor_messages import (BatterySample, CameraFrame, DvlSample, EncoderSample, ImuSample,
                                     InternalPressureSample, LeakSample, PressureSample, SonarSample)
-from eaauvs.environment import Environment, PlateHull
+from eaauvs._environment import Environment, PlateHull
 from eaauvs.kinematics import quat_to_rotation
-from eaauvs.rigid_body import RigidBody, initial_state
-from eaauvs.sensor import build_sensors
+from eaauvs._rigid_body import RigidBody, initial_state
+from eaauvs._sensor import build_sensors
 from vehicles.sensors.camera import Camera, CameraParams, HullTexture, camera_rotation, make_texture
 from vehicles.sensors.dvl import Dvl, DvlParams
 from vehicles.sensors.encoders import EncoderParams, WheelEncoders
@@ -73,7 +73,7 @@ def test_messages_refuse_non_finite_values(bad):
 
 
 def test_a_nan_fault_magnitude_cannot_reach_a_message():
-    from eaauvs.mission import FaultSpec
+    from eaauvs._mission import FaultSpec
 
     env = Environment()
     try:

@@ -16,11 +16,11 @@ import sys
 import pytest
 from conftest import REPO, run_cli
 
-#: runs ``eaauvs.cli.main(ARGS)`` and prints, as its last line on standard error, the exit code and the modules
+#: runs ``eaauvs._cli.main(ARGS)`` and prints, as its last line on standard error, the exit code and the modules
 #: the process then holds
 WRAPPER = """
 import json, sys
-from eaauvs.cli import main
+from eaauvs._cli import main
 try:
     code = main(sys.argv[1:])
 except SystemExit as exc:
@@ -51,13 +51,13 @@ def test_help_loads_nothing_heavy():
     assert code == 0 and "run a mission" in out
     framework = {*HEAVY, "pydantic", "numpy", "zenoh", "yaml", "mcap", "rich", "cryptography"}
     assert not tops(modules) & framework, sorted(tops(modules) & framework)
-    assert {m for m in modules if m.startswith("eaauvs.")} <= {"eaauvs.cli", "eaauvs.errors"}
+    assert {m for m in modules if m.startswith("eaauvs.")} <= {"eaauvs._cli", "eaauvs._errors"}
 
 
 def test_importing_eaauvs_loads_no_submodule_until_a_name_is_used():
     code = ("import sys, eaauvs; before = sorted(m for m in sys.modules if m.startswith('eaauvs.')); "
             "from eaauvs import Agent; after = sorted(sys.modules); "
-            "print(before, 'eaauvs.agent' in after, 'eaauvs.runtime' in after, "
+            "print(before, 'eaauvs._agent' in after, 'eaauvs._runtime' in after, "
             "sorted({m.split('.')[0] for m in after} & {'zenoh', 'numba', 'scipy', 'cv2', 'vehicles'}))")
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert proc.stdout.split() == ["[]", "True", "False", "[]"], proc.stdout + proc.stderr
@@ -77,7 +77,7 @@ def test_validate_loads_the_plug_ins_the_mission_uses_and_no_other():
     # not OpenCV, matplotlib, scipy's solvers (numba imports the bare ``scipy`` to check its version), the
     # runtime, the recorder or the certificates; numba itself, as the OpenROV's module defines its kernels
     assert not tops(modules) & {"cv2", "matplotlib", "mcap", "cryptography", "rich"}
-    assert not {"scipy.optimize", "scipy.linalg", "eaauvs.runtime", "eaauvs.recording"} & modules
+    assert not {"scipy.optimize", "scipy.linalg", "eaauvs._runtime", "eaauvs._recording"} & modules
 
 
 def test_validate_of_a_mission_without_kernels_loads_no_numba_scipy_or_plant(tmp_path):
@@ -93,7 +93,7 @@ def test_validate_of_a_mission_without_kernels_loads_no_numba_scipy_or_plant(tmp
 def test_agents_loads_and_checks_every_built_in_plug_in():
     """The built-ins load when first used; this is where a broken one shows, before any user meets it."""
     from eaauvs import Registry
-    from eaauvs.registry import GROUPS
+    from eaauvs._registry import GROUPS
 
     lazy = Registry.from_entry_points()
     full = Registry.from_entry_points(load_all=True)
@@ -131,7 +131,7 @@ def test_the_lazy_names_of_eaauvs_are_its_public_api_and_what_type_checkers_see(
 @pytest.mark.slow
 @pytest.mark.timeout(600)
 def test_a_cold_numba_cache_says_so_once_and_a_warm_one_says_nothing(tmp_path):
-    from eaauvs.jit import COMPILING
+    from eaauvs._jit import COMPILING
 
     cache = tmp_path / "numba-cache"
     env = {"NUMBA_CACHE_DIR": str(cache)}
@@ -155,7 +155,7 @@ def test_validate_compiles_nothing_and_says_nothing_of_it(tmp_path):
 def test_the_announcement_ignores_kernels_that_do_not_cache(tmp_path, monkeypatch):
     """numba broadcasts ``numba:compile`` for every compilation; only a caching kernel's is a cold cache."""
     numba = pytest.importorskip("numba")
-    from eaauvs.jit import COMPILING, announce_compilation
+    from eaauvs._jit import COMPILING, announce_compilation
 
     monkeypatch.setattr(numba.config, "CACHE_DIR", str(tmp_path))  # read when a kernel is decorated: cold here
     said: list[str] = []

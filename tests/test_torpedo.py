@@ -11,12 +11,12 @@ from pydantic import ValidationError
 from scipy.optimize import brentq
 
 from eaauvs import ActuatorCommand, Agent, Registry, Runtime
-from eaauvs.mission import Mission
-from eaauvs.environment import Environment
+from eaauvs._mission import Mission
+from eaauvs._environment import Environment
 from vehicles.forces.fins import CX0, Fin
 from vehicles.forces.propeller import CQ, CT, J_MAX, Propeller
 from eaauvs.kinematics import quat_to_euler
-from eaauvs.rigid_body import RigidBody, initial_state
+from eaauvs._rigid_body import RigidBody, initial_state
 from vehicles.torpedo import Torpedo, TorpedoParams, build_torpedo, simulate
 
 from conftest import endpoint

@@ -22,9 +22,9 @@ from pydantic import Field
 from agents.action.torpedo_autopilot import STEADY_RPM_PER_MPS
 from eaauvs import RateLoop
 from eaauvs import Agent, Params, Registry, Runtime
-from eaauvs.messages import Setpoint
-from eaauvs.mission import Mission
-from eaauvs.recording import read_json
+from eaauvs._messages import Setpoint
+from eaauvs._mission import Mission
+from eaauvs._recording import read_json
 
 from conftest import endpoint
 

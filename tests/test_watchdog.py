@@ -1,4 +1,4 @@
-"""The watchdogs (eaauvs.watchdog): a loop held on the wall clock, an agent's step overrunning, and a simulated
+"""The watchdogs (eaauvs._watchdog): a loop held on the wall clock, an agent's step overrunning, and a simulated
 mission that makes no progress.
 
 Real runtimes, real Zenoh sessions on loopback (a second peer watches what goes over the wire), and a real
@@ -19,10 +19,10 @@ import pytest
 import zenoh
 
 from eaauvs import Agent, Registry, Runtime
-from eaauvs.action import ActionAgent, SetpointRange
-from eaauvs.terminal import format_result
-from eaauvs.errors import MissionError
-from eaauvs.mission import Mission, load_mission
+from eaauvs._action import ActionAgent, SetpointRange
+from eaauvs._terminal import format_result
+from eaauvs._errors import MissionError
+from eaauvs._mission import Mission, load_mission
 
 from conftest import endpoint, run_cli
 from test_plugins import make_dist
@@ -218,7 +218,7 @@ def test_an_async_step_that_overruns_while_the_loop_runs_is_stalled_until_it_ret
 
 def test_the_safe_values_are_the_action_agents_then_the_vehicles(reg):
     """The vehicle's own safe values stand for the actuators no action agent declares."""
-    from eaauvs.watchdog import safe_outputs
+    from eaauvs._watchdog import safe_outputs
 
     openrov = reg.get("vehicles", "openrov").obj
     params = openrov.Params.model_validate({})
@@ -286,7 +286,7 @@ def test_eaauvs_run_fails_a_simulated_mission_that_makes_no_progress_naming_the_
             "Future in Forever.step at myplug/__init__.py:13") in out
     wall = float(re.search(r"simulated in ([0-9.]+) s wall", out).group(1))
     assert wall >= 1.0  # not before the configured no-progress time
-    from eaauvs.recording import read_json
+    from eaauvs._recording import read_json
 
     health = [d["state"] for _, _, d in read_json(record, ["eaauvs/auv1/health/forever"])]
     assert health[-1] == "stalled" and "stalled" not in health[:-1]

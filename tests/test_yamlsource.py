@@ -1,4 +1,4 @@
-"""Tests for eaauvs.yamlsource: safe YAML loading and positioned error messages."""
+"""Tests for eaauvs._yamlsource: safe YAML loading and positioned error messages."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pydantic
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
-from eaauvs.yamlsource import (
+from eaauvs._yamlsource import (
     MAX_FILE_BYTES,
     MissionSourceError,
     SourceMap,
@@ -259,7 +259,7 @@ def test_libyaml_and_the_python_parser_agree_on_data_and_positions(tmp_path: pat
     import yaml
 
     from conftest import MISSIONS
-    from eaauvs.yamlsource import _parse
+    from eaauvs._yamlsource import _parse
 
     assert yaml.__with_libyaml__, "PyYAML was built without libyaml: large mission files load slowly"
     bom = tmp_path / "bom.yaml"
@@ -598,7 +598,7 @@ def test_the_cli_refuses_an_oversized_mission_with_a_sentence(tmp_path: pathlib.
 def test_a_1_mib_mission_loads_whole(tmp_path: pathlib.Path, registry) -> None:
     """A mission at the size limit loads, every point in it (what the load costs against PyYAML's pure-Python
     loader is ``bench/bench_mission_load.py``'s)."""
-    from eaauvs.mission import load_mission
+    from eaauvs._mission import load_mission
 
     path = tmp_path / "big.yaml"
     path.write_text(big_mission(MAX_FILE_BYTES))

@@ -10,8 +10,8 @@ import signal
 import sys
 import threading
 
-from eaauvs.mission import NetworkSpec
-from eaauvs.network import zenoh_config
+from eaauvs._mission import NetworkSpec
+from eaauvs._network import zenoh_config
 
 import zenoh
 

@@ -3,7 +3,7 @@
 Like the fixed-command runs of Fossen's simulator: ``commands`` are held from
 the start; ``steps`` change some of them at given mission times.
 
-**The safety envelope.** This is an :class:`~eaauvs.action.ActionAgent`
+**The safety envelope.** This is an :class:`~eaauvs._action.ActionAgent`
 without setpoints: it tracks nothing, so it cannot follow the envelope's
 override (a held depth, a heading, a surfacing). What an engineer running an
 open-loop test under a ``safety`` section expects is that the envelope

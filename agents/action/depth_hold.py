@@ -1,6 +1,6 @@
 """Depth hold: a PID from the best 'depth' representation to the heave demand (N, positive down).
 
-An :class:`~eaauvs.action.ActionAgent` for a vehicle with a heave actuator
+An :class:`~eaauvs._action.ActionAgent` for a vehicle with a heave actuator
 (the OpenROV's ``heave``). The depth it holds is, in this order: the safety
 envelope's override at ``hold`` and ``surface`` (the held depth, or 0 m to
 surface), a ``setpoint/depth`` (from a behaviour or a script; refused out of
@@ -8,7 +8,7 @@ surface), a ``setpoint/depth`` (from a behaviour or a script; refused out of
 order from the mission file. At the envelope's ``all_stop`` it commands zero
 heave and resets the PID, so nothing winds up while stopped.
 
-The PID (:class:`eaauvs.control.PID`) has its derivative on the measurement,
+The PID (:class:`eaauvs._control.PID`) has its derivative on the measurement,
 filtered, conditional-integration anti-windup and output saturation. It
 updates when a new depth representation arrives (dt from the stamps); with no
 valid and fresh depth it publishes nothing, so the plant keeps the last
@@ -53,10 +53,10 @@ class DepthHold(ActionAgent[DepthHoldParams]):
         return [Target(("target",), depth=params.target, what="the depth target"), Command((), "heave")]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}  # type: ignore[attr-defined]
+        return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}
 
     def default_setpoints(self) -> dict[str, float]:
-        return {"depth": self.params.target}  # type: ignore[attr-defined]
+        return {"depth": self.params.target}
 
     async def prepare(self) -> None:
         p = self.params

@@ -1,6 +1,6 @@
 """Heading hold: a PD from the best 'heading' to the yaw moment, and the surge thrust.
 
-An :class:`~eaauvs.action.ActionAgent` for a vehicle with ``thrust`` (surge
+An :class:`~eaauvs._action.ActionAgent` for a vehicle with ``thrust`` (surge
 force, N) and ``yaw`` (moment, N m) actuators: the OpenROV's wrench demand.
 
 - **heading -> yaw**: N = sat(Kp e_psi - Kd r), e_psi = ssa(psi_d - psi) the
@@ -60,7 +60,7 @@ class HeadingHold(ActionAgent[HeadingHoldParams]):
                 "speed": SetpointRange(-p.max_speed, p.max_speed, "m/s")}
 
     def default_setpoints(self) -> dict[str, float]:
-        return {"heading": math.radians(self.params.heading_deg)}  # type: ignore[attr-defined]
+        return {"heading": math.radians(self.params.heading_deg)}
 
     async def prepare(self) -> None:
         self.last: tuple[float, float] | None = None  # (stamp, heading) of the last representation used

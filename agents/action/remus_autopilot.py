@@ -52,7 +52,7 @@ refused the same way. Both agents publish on every fast-loop step and their
 safe state is a zero fin angle.
 
 **Setpoints and the safety envelope.** Each agent is an
-:class:`~eaauvs.action.ActionAgent`. The depth agent's z_ref is, in this
+:class:`~eaauvs._action.ActionAgent`. The depth agent's z_ref is, in this
 order, the envelope's ``depth`` override at ``hold`` and ``surface``, a
 ``setpoint/depth``, else ``target`` (its mission parameter); the heading
 agent's psi_ref likewise from ``heading`` and ``target_deg``. A new psi_ref
@@ -263,7 +263,7 @@ class _FinAutopilot(ActionAgent[FP], Generic[FP]):
         value = self.law(h) if h > 0.0 else None
         updated = value is not None and math.isfinite(value)
         if updated:
-            limit = math.radians(self.params.limit_deg)  # type: ignore[attr-defined]
+            limit = math.radians(self.params.limit_deg)
             self.command = max(-limit, min(limit, value))  # type: ignore[arg-type]
             self.last_update = now
             if self.holding:
@@ -315,10 +315,10 @@ class RemusDepthAutopilot(_FinAutopilot[RemusDepthParams]):
         return [Target(("target",), depth=params.target, what="the depth target"), Command((), cls.actuator)]
 
     def setpoint_ranges(self) -> dict[str, SetpointRange]:
-        return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}  # type: ignore[attr-defined]
+        return {"depth": SetpointRange(0.0, self.params.max_depth, "m")}
 
     def default_setpoints(self) -> dict[str, float]:
-        return {"depth": self.params.target}  # type: ignore[attr-defined]
+        return {"depth": self.params.target}
 
     def restart(self) -> None:
         super().restart()
@@ -378,7 +378,7 @@ class RemusHeadingAutopilot(_FinAutopilot[RemusHeadingParams]):
         return {"heading": SetpointRange(-math.pi, math.pi, "rad", wrap=True)}
 
     def default_setpoints(self) -> dict[str, float]:
-        return {"heading": math.radians(self.params.target_deg)}  # type: ignore[attr-defined]
+        return {"heading": math.radians(self.params.target_deg)}
 
     def restart(self) -> None:
         super().restart()
@@ -417,4 +417,4 @@ class RemusSpeedAutopilot(ActionAgent[RemusSpeedParams]):
 
     def control(self, now: float, dt: float) -> dict[str, float]:
         u_d = self.setpoints.get("speed")
-        return {"n_rpm": self.params.n_rpm if u_d is None else rpm_for_speed(u_d)}  # type: ignore[attr-defined]
+        return {"n_rpm": self.params.n_rpm if u_d is None else rpm_for_speed(u_d)}

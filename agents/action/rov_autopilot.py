@@ -1,6 +1,6 @@
 """The OpenROV's autopilot: depth, heading, speed and station keeping, allocated over its three thrusters.
 
-An :class:`~eaauvs.action.ActionAgent` (fast loop) for the ``openrov`` plant:
+An :class:`~eaauvs._action.ActionAgent` (fast loop) for the ``openrov`` plant:
 two horizontal thrusters (port, starboard, at y = -+0.09 m) and one
 vertical. Sway, roll and pitch are not actuated. The loops compute a
 generalised force (X surge N, Z heave N positive down, N yaw N m), which the

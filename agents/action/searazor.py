@@ -22,7 +22,7 @@ from ``hull_speed`` (m/s) and ``turn_rate`` (rad/s; either one alone takes
 the other as 0), unless ``wheel_left_speed``/``wheel_right_speed`` (rad/s)
 are set, which take precedence for their wheel.
 
-Both obey the :class:`eaauvs.action.ActionAgent` base: refused and stale
+Both obey the :class:`eaauvs._action.ActionAgent` base: refused and stale
 setpoints, the envelope's overrides and all-stop. A controller without a
 setpoint, or without a fresh and confident measurement, commands its safe
 output (thruster straight, zero torque) and resets, so it starts bumpless

@@ -3,7 +3,7 @@
 Like MOOS-IvP's scripted setpoints (``uTimerScript``), for missions whose
 reference is known in advance, such as the Searazor paper's "predefined
 ramp profile". Each variable (``setpoint/<variable>``, SI units, see
-:class:`eaauvs.messages.Setpoint`) has one of:
+:class:`eaauvs._messages.Setpoint`) has one of:
 
 - a number: published from the start, unchanged;
 - ``steps: [[t, value], ...]``: ``value`` from time ``t`` (s) until the next step;
@@ -98,7 +98,7 @@ class SetpointProfile(Agent[ProfileParams]):
         return out
 
     async def setup(self) -> None:
-        self.profile: dict[str, float | VariableProfile] = dict(self.params.profile)  # type: ignore[attr-defined]
+        self.profile: dict[str, float | VariableProfile] = dict(self.params.profile)
 
     def values(self, t: float) -> dict[str, float]:
         out: dict[str, float] = {}

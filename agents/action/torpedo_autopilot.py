@@ -1,6 +1,6 @@
 """The torpedo's autopilot: speed by propeller rpm, depth and pitch by the stern planes, heading by the rudder.
 
-An :class:`~eaauvs.action.ActionAgent` (fast loop) for the ``torpedo`` plant
+An :class:`~eaauvs._action.ActionAgent` (fast loop) for the ``torpedo`` plant
 (REMUS class, Prestero 2001). It tracks the setpoints ``speed`` (m/s),
 ``depth`` (m), ``pitch`` (rad) and ``heading`` (rad) from the best
 representations, never from truth, with three decoupled loops in the manner

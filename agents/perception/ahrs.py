@@ -196,7 +196,7 @@ class Ahrs(PerceptionAgent[AhrsParams]):
     cost_s: ClassVar[float] = 4e-5  # measured in torpedo-survey, two publications included: 35-45 us (kernel: 3-5)
 
     async def prepare(self) -> None:
-        self.filter = AttitudeFilter(self.params)  # type: ignore[arg-type]
+        self.filter = AttitudeFilter(self.params)
         self.nis_mean = float(MEASUREMENT_DOF)
         self.rejected = 0
         self.consecutive = 0

@@ -1,4 +1,4 @@
-"""The ``camera-edges`` perception agent: each :class:`~eaauvs.sensor_messages.CameraFrame` on
+"""The ``camera-edges`` perception agent: each :class:`~eaauvs._sensor_messages.CameraFrame` on
 ``sensor/camera`` becomes a ``hull_edges`` representation, its value and confidence from the edge pipeline
 (:mod:`agents.perception.edge_pipeline`, where the value's fields and the confidence's factors are described).
 
@@ -36,7 +36,7 @@ class CameraEdges(PerceptionAgent[CameraEdgesParams]):
     cost_s: ClassVar[float] = 1.25e-3  # s per 320x240 frame on one core: the median of bench/bench_perception.py
 
     async def prepare(self) -> None:
-        self.pipeline = EdgePipeline(self.params)  # type: ignore[arg-type]
+        self.pipeline = EdgePipeline(self.params)
         self._last_decode_warning = -math.inf
 
     def on_sample(self, sample: CameraFrame) -> None:
@@ -57,7 +57,7 @@ class CameraEdges(PerceptionAgent[CameraEdgesParams]):
     def _context(self, t: float) -> AcquisitionContext:
         """The frame's time, with position, attitude and depth from the latest valid representations."""
         reps = self.ctx.reps
-        max_age = self.params.context_max_age_s  # type: ignore[attr-defined]
+        max_age = self.params.context_max_age_s
         found: dict[str, Any] = {}
 
         def fresh(kind: str) -> Any:

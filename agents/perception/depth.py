@@ -10,7 +10,7 @@ by Simpson's rule over ``SIMPSON_INTERVALS`` pressure intervals (1/rho is
 nearly linear in p: 4 intervals agree with 64 to 1e-7 m at 300 m). Above
 the surface (P < 0) z = P / (rho(S, T, 0) g). A sample whose depth is not
 finite or outside [``min_depth``, ``max_depth``] (the sensor's rated range)
-is discarded by :meth:`~eaauvs.perception.PerceptionAgent.admit`, counted,
+is discarded by :meth:`~eaauvs._perception.PerceptionAgent.admit`, counted,
 and reported.
 
 Gate. A two-state Kalman filter (z, w), constant velocity driven by white

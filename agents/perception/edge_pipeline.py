@@ -2,7 +2,7 @@
 
 The seed's example of a perception model (section 4): "for a visual behaviour
 around the hull of a boat, the representation may be restricted to edge
-coordinates detected in the image". Each :class:`~eaauvs.sensor_messages.CameraFrame`
+coordinates detected in the image". Each :class:`~eaauvs._sensor_messages.CameraFrame`
 on ``sensor/camera`` becomes a ``hull_edges`` representation; the agent
 (:mod:`agents.perception.camera_edges`) runs this pipeline, and the benchmark
 and the tests call it directly, without the runtime.

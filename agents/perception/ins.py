@@ -29,7 +29,7 @@ Validation. A sample with a value outside its physical range (see the
 params: a position beyond ``max_range_m``, a depth outside [``min_depth``,
 ``max_depth``], a speed beyond ``max_speed``, a rate beyond ``max_rate``, a
 roll outside [-pi, pi], a pitch outside [-pi/2, pi/2]) is refused by
-:meth:`~eaauvs.perception.PerceptionAgent.admit` (counted, reported by a
+:meth:`~eaauvs._perception.PerceptionAgent.admit` (counted, reported by a
 ``sensor.implausible`` event) and published as a ``navigation``
 representation with ``valid=False``, confidence 0, every value None and the
 reason "implausible <field>", so the representation database and the

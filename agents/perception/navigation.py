@@ -41,7 +41,7 @@ rejected and counted, like one beyond the gate.
 The value is {x, y, z, psi, u, v, w, sigma_x, sigma_y, sigma_z}.
 
 :func:`acquisition_context` is the helper every perception agent here uses to
-fill an :class:`~eaauvs.messages.AcquisitionContext` from the latest valid
+fill an :class:`~eaauvs._messages.AcquisitionContext` from the latest valid
 representations (position from ``navigation``, depth, attitude, altitude).
 """
 

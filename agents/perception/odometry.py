@@ -81,7 +81,7 @@ class WheelOdometry(PerceptionAgent[OdometryParams]):
         self.nis_mean: float | None = None
 
     def _speed_checks(self, s: EncoderSample) -> list[tuple[str, float | None, float, float]]:
-        top = self.params.max_wheel_speed  # type: ignore[attr-defined]
+        top = self.params.max_wheel_speed
         return [("left_speed", s.left_speed, -top, top), ("right_speed", s.right_speed, -top, top)]
 
     def on_sample(self, s: EncoderSample) -> None:

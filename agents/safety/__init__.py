@@ -1,9 +1,9 @@
 """The safety envelope: graded, latched responses to operating limits, independent of the decision agent.
 
 The envelope (``safety-envelope``, slow loop) watches a few operating limits
-and publishes :class:`~eaauvs.messages.SafetyState` on ``safety/state`` at
+and publishes :class:`~eaauvs._messages.SafetyState` on ``safety/state`` at
 every tick, and at once on every change. Action agents obey it
-(:mod:`eaauvs.action`): at ``hold`` and ``surface`` they track its
+(:mod:`eaauvs._action`): at ``hold`` and ``surface`` they track its
 ``override`` setpoints instead of anyone else's, at ``all_stop`` they command
 their safe state. It needs nothing from the decision agent, so a crashed or
 confused decision agent cannot keep the vehicle from surfacing.
@@ -46,7 +46,7 @@ without it: a value hovering at a threshold does not flap.
 **Latching and acknowledgement.** ``warn`` is not latched: it clears by
 itself with hysteresis. ``hold``, ``surface`` and ``all_stop`` are latched,
 as ArduSub's failsafes and DUNE's supervisors latch: the level stays until
-the condition has cleared *and* an :class:`~eaauvs.messages.Acknowledge` on
+the condition has cleared *and* an :class:`~eaauvs._messages.Acknowledge` on
 ``command/ack`` names the limit (``limits: []`` names every latched limit
 whose condition has cleared). ``command/ack`` is written only by the
 interface agent, after it has verified the operator's signed ``operator/ack``

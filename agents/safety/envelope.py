@@ -164,7 +164,7 @@ class SafetyEnvelope(Agent[SafetyParams]):
 
     def _rep_value(self, kind: str, name: str) -> tuple[float, Representation] | None:
         """The named field of the best valid, fresh representation of ``kind``, if it is a finite number."""
-        rep = self.ctx.reps.best(kind, max_age=self.params.max_age_s)  # type: ignore[attr-defined]
+        rep = self.ctx.reps.best(kind, max_age=self.params.max_age_s)
         if rep is None:
             return None
         x = _number(rep.value.get(name))
@@ -199,13 +199,13 @@ class SafetyEnvelope(Agent[SafetyParams]):
         return t - self.last_depth_t, "depth and navigation", t
 
     def _region(self, t: float) -> tuple[float, str, float] | None:
-        nav = self.ctx.reps.best("navigation", max_age=self.params.max_age_s)  # type: ignore[attr-defined]
+        nav = self.ctx.reps.best("navigation", max_age=self.params.max_age_s)
         if nav is None:
             return None
         x, y = _number(nav.value.get("x")), _number(nav.value.get("y"))
         if x is None or y is None:
             return None
-        return (self.params.region.distance(x, y), f"at N {x:.1f} m, E {y:.1f} m",  # type: ignore[attr-defined]
+        return (self.params.region.distance(x, y), f"at N {x:.1f} m, E {y:.1f} m",
                 nav.stamp)
 
     def _altitude(self, t: float) -> tuple[float, str, float] | None:

@@ -8,7 +8,7 @@ every test of an environment where EAAUVS is installed:
   ``tmp_path``; it returns a :class:`MissionRun` to assert on (events, representations, decisions,
   setpoints, actuator commands, truth);
 - ``eaauvs_replay``: replay a recording into agents, open loop, and compare their outputs with the
-  recorded ones (:mod:`eaauvs.replay`);
+  recorded ones (:mod:`eaauvs._replay`);
 - ``eaauvs_registry``: the installed plug-ins, loaded once per session.
 
 And the helpers to build what they run: :func:`mission` (a validated mission in code), :func:`agent`,

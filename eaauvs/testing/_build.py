@@ -1,9 +1,9 @@
-"""Building a mission in code: a validated :class:`~eaauvs.mission.Mission` without writing YAML.
+"""Building a mission in code: a validated :class:`~eaauvs._mission.Mission` without writing YAML.
 
 :func:`mission` takes the sections a test cares about as keyword arguments, fills in the rest, and
-checks the whole tree as :func:`~eaauvs.mission.load_mission` checks a file: the model tree, each
+checks the whole tree as :func:`~eaauvs._mission.load_mission` checks a file: the model tree, each
 plug-in's parameters against its own model, the plan's behaviours, the preflight. A problem raises
-:class:`~eaauvs.errors.MissionError` whose lines name the field (``agents[1].params.target: ...``).
+:class:`~eaauvs._errors.MissionError` whose lines name the field (``agents[1].params.target: ...``).
 """
 
 from __future__ import annotations
@@ -16,11 +16,11 @@ from typing import Any
 import pydantic
 import yaml
 
-from ..agent import Vehicle
-from ..behaviour import Behaviour
-from ..errors import MissionError
-from ..mission import FaultSpec, Mission, load_mission
-from ..registry import GROUPS, Registry
+from .._agent import Vehicle
+from .._behaviour import Behaviour
+from .._errors import MissionError
+from .._mission import FaultSpec, Mission, load_mission
+from .._registry import GROUPS, Registry
 
 __all__ = ["mission", "agent", "task", "behaviour", "fault", "with_faults", "registry_with", "to_yaml",
            "write_mission", "load", "TEST_LISTEN"]
@@ -39,10 +39,10 @@ def _installed() -> Registry:
 
 def registry_with(plugins: Mapping[str, type] | None = None, base: Registry | None = None) -> Registry:
     """The installed plug-ins (or ``base``'s) and ``plugins``: name -> class, each registered in the group its
-    class belongs to (a :class:`~eaauvs.Vehicle`, a :class:`~eaauvs.behaviour.Behaviour`, else an agent).
+    class belongs to (a :class:`~eaauvs.Vehicle`, a :class:`~eaauvs._behaviour.Behaviour`, else an agent).
 
     Registration checks them as an entry point is checked: a bad plug-in raises
-    :class:`~eaauvs.errors.PluginError` naming it; a name already taken is an error, never an override.
+    :class:`~eaauvs._errors.PluginError` naming it; a name already taken is an error, never an override.
     """
     base = base if base is not None else _installed()
     if not plugins:
@@ -138,7 +138,7 @@ def mission(vehicle: str = "openrov", *, name: str = "test", until: float = 30.0
     """A mission, checked as a file is: ``mission(vehicle="openrov", until=30, agents=["depth-from-pressure",
     agent("depth-hold", target=5.0)], faults=[fault("pressure", "stuck", 10)])``.
 
-    ``agents`` holds plug-in names, :func:`agent` entries, mappings or :class:`~eaauvs.mission.AgentSpec`;
+    ``agents`` holds plug-in names, :func:`agent` entries, mappings or :class:`~eaauvs._mission.AgentSpec`;
     ``plan`` a list of :func:`task` entries or a mapping with ``tasks`` and ``contingencies``;
     ``environment``, ``clock``, ``safety`` and any other section (``network``, ``preflight``,
     ``description``) are the mission file's own. ``plugins`` (name -> class) are checked with the installed
@@ -189,7 +189,7 @@ def write_mission(m: Mission | Mapping[str, Any], path: Path | str) -> Path:
 def load(source: Mission | Mapping[str, Any] | Path | str, registry: Registry | None = None,
          directory: Path | None = None) -> Mission:
     """A mission from a :class:`Mission`, a mapping (the file's tree) or a mission file, checked as
-    :func:`~eaauvs.mission.load_mission` checks a file. A mapping or a Mission is written as YAML to
+    :func:`~eaauvs._mission.load_mission` checks a file. A mapping or a Mission is written as YAML to
     ``directory`` (kept, for the reader of a failure) or to a temporary one (the problems then name fields
     only)."""
     registry = registry if registry is not None else _installed()

@@ -9,9 +9,9 @@ from typing import Any
 
 import pytest
 
-from ..mission import Mission
-from ..registry import Registry
-from ..replay import ReplayResult
+from .._mission import Mission
+from .._registry import Registry
+from .._replay import ReplayResult
 from ._replay import replay, replay_async
 from ._run import MissionRun, run, run_async
 
@@ -99,6 +99,6 @@ def eaauvs_mission(eaauvs_registry: Registry, tmp_path: Path) -> MissionRunner:
 def eaauvs_replay(eaauvs_registry: Registry, tmp_path: Path) -> Replayer:
     """Replay a recording (or a MissionRun) into agents, open loop: ``eaauvs_replay(run, changed_mission)``.
 
-    Returns an :class:`~eaauvs.replay.ReplayResult` whose ``.comparison`` says per key what differs.
+    Returns an :class:`~eaauvs._replay.ReplayResult` whose ``.comparison`` says per key what differs.
     """
     return Replayer(eaauvs_registry, tmp_path)

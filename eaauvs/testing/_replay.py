@@ -1,4 +1,4 @@
-"""Replaying a recording into agents from a test (:mod:`eaauvs.replay`), and asserting on the comparison."""
+"""Replaying a recording into agents from a test (:mod:`eaauvs._replay`), and asserting on the comparison."""
 
 from __future__ import annotations
 
@@ -6,10 +6,10 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from ..mission import Mission
-from ..registry import Registry
-from ..replay import KeyDifference, ReplayResult
-from ..replay import replay_async as _replay_async
+from .._mission import Mission
+from .._registry import Registry
+from .._replay import KeyDifference, ReplayResult
+from .._replay import replay_async as _replay_async
 from ._build import load, registry_with
 from ._run import MissionRun
 
@@ -46,10 +46,10 @@ def replay(recording: Path | str | MissionRun, agents: Mission | Mapping[str, An
     :class:`Mission` or its tree; default: the run's own mission), open loop on the simulated clock, and
     compare the outputs with the recorded ones.
 
-    ``plugins`` (name -> class) add a test's own agents; the options are :func:`eaauvs.replay.replay_async`'s
+    ``plugins`` (name -> class) add a test's own agents; the options are :func:`eaauvs._replay.replay_async`'s
     (``until``, ``record``, ``with_reps``, ``compare``).
     """
-    from ..loop import run
+    from .._loop import run
 
     return run(replay_async(recording, agents, registry=registry, plugins=plugins, directory=directory, **options))
 

@@ -20,13 +20,13 @@ from typing import Any, Generic, TypeVar
 
 import zenoh
 
-from ..messages import (ActuatorCommand, Decision, Event, Health, Message, Representation, SafetyState, Setpoint,
+from .._messages import (ActuatorCommand, Decision, Event, Health, Message, Representation, SafetyState, Setpoint,
                         Truth, SEVERITY_ORDER)
-from ..mission import TRUTH_FIELDS, FaultSpec, Mission
-from ..recording import iter_messages
-from ..registry import Registry
-from ..replay import message_model, plugin_packages
-from ..runtime import AgentReport, MissionResult
+from .._mission import TRUTH_FIELDS, FaultSpec, Mission
+from .._recording import iter_messages
+from .._registry import Registry
+from .._replay import message_model, plugin_packages
+from .._runtime import AgentReport, MissionResult
 from ._build import TEST_LISTEN, load, registry_with, with_faults
 
 __all__ = ["MissionRun", "Sample", "run", "run_async", "assert_within", "prepare"]
@@ -298,7 +298,7 @@ async def run_async(source: Mission | Mapping[str, Any] | Path | str, *, record:
                     seed: int | None = None, until: float | None = None,
                     faults: Iterable[FaultSpec | Mapping[str, Any]] = (), directory: Path | None = None) -> MissionRun:
     """:func:`run` in a running event loop (for an ``async`` test)."""
-    from ..runtime import Runtime
+    from .._runtime import Runtime
 
     registry = registry_with(plugins, registry)
     m = prepare(source, registry, faults=faults, directory=directory)
@@ -315,6 +315,6 @@ def run(source: Mission | Mapping[str, Any] | Path | str, *, record: Path | str,
     tree as a mapping; ``plugins`` (name -> class) add a test's own plug-ins; ``seed`` and ``until``
     override the file's; ``faults`` are added to the vehicle's.
     """
-    from ..loop import run as run_loop
+    from .._loop import run as run_loop
 
     return run_loop(run_async(source, record=record, **options))
