@@ -48,10 +48,28 @@ def refusal(exc: ValidationError) -> str:
     return repr(exc.errors(include_url=False))
 
 
+#: the ports this process has handed out: a port is never given to two tests, so a Zenoh session still
+#: retrying an earlier test's endpoint cannot join a later test's vehicle
+_HANDED_OUT: set[int] = set()
+#: each xdist worker takes its ports from a range of its own, below Linux's ephemeral range (32768-60999)
+#: where the missions' own `tcp/127.0.0.1:0` listeners get theirs
+_WORKER = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw") or 0)
+_FIRST, _SPAN = 20000, 1500
+
+
 def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    lo = _FIRST + (_WORKER % 8) * _SPAN
+    for port in range(lo, lo + _SPAN):
+        if port in _HANDED_OUT:
+            continue
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        _HANDED_OUT.add(port)
+        return port
+    raise RuntimeError(f"no free port left in {lo}-{lo + _SPAN - 1}")
 
 
 def endpoint() -> str:
