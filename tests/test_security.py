@@ -145,9 +145,9 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
     attacked_stream, clean_stream = stream(tmp_path / "attacked.mcap"), stream(tmp_path / "clean.mcap")
     first = next((i for i, (a, b) in enumerate(zip(attacked_stream, clean_stream)) if a != b),
                  min(len(attacked_stream), len(clean_stream)))
-    assert attacked_stream == clean_stream, (
-        f"{len(attacked_stream)} messages attacked, {len(clean_stream)} clean; the first difference, at {first}: "
-        f"{attacked_stream[first:first + 2]!r} against {clean_stream[first:first + 2]!r}")
+    if attacked_stream != clean_stream:  # not an assert: pytest's diff of two long lists outlasts the timeout
+        pytest.fail(f"{len(attacked_stream)} messages attacked, {len(clean_stream)} clean; the first difference, "
+                    f"at {first}: {attacked_stream[first:first + 2]!r} against {clean_stream[first:first + 2]!r}")
     # nothing from the attacker was recorded as delivered: no channel carries a remote origin
     assert not [m for m in iter_messages(tmp_path / "attacked.mcap") if m.origin]
     reports = [d for topic, _, d in read_json(tmp_path / "attacked.mcap") if topic == f"{ROOT}/event/bus"]
