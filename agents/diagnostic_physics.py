@@ -260,7 +260,7 @@ class ImuCheck(_Check):
         self.spike: tuple[float, int, float] | None = None  # (t, body axis, rad) of the last sample rejected
         # per body axis, the residual's level before a step (t, rad), while the attitude has not stepped back:
         # a bias is a step that stays, and its residual is consistent again after it, so without this the
-        # IMU would be trusted again with its attitude still off (issue 17: a roll bias of 0.06 rad on a REMUS
+        # IMU would be trusted again with its attitude still off (a roll bias of 0.06 rad on a REMUS
         # was restored after 18 s, and the vehicle broached)
         self.base: list[tuple[float, float] | None] = [None, None, None]
         self.held: dict[int, float] = {}  # axis -> the offset still held (rad)

@@ -114,7 +114,7 @@ def test_rotation_between_two_attitudes_is_the_body_rotation():
 
 
 def test_pitch_reversals_are_no_fault_and_the_noise_model_holds():
-    """The REMUS case of issue 17: heave up to 0.4 m/s reversing every 4 s raises nothing in 600 s."""
+    """A healthy REMUS 100 reversing its stern planes: heave up to 0.4 m/s reversing every 4 s raises nothing in 600 s."""
     physics, verdicts = fly(600.0)
     assert max(abs(motion(t / 10)["z_dot"]) for t in range(80)) == pytest.approx(0.4, abs=0.03)
     assert first(verdicts, raised=False) is None  # not even a suspicion

@@ -1,4 +1,4 @@
-"""Sensors declared once (issue 17, item 3): each sensor class declares, next to its model, what the diagnostic
+"""Sensors declared once: each sensor class declares, next to its model, what the diagnostic
 agent watches of it (agents/diagnostic_sensors.py), and the agent dispatches on those declarations by sensor
 name, not by message type."""
 
