@@ -65,6 +65,9 @@ ATTACKS: list[tuple[str, bytes | str]] = [
 ]
 
 
+DENIED = {"actuator", "setpoint", "event", "safety", "rep", "sensor", "truth", "control", "command"}
+
+
 class Attacker(threading.Thread):
     """Puts every attack in turn, as fast as it can, until stopped (bounded: it stops itself after 60 s)."""
 
@@ -74,6 +77,7 @@ class Attacker(threading.Thread):
         self.stop = threading.Event()
         self.ready = threading.Event()
         self.sent = 0
+        self.unseen: set[str] = set()  # categories the vehicle had not refused when its clock started
 
     def run(self) -> None:
         session = raw_session(self.connect)
@@ -84,6 +88,12 @@ class Attacker(threading.Thread):
             if probe.matching_status.matching:
                 matched.set()
             matched.wait(10)  # the vehicle's guard subscribes to actuator/**: it has seen this session
+            # one of each first, blocking until the transport takes it: the flood that follows is put with
+            # Zenoh's default congestion control, which drops on a full queue, and the 1 MiB payloads keep the
+            # queue full, so on a loaded machine a category might go unseen for seconds
+            for key, payload in ATTACKS:
+                session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
+                self.sent += 1
             self.ready.set()
             deadline = time.monotonic() + 60
             while not self.stop.is_set() and time.monotonic() < deadline:
@@ -104,10 +114,12 @@ def run_recorded(mission: Mission, registry: Registry, record: Path, attacker: A
             # the simulated clock waits (this runs in the runtime's loop, before the first step) until the
             # vehicle has refused something on every category attacked: a slow machine cannot make the
             # attacked run end before the attack reached it
-            wanted = {"actuator", "setpoint", "event", "safety", "rep", "sensor", "truth", "control", "command"}
-            deadline = time.monotonic() + 10
-            while not wanted <= {c for (reason, c) in rt.bus.stats.rejected if reason == "denied"}:
-                assert time.monotonic() < deadline, rt.bus.stats.rejected
+            # (no assert here: it would crash the agent in whose step this runs and change the recording)
+            deadline = time.monotonic() + 60
+            while not DENIED <= {c for (reason, c) in rt.bus.stats.rejected if reason == "denied"}:
+                if time.monotonic() > deadline:
+                    attacker.unseen = DENIED - {c for (reason, c) in rt.bus.stats.rejected if reason == "denied"}
+                    break
                 time.sleep(0.01)
 
     runtime = Runtime(mission, registry, record=record, on_started=started, handle_signals=False)
@@ -130,6 +142,7 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
     t0 = time.monotonic()
     attacked, runtime = run_recorded(mission, registry, tmp_path / "attacked.mcap", attacker)
     wall = time.monotonic() - t0
+    assert not attacker.unseen, f"in 60 s the vehicle refused nothing on {sorted(attacker.unseen)}"
     assert attacker.sent > len(ATTACKS) * 20, attacker.sent
     assert clean.status == attacked.status == "succeeded", (clean.reasons, attacked.reasons)
 
@@ -152,7 +165,7 @@ def test_attacks_from_a_remote_peer_change_nothing_and_are_reported(tmp_path, re
     assert not [m for m in iter_messages(tmp_path / "attacked.mcap") if m.origin]
     reports = [d for topic, _, d in read_json(tmp_path / "attacked.mcap") if topic == f"{ROOT}/event/bus"]
     denied = {d["data"]["category"] for d in reports if d["kind"] == "bus.remote_denied"}
-    assert denied >= {"actuator", "setpoint", "event", "safety", "rep", "sensor", "truth", "control", "command"}
+    assert denied >= DENIED
     kinds = {d["kind"] for d in reports}
     assert {"bus.wildcard_key", "bus.malformed_payload", "bus.oversize_payload"} <= kinds, kinds
     # reported once a second per origin and category, not once per sample or per key
