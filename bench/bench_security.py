@@ -12,6 +12,12 @@
    it hands the command on (``command/ack``). Blocks of commands alternate between the two vehicles, so
    both see the same machine; the one-way figure is half the round trip.
 
+3. A flood against the fast loop: torpedo-survey on the wall clock for 10 s as its own process, alone and
+   while ``tests/flood_peer.py`` floods it with 10,000 messages a second for 5 s (forged actuators, events,
+   sensors, a wildcard key, garbage and badly signed commands), in alternating pairs. Per run: the deadline
+   misses per 1000 agent steps and the plant's truth messages between 2 s and 6 s (10 Hz: 40 when on
+   time); the medians of the flooded runs against the clean ones.
+
 Usage::
 
     python bench/bench_security.py [--quick] [--json FILE]
@@ -148,6 +154,53 @@ def transport_latency(keys: Path, blocks: int, per_block: int, tmp: Path) -> dic
             proc.wait(10)
 
 
+def realtime_run(tmp: Path, name: str, flood_rate: float | None) -> dict[str, float]:
+    """One 10 s wall-clock run of torpedo-survey, flooded from 1 s on for 5 s when ``flood_rate`` is given."""
+    from eaauvs._recording import read_json
+
+    record = tmp / f"{name}.mcap"
+    listen = f"tcp/127.0.0.1:{free_port()}"
+    proc = subprocess.Popen([sys.executable, "-m", "eaauvs", "run", "missions/torpedo-survey.yaml", "--realtime",
+                             "--until", "10", "--listen", listen, "--record", str(record), "--json",
+                             "--no-progress"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    flooder = None
+    try:
+        line = proc.stderr.readline()
+        if "started" not in line:
+            raise SystemExit(f"the vehicle did not start: {line}{proc.stderr.read()}")
+        if flood_rate is not None:
+            flooder = subprocess.Popen([sys.executable, str(REPO / "tests" / "flood_peer.py"), listen, "auv1",
+                                        str(flood_rate), "5"], stdout=subprocess.PIPE, text=True)
+        out, err = proc.communicate(timeout=120)
+        if proc.returncode not in (0, 1):
+            raise SystemExit(f"the vehicle failed: {err}")
+        sent = 0
+        if flooder is not None:
+            said = flooder.communicate(timeout=60)[0]
+            sent = int(said.split("sent ")[1].split()[0]) if "sent " in said else 0
+    finally:
+        for p in (proc, flooder):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()
+    summary = json.loads(out)
+    steps = sum(a["steps"] for a in summary["agents"])
+    truth = sum(1 for topic, t, _ in read_json(record, ["eaauvs/auv1/truth"]) if 2.0 <= t / 1e9 < 6.0)
+    return {"misses_per_1000_steps": 1000.0 * summary["deadline_misses"] / max(steps, 1), "truth_2_6_s": truth,
+            "sent": sent}
+
+
+def flood_effect(pairs: int, tmp: Path) -> dict[str, dict[str, float]]:
+    runs: dict[str, list[dict[str, float]]] = {"clean": [], "flooded": []}
+    for i in range(pairs):
+        for name in (("clean", "flooded") if i % 2 == 0 else ("flooded", "clean")):
+            runs[name].append(realtime_run(tmp, f"{name}-{i}", 10_000.0 if name == "flooded" else None))
+    out = {name: {key: statistics.median(r[key] for r in rs) for key in rs[0]} for name, rs in runs.items()}
+    out["flooded"]["x_clean_misses"] = (out["flooded"]["misses_per_1000_steps"]
+                                        / max(out["clean"]["misses_per_1000_steps"], 1e-9))
+    return out
+
+
 def main() -> None:
     parser = bench_parser(__doc__)
     args = parser.parse_args()
@@ -165,7 +218,12 @@ def main() -> None:
                     [[n, f"{v['rtt_median_us']:.0f}", f"{v['rtt_p99_us']:.0f}", f"{v['one_way_median_us']:.0f}",
                       v["n"], v["lost"]] for n, v in latency.items()]))
         print(f"\nTLS / TCP round trip (medians, same run): {latency['tls']['x_tcp_median']:.2f}")
-    write_json(args.json, {"machine": machine(), "crypto": crypto, "latency": latency})
+        flood = flood_effect(pairs=1 if args.quick else 5, tmp=tmp)
+        print()
+        print(table(["run", "deadline misses per 1000 steps (median)", "truth 2-6 s (of 40)", "flood sent"],
+                    [[n, f"{v['misses_per_1000_steps']:.1f}", f"{v['truth_2_6_s']:.0f}", f"{v['sent']:.0f}"]
+                     for n, v in flood.items()]))
+    write_json(args.json, {"machine": machine(), "crypto": crypto, "latency": latency, "flood": flood})
 
 
 if __name__ == "__main__":

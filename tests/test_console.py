@@ -641,7 +641,8 @@ def make_console_screenshots(browser: Any, tmp: Path, keys: Path, out: Path = FI
             pg.goto(run.console.url)  # type: ignore[attr-defined]
             panel = vehicle_panel(pg, run.vehicle)
             pg.wait_for_selector(f'{panel}[data-link="ok"]', timeout=WAIT_MS)
-            pg.wait_for_function(f"() => (window.eaauvs.vehicles['{run.vehicle}'].t || 0) > 12", timeout=WAIT_MS)
+            # 12 s of a wall-clock mission, on a machine whose every core may be running other tests
+            pg.wait_for_function(f"() => (window.eaauvs.vehicles['{run.vehicle}'].t || 0) > 12", timeout=3 * WAIT_MS)
             pg.wait_for_selector(f'{panel} tr[data-agent="interface"]', timeout=WAIT_MS)
             assert pg.inner_text(f"{panel} .vtype") == vtype
             path = out / f"console-{vtype}.png"
@@ -653,6 +654,7 @@ def make_console_screenshots(browser: Any, tmp: Path, keys: Path, out: Path = FI
     return files
 
 
+@pytest.mark.timeout(600)  # a wall-clock mission per vehicle type
 def test_screenshots_of_the_console_for_each_vehicle_type(browser, tmp_path, keys):
     """The README's figures: written to docs/figures with EAAUVS_UPDATE_FIGURES=1, else to a temporary folder
     (a test run leaves the repository as it found it)."""

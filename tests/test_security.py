@@ -350,15 +350,15 @@ def test_a_flood_of_ten_thousand_messages_a_second_does_not_reach_the_loops(tmp_
     assert said.startswith("flooding"), said
     sent = int(said.split("sent ")[1].split()[0])
     assert sent >= 45_000, said  # 10,000 a second for 5 s, give or take the flooder's own pace
-    steps = sum(a["steps"] for a in flooded["agents"])
-    # the fast loop keeps its rate: no more deadline misses than without the flood, plus 1 %
-    assert flooded["deadline_misses"] <= clean["deadline_misses"] + 0.01 * steps, (clean["deadline_misses"],
-                                                                                   flooded["deadline_misses"], steps)
-    # the plant's truth kept its rate through the flood (1 s to 6 s), as in the clean run
+    # (what the flood costs the fast loop in deadline misses and in the plant's rate is a wall-clock figure:
+    # bench/bench_security.py measures it; here, that none of it got in)
+    # of what the flood sent, only operator commands were delivered (to the verifier, which refused them), and
+    # the torpedo published the same keys as without the flood, but for its reports and replies about it
+    assert {m.topic for m in iter_messages(tmp_path / "flooded.mcap") if m.origin} == {f"{ROOT}/operator/ack"}
 
-    def truth_between(path: Path, t0: float, t1: float) -> int:
-        return sum(1 for topic, t, _ in read_json(path) if topic == f"{ROOT}/truth" and t0 <= t / 1e9 < t1)
-    assert truth_between(tmp_path / "flooded.mcap", 2.0, 6.0) >= 0.95 * truth_between(tmp_path / "clean.mcap", 2.0, 6.0)
+    def own_keys(path: Path) -> set[str]:
+        return {m.topic for m in iter_messages(path) if not m.topic.startswith((f"{ROOT}/event/", f"{ROOT}/operator/"))}
+    assert own_keys(tmp_path / "flooded.mcap") == own_keys(tmp_path / "clean.mcap")
     # what was refused was said: denied keys, wildcards, malformed and rate-limited commands
     events = [d for topic, _, d in read_json(tmp_path / "flooded.mcap") if "/event/" in topic]
     kinds = {d["kind"] for d in events}
@@ -368,5 +368,3 @@ def test_a_flood_of_ten_thousand_messages_a_second_does_not_reach_the_loops(tmp_
     # at most the rate limit's worth of bad signatures reached the verifier: 100 at once, then 50 a second
     assert 0 < len(refused) <= 100 + 50 * 6, len(refused)
     assert all(d["data"]["reason"].startswith(("unknown signer", "bad signature")) for d in refused)
-    print(f"deadline misses: clean {clean['deadline_misses']}, flooded {flooded['deadline_misses']} of {steps} steps;"
-          f" {said.strip()}; {len(refused)} commands reached the verifier")
