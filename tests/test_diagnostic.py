@@ -31,7 +31,8 @@ from eaauvs._perception import PerceptionAgent, PerceptionParams
 from eaauvs._recording import read_json
 
 from agents.diagnostic import DiagnosticParams, SENSOR_POLICIES
-from agents.diagnostic_checks import Alarm, interpolate, slope
+from agents.diagnostic.alarm import Alarm
+from agents.diagnostic.values import interpolate, slope
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 

@@ -19,7 +19,8 @@ import pytest
 from eaauvs._recording import read_json
 
 from agents.diagnostic import DiagnosticParams
-from agents.diagnostic_checks import CameraMotionCheck, rotation_from_quaternion
+from agents.diagnostic.checks.camera_motion import CameraMotionCheck
+from agents.diagnostic.geometry import rotation_from_quaternion
 
 from conftest import MISSIONS, run_missions_in_parallel
 

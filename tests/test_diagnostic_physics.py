@@ -1,4 +1,4 @@
-"""The diagnostic agent's physics-aware cross checks (agents/diagnostic_physics.py) on synthetic flights.
+"""The diagnostic agent's physics-aware cross checks (agents/diagnostic/checks/) on synthetic flights.
 
 A vehicle flies in the vertical plane at u = 2 m/s, its pitch reversed every 4 s (theta = 0.2 sin(2 pi t / 8)
 rad, heave up to 0.4 m/s, the REMUS 100's stern-plane reversals), its body heave w_b = 0.05 sin(...) m/s. The
@@ -16,11 +16,15 @@ from typing import Callable
 
 import pytest
 
-from agents.diagnostic_checks import Alarm, StreamMonitor, StreamPolicy
-from agents.diagnostic_inputs import body_attitude_noise, quat_zyx, rotation_between
-from agents.diagnostic_inputs import Inputs
-from agents.diagnostic_isolation import PhysicsChecks, isolate_vertical
-from agents.diagnostic_physics import ImuCheck, PhysicsParams, StrapdownCheck, VerticalCheck
+from agents.diagnostic.alarm import Alarm
+from agents.diagnostic.checks.attitude_gyro import ImuCheck
+from agents.diagnostic.checks.strapdown import StrapdownCheck
+from agents.diagnostic.checks.stream import StreamMonitor
+from agents.diagnostic.checks.vertical import VerticalCheck
+from agents.diagnostic.geometry import body_attitude_noise, quat_zyx, rotation_between
+from agents.diagnostic.inputs import Inputs
+from agents.diagnostic.isolation import PhysicsChecks, isolate_vertical
+from agents.diagnostic.params import PhysicsParams, StreamPolicy
 
 G = 9.81
 U = 2.0

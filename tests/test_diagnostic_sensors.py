@@ -1,5 +1,5 @@
 """Sensors declared once: each sensor class declares, next to its model, what the diagnostic
-agent watches of it (agents/diagnostic_sensors.py), and the agent dispatches on those declarations by sensor
+agent watches of it (agents/diagnostic/sensors.py), and the agent dispatches on those declarations by sensor
 name, not by message type."""
 
 from __future__ import annotations
@@ -9,9 +9,8 @@ from typing import Any, ClassVar
 
 import pytest
 
-from agents.diagnostic_checks import PRODUCES, SENSOR_MODELS, SENSOR_POLICIES, SENSOR_ROLES
-from agents.diagnostic_params import DiagnosticParams
-from agents.diagnostic_sensors import declarations
+from agents.diagnostic.params import SENSOR_POLICIES, DiagnosticParams
+from agents.diagnostic.sensors import PRODUCES, SENSOR_MODELS, SENSOR_ROLES, declarations
 from eaauvs import PressureSample, Sensor, SonarSample
 
 

@@ -145,7 +145,7 @@ def test_bracket_gives_what_window_and_interpolate_give():
     import math
     import random
 
-    from agents.diagnostic_checks import getter, interpolate, interpolate_between
+    from agents.diagnostic.values import getter, interpolate, interpolate_between
 
     def body(bus, clock, db):
         rnd = random.Random(4)

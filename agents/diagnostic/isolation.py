@@ -1,14 +1,18 @@
 """Who made a residual: the isolation of the diagnostic agent's physics checks, and the set of checks of one
-vehicle with its probation (see agents/diagnostic_physics.py for the residuals themselves)."""
+vehicle with its probation (see agents/diagnostic/checks/residual.py for the residuals themselves)."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
-from .diagnostic_inputs import Vec3
-from .diagnostic_physics import (ImuCheck, Inputs, PhysicsParams, StrapdownCheck, VerticalCheck, _Check,
-                                 _DvlIntervals)
+from .checks.attitude_gyro import ImuCheck
+from .checks.residual import DvlIntervalCheck, ResidualCheck
+from .checks.strapdown import StrapdownCheck
+from .checks.vertical import VerticalCheck
+from .geometry import Vec3
+from .inputs import Inputs
+from .params import PhysicsParams
 
 __all__ = ["Verdict", "isolate_vertical", "isolate_strapdown", "PhysicsChecks"]
 
@@ -175,8 +179,8 @@ class PhysicsChecks:
             self.vertical[source] = VerticalCheck(self.p, self.inputs, source)
         self.inputs.add_depth(source, t, z)
 
-    def checks(self) -> list[tuple[str, _Check]]:
-        out: list[tuple[str, _Check]] = [("imu", self.imu), ("strapdown", self.strapdown)]
+    def checks(self) -> list[tuple[str, ResidualCheck]]:
+        out: list[tuple[str, ResidualCheck]] = [("imu", self.imu), ("strapdown", self.strapdown)]
         out += [(f"vertical/{s}", c) for s, c in self.vertical.items()]
         return out
 
@@ -194,13 +198,13 @@ class PhysicsChecks:
             self.suspended[name] = blocked
             if blocked or was:
                 if not blocked or not was:  # suspended now, or free again: afresh either way
-                    if isinstance(check, _DvlIntervals):
+                    if isinstance(check, DvlIntervalCheck):
                         check.restart_at(latest, None if blocked else since)
                     else:
                         check.restart(None if blocked else since)
                 if blocked:
                     continue
-            if isinstance(check, _DvlIntervals):
+            if isinstance(check, DvlIntervalCheck):
                 check.tick(now)
         self.imu.paused = bool(self.suspended.get("imu"))
         for name, check in self.checks():
@@ -235,7 +239,7 @@ class PhysicsChecks:
         for name, check in self.checks():
             if sensor not in check.sensors or self.suspended.get(name):
                 continue
-            if isinstance(check, _DvlIntervals):
+            if isinstance(check, DvlIntervalCheck):
                 if not check.running(now):
                     continue
             elif check is self.imu and (check.last_t is None or now - check.last_t > 1.5):

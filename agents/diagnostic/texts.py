@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from .diagnostic_checks import Alarm
+from .alarm import Alarm
 
 __all__ = ["explain_cross", "explain_motion", "explain_obstacle"]
 

@@ -1,24 +1,21 @@
-"""What the diagnostic agent's physics checks share: geometry, robust statistics, and the samples of the
-IMU, the DVL and the depth in acquisition-time order (see agents/diagnostic_physics.py)."""
+"""What the diagnostic agent's physics checks take in: the sensors' noise, and the samples of the IMU, the DVL and
+the depth in acquisition-time order (see agents/diagnostic/checks/residual.py)."""
 
 from __future__ import annotations
 
 import math
 from bisect import bisect_left, bisect_right
-from collections import deque
-from dataclasses import dataclass, field
 from typing import Iterable
 
 from pydantic import Field, PositiveFloat
 
 from eaauvs import Params
 
-__all__ = ["NoiseModel", "Inputs", "quat_zyx", "rotation_between", "body_attitude_noise", "KEEP_S", "Vec3"]
+from .geometry import Vec3
 
-Vec3 = tuple[float, float, float]
-MEDIAN_EFFICIENCY = 1.2533  # sigma of a median of n normal samples ~ 1.2533 sigma / sqrt(n)
+__all__ = ["NoiseModel", "Inputs", "KEEP_S", "Vec3"]
+
 KEEP_S = 8.0  # s of samples kept: the longest delay the checks wait for, with a margin
-HISTORY_S = 300.0  # s of accumulated residuals kept for the isolation's rates
 
 
 class NoiseModel(Params):
@@ -40,117 +37,6 @@ class NoiseModel(Params):
     accel_m_s2: PositiveFloat = Field(0.02, description="m/s^2; the accelerometer's white noise per sample")
     g: PositiveFloat = Field(9.81, description="m/s^2; gravity, as the IMU's specific force has it")
 
-
-# -- geometry ---------------------------------------------------------------------------------------------
-
-def quat_zyx(phi: float, theta: float, psi: float) -> tuple[float, float, float, float]:
-    """The body-to-NED quaternion (w, x, y, z) of ZYX Euler angles: q_z(psi) q_y(theta) q_x(phi)."""
-    cf, sf = math.cos(0.5 * phi), math.sin(0.5 * phi)
-    ct, st = math.cos(0.5 * theta), math.sin(0.5 * theta)
-    cp, sp = math.cos(0.5 * psi), math.sin(0.5 * psi)
-    return (cp * ct * cf + sp * st * sf, cp * ct * sf - sp * st * cf,
-            cp * st * cf + sp * ct * sf, sp * ct * cf - cp * st * sf)
-
-
-def rotation_between(q0: tuple[float, float, float, float], q1: tuple[float, float, float, float]) -> Vec3:
-    """The rotation vector (body frame of q0, rad) that takes attitude q0 to q1: 2 atan2(|v|, w) v / |v| of
-    q0^-1 q1."""
-    w0, x0, y0, z0 = q0
-    w1, x1, y1, z1 = q1
-    w = w0 * w1 + x0 * x1 + y0 * y1 + z0 * z1
-    x = w0 * x1 - x0 * w1 - y0 * z1 + z0 * y1
-    y = w0 * y1 + x0 * z1 - y0 * w1 - z0 * x1
-    z = w0 * z1 - x0 * y1 + y0 * x1 - z0 * w1
-    if w < 0.0:
-        w, x, y, z = -w, -x, -y, -z
-    n = math.sqrt(x * x + y * y + z * z)
-    if n < 1e-12:
-        return (2.0 * x, 2.0 * y, 2.0 * z)
-    scale = 2.0 * math.atan2(n, w) / n
-    return (scale * x, scale * y, scale * z)
-
-
-def body_attitude_noise(phi: float, theta: float, s_att: float, s_head: float) -> Vec3:
-    """Per body axis, the sigma of the rotation that white Euler-angle noise (s_att on phi and theta, s_head on
-    psi) makes: the inverse of Fossen's T(Theta), omega_b = (dphi - s_theta dpsi, c_phi dtheta + c_theta s_phi
-    dpsi, -s_phi dtheta + c_theta c_phi dpsi)."""
-    sf, cf, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
-    return (math.hypot(s_att, st * s_head), math.hypot(cf * s_att, ct * sf * s_head),
-            math.hypot(sf * s_att, ct * cf * s_head))
-
-
-def _median(values: list[float]) -> float:
-    s = sorted(values)
-    n = len(s)
-    return s[n // 2] if n % 2 else 0.5 * (s[n // 2 - 1] + s[n // 2])
-
-
-class _Cusum:
-    """A two-sided CUSUM per axis on residual increments, with an allowance per unit time and clipping of the
-    sums (at ``cap`` thresholds) so that a fault that ends is forgotten in bounded time."""
-
-    def __init__(self, axes: int, threshold: float, cap: float = 2.0) -> None:
-        self.h = threshold
-        self.cap = cap
-        self.high = [0.0] * axes
-        self.low = [0.0] * axes
-
-    def reset(self) -> None:
-        self.high = [0.0] * len(self.high)
-        self.low = [0.0] * len(self.low)
-
-    def add(self, i: int, x: float, allowance: float) -> None:
-        cap = self.cap * self.h
-        self.high[i] = min(cap, max(0.0, self.high[i] + x - allowance))
-        self.low[i] = min(cap, max(0.0, self.low[i] - x - allowance))
-
-    def over(self) -> list[int]:
-        return [i for i in range(len(self.high)) if self.high[i] > self.h or self.low[i] > self.h]
-
-    def fraction(self) -> float:
-        return min(1.0, max(max(self.high), max(self.low)) / self.h)
-
-    def sign(self, i: int) -> float:
-        return 1.0 if self.high[i] >= self.low[i] else -1.0
-
-
-@dataclass
-class _History:
-    """The accumulated (unclipped) residual of a check, per axis, with its variance, for rates over a window."""
-
-    t: deque[float] = field(default_factory=deque)
-    value: deque[tuple[float, ...]] = field(default_factory=deque)
-    var: deque[float] = field(default_factory=deque)  # accumulated variance of the increments (random walk)
-
-    def append(self, t: float, value: tuple[float, ...], var: float) -> None:
-        self.t.append(t)
-        self.value.append(value)
-        self.var.append(var)
-        while self.t and t - self.t[0] > HISTORY_S:
-            self.t.popleft()
-            self.value.popleft()
-            self.var.popleft()
-
-    def clear(self) -> None:
-        self.t.clear()
-        self.value.clear()
-        self.var.clear()
-
-    def rate(self, t0: float, t1: float | None = None) -> tuple[tuple[float, ...], float, float] | None:
-        """(mean rate per axis, its sigma, span) over [t0, t1], from the accumulated residual; None if too short."""
-        if len(self.t) < 3:
-            return None
-        i0 = max(0, bisect_right(self.t, t0) - 1)
-        i1 = len(self.t) - 1 if t1 is None else max(i0, bisect_right(self.t, t1) - 1)
-        span = self.t[i1] - self.t[i0]
-        if span <= 0.0:
-            return None
-        v0, v1 = self.value[i0], self.value[i1]
-        sigma = math.sqrt(max(0.0, self.var[i1] - self.var[i0])) / span
-        return tuple((b - a) / span for a, b in zip(v0, v1)), sigma, span
-
-
-# -- the checks --------------------------------------------------------------------------------------------
 
 class Inputs:
     """The samples the cross checks share, in acquisition-time order, kept for ``KEEP_S`` s.
@@ -310,6 +196,3 @@ class Inputs:
     def last_depth(self, source: str) -> float:
         entry = self.depth.get(source)
         return entry[0][-1] if entry and entry[0] else -math.inf
-
-
-

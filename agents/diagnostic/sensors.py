@@ -7,7 +7,7 @@ altimeter ``sonar`` and the obstacle sonar ``sonar_forward`` are one
 
 - ``sample``: the message model it publishes on ``sensor/<name>``;
 - ``policy``: the check policy of its raw samples (the fields of
-  :class:`~agents.diagnostic_checks.StreamPolicy`: the value checked for
+  :class:`~agents.diagnostic.params.StreamPolicy`: the value checked for
   stuck and spike, the spike gate's floor, ...);
 - ``produces``: the representation kinds its faults show in (each a kind,
   or kind/source for one source), which its alarms invalidate;
@@ -30,7 +30,8 @@ from typing import Any
 
 from eaauvs import Message, PluginError, Registry, Sensor
 
-__all__ = ["SensorDeclaration", "ROLES", "declarations"]
+__all__ = ["SensorDeclaration", "ROLES", "declarations", "DECLARED", "SENSOR_ORDER", "SENSOR_MODELS", "PRODUCES",
+           "SENSOR_ROLES"]
 
 ROLES = frozenset({"pressure", "imu", "dvl", "camera", "leak", "housing_pressure", "battery"})
 
@@ -99,3 +100,16 @@ def declarations() -> dict[str, SensorDeclaration]:
                 raise TypeError(f"sensor {name!r} is declared twice: by {out[name].declared_by} and by {where}")
             out[name] = SensorDeclaration(name, d["sample"], dict(d["policy"]), tuple(d["produces"]), role, where)
     return out
+
+
+# The raw sensors, as each declares itself next to its model: the sample model on sensor/<name>, the policy of
+# its raw samples (params.SENSOR_POLICIES), the representations its faults show in, its role. The built-ins
+# come first, in the order their alarms have always been made; a sensor declared elsewhere follows.
+DECLARED = declarations()
+_BUILT_IN_ORDER = ("pressure", "imu", "dvl", "sonar", "encoders", "battery", "leak", "internal_pressure", "camera",
+                   "sonar_forward", "ins")
+SENSOR_ORDER = [n for n in _BUILT_IN_ORDER if n in DECLARED] + sorted(n for n in DECLARED if n not in _BUILT_IN_ORDER)
+SENSOR_MODELS: dict[str, type[Message]] = {n: DECLARED[n].sample for n in SENSOR_ORDER}
+PRODUCES: dict[str, list[str]] = {n: list(DECLARED[n].produces) for n in SENSOR_ORDER if DECLARED[n].produces}
+SENSOR_ROLES: dict[str, str] = {n: DECLARED[n].role for n in SENSOR_ORDER  # type: ignore[misc]
+                                if DECLARED[n].role is not None}

@@ -1,18 +1,104 @@
-"""The diagnostic agent's parameters: checks, thresholds, persistence windows (see agents/diagnostic.py)."""
+"""The diagnostic agent's parameters: how each stream is checked (:class:`StreamPolicy`, the built-in policies),
+the thresholds of the physics cross checks (:class:`PhysicsParams`), and the agent's own
+(:class:`DiagnosticParams`: checks, thresholds, persistence windows; see agents/diagnostic/agent.py)."""
 
 from __future__ import annotations
 
-from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, field_validator, model_validator
+from pydantic import (Field, NonNegativeFloat, NonNegativeInt, PositiveFloat, PositiveInt, field_validator,
+                      model_validator)
 
 from eaauvs import Params
 
-from .diagnostic_checks import PRODUCES, SENSOR_MODELS, StreamPolicy
-from .diagnostic_physics import PhysicsParams
-from .diagnostic_sensors import declarations
+from .geometry import Vec3
+from .inputs import NoiseModel
+from .sensors import DECLARED, PRODUCES, SENSOR_MODELS, SENSOR_ORDER, declarations
 
-__all__ = ["DiagnosticParams", "merge_policy"]
+__all__ = ["StreamPolicy", "REP_POLICIES", "SENSOR_POLICIES", "PhysicsParams", "DiagnosticParams", "merge_policy"]
 
-Vec3 = tuple[float, float, float]
+
+class StreamPolicy(Params):
+    """How one kind of stream is checked. In a mission, give only the fields to change."""
+
+    field: str | None = Field(None, description="the value checked for stuck and spike ('attitude.2' indexes a "
+                                                "tuple); none: timeout and latency only")
+    angular: bool = Field(False, description="the field is an angle: innovations wrap to [-pi, pi]")
+    rate_hz: PositiveFloat | None = Field(None, description="expected rate; none: learned (median interval)")
+    timeout_periods: PositiveFloat = Field(5.0, description="timeout = this many periods")
+    min_timeout: PositiveFloat = Field(0.25, description="s; floor of the timeout (scheduling jitter)")
+    stuck_samples: NonNegativeInt = Field(8, description="unchanged samples that make a value stuck; 0: off")
+    stuck_duration: float = Field(0.7, ge=0.0, description="s the value must also be unchanged")
+    stuck_epsilon: float = Field(1e-9, ge=0.0, description="a change at most this large is no change")
+    spike_sigma_floor: PositiveFloat | None = Field(None, description="smallest innovation sigma, field units; "
+                                                    "none: no spike gate")
+    spike_gate: PositiveFloat = Field(6.0, description="sigmas; a larger innovation rejects the sample")
+    spike_repeat: int = Field(3, ge=2, description="rejections within spike_window that make a fault")
+    spike_window: PositiveFloat = Field(2.0, description="s")
+    predict_samples: int = Field(5, ge=2, le=50, description="accepted samples the prediction line is fitted to")
+    reseed_after: int = Field(10, ge=2, description="consecutive rejections after which the new level is accepted")
+    warmup_samples: NonNegativeInt = Field(10, description="first predicted samples accepted unjudged, teaching "
+                                           "the gate the stream's innovation sigma")
+    innovation_k: PositiveFloat = Field(1.5, description="CUSUM allowance on the normalised innovation (sigmas)")
+    innovation_h: PositiveFloat = Field(40.0, description="CUSUM threshold (sigmas); lowers trust only")
+    max_latency: PositiveFloat = Field(1.0, description="s from acquisition to arrival; later is 'delayed'")
+    latency_persist: float = Field(1.0, ge=0.0, description="s of late samples before 'delayed'")
+    restore_after: PositiveFloat = Field(5.0, description="s without the fault before the stream is trusted again")
+
+
+# Built-in policies, per representation kind and per raw sensor. A mission gives only what it changes.
+REP_POLICIES: dict[str, StreamPolicy] = {
+    "depth": StreamPolicy(field="depth", spike_sigma_floor=0.01),
+    "heading": StreamPolicy(field="heading", angular=True, spike_sigma_floor=0.01),
+    "attitude": StreamPolicy(field="theta", spike_sigma_floor=0.01),  # psi and phi are not unique at 90 deg
+    "altitude": StreamPolicy(field="altitude", spike_sigma_floor=0.2, spike_repeat=5, reseed_after=3),  # a cliff
+    # is a level shift: followed after 3 samples, before the 5 rejections that would make a fault
+    "velocity": StreamPolicy(field="u", spike_sigma_floor=0.02),
+    "odometry": StreamPolicy(field="speed", stuck_samples=0),  # at rest an odometer legitimately repeats
+    "hull_edges": StreamPolicy(field="contrast"),  # a frozen camera repeats it; brightness is rounded to 0.01 DN
+    "obstacle": StreamPolicy(field="range"),  # None while clear ahead; ranges jump at edges: no spike gate
+}
+SENSOR_POLICIES: dict[str, StreamPolicy] = {n: StreamPolicy(**DECLARED[n].policy) for n in SENSOR_ORDER}
+
+
+class PhysicsParams(Params):
+    """Thresholds of the physics-aware cross checks (see agents/diagnostic/checks/residual.py)."""
+
+    noise: NoiseModel = Field(default_factory=NoiseModel)
+    clip: PositiveFloat = Field(4.0, description="sigmas at which a residual increment is clipped before its "
+                                "CUSUM (one outlier moves it by at most this)")
+    nis_window: int = Field(25, ge=5, description="increments over which the mean NIS is taken")
+    nis_gate: PositiveFloat = Field(3.0, description="mean NIS above which a residual is too noisy to confirm a "
+                                    "sensor (chi-square of 25 dof: 2.4 at p = 1e-6)")
+    cross_persist: float = Field(2.0, ge=0.0, description="s a cross check's verdict must hold before it is "
+                                 "raised: a sensor's own detectors (stuck, timeout: 0.5-1.6 s) speak first")
+    # IMU: attitude against gyro
+    imu_block_s: PositiveFloat = Field(0.5, description="s; medians of the IMU residual over blocks this long")
+    imu_step_floor: PositiveFloat = Field(0.012, description="rad; the smallest attitude step that is a fault")
+    imu_step_sigma: PositiveFloat = Field(6.0, description="sigmas of the difference of the medians of two 1 s "
+                                          "windows 1.5 s apart")
+    imu_spike_floor: PositiveFloat = Field(0.03, description="rad; a sample whose rotation from the previous one "
+                                           "is off the gyro's by more (and by 6 sigmas) is a spike, rejected")
+    imu_noise_factor: PositiveFloat = Field(2.5, description="an attitude whose spread within a block exceeds "
+                                            "this many times its noise (plus a third of the step floor) is noisy")
+    imu_allowance: PositiveFloat = Field(0.004, description="rad/s of attitude-vs-gyro rate the CUSUM ignores")
+    imu_threshold: PositiveFloat = Field(0.05, description="rad of unexplained rotation that is a fault")
+    imu_bias_tau: PositiveFloat = Field(30.0, description="s; time constant of the learned gyro bias")
+    imu_warmup: PositiveFloat = Field(10.0, description="s over which the gyro bias is learned before judging")
+    imu_max_gap: PositiveFloat = Field(0.25, description="s; a longer gap between IMU samples restarts the checks")
+    # IMU against DVL
+    strap_allowance: PositiveFloat = Field(0.012, description="m/s^2 of unexplained acceleration the CUSUM "
+                                           "ignores (plus the speed times the gyro bias tolerance)")
+    strap_threshold: PositiveFloat = Field(0.1, description="m/s of unexplained velocity change that is a fault")
+    strap_step_floor: PositiveFloat = Field(0.035, description="m/s; the smallest DVL velocity step that is a fault")
+    strap_step_sigma: PositiveFloat = Field(4.0, description="sigmas of the block median difference")
+    strap_block: int = Field(5, ge=3, description="DVL intervals per block of the step test")
+    # pressure against DVL heave
+    drift_allowance: PositiveFloat = Field(0.0025, description="m/s of depth rate the DVL need not explain: half "
+                                           "the slowest drift to catch (0.005 m/s)")
+    drift_threshold: PositiveFloat = Field(0.1, description="m of unexplained depth change that is a fault")
+    drift_min_depth: float = Field(0.5, ge=0.0, description="m; shallower, the pressure depth clamps at 0")
+    dvl_max_gap: PositiveFloat = Field(1.0, description="s; DVL samples further apart restart the checks")
+    pitch_ratio_tolerance: float = Field(0.5, gt=0.0, lt=1.0, description="relative tolerance of the u/g ratio "
+                                         "of the vertical and strapdown-x rates that marks a pitch error")
 
 
 class DiagnosticParams(Params):
@@ -22,7 +108,7 @@ class DiagnosticParams(Params):
                                              "SENSOR_POLICIES")
     watch_sensors: list[str] = Field(default_factory=lambda: list(SENSOR_MODELS),
                                      description="raw sensors watched on sensor/<name> (default: every sensor "
-                                     "that declares itself, agents/diagnostic_sensors.py)")
+                                     "that declares itself, agents/diagnostic/sensors.py)")
     produces: dict[str, list[str]] = Field(default_factory=lambda: {k: list(v) for k, v in PRODUCES.items()},
                                            description="sensor -> representation kinds a fault of it invalidates "
                                            "(each a kind, or kind/source for one source)")
@@ -34,7 +120,7 @@ class DiagnosticParams(Params):
     trust_step: PositiveFloat = Field(0.2, le=1.0, description="a trust change this large is published")
     # depth, DVL and IMU against each other
     physics: PhysicsParams = Field(default_factory=PhysicsParams, description="the cross checks of pressure, "
-                                   "DVL and IMU: noise model, thresholds (agents/diagnostic_physics.py)")
+                                   "DVL and IMU: noise model, thresholds (agents/diagnostic/checks/residual.py)")
     # odometry yaw rate vs gyro
     yaw_window: PositiveFloat = Field(2.0, description="s")
     yaw_allowance: PositiveFloat = Field(0.05, description="rad/s")
