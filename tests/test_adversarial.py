@@ -1,5 +1,6 @@
-"""The adversarial scenario suite (bench/adversarial.py): its judge on hand-made event lists
-whose verdicts are known, its generator, and a few real runs asserting what the diagnostic agent holds today.
+"""The adversarial scenario suite (bench/adversarial.py and its adversarial_*.py modules): its judge on
+hand-made event lists whose verdicts are known, its generator, and a few real runs asserting what the
+diagnostic agent holds today.
 
 The full suite runs from bench/ (see BENCHMARKS.md); here only a fixed subset, each run a few seconds.
 """
@@ -20,6 +21,8 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "bench"))
 
 import adversarial as A  # noqa: E402
+from adversarial_run import _Spells  # noqa: E402
+from adversarial_score import _sensors_of  # noqa: E402
 
 
 # -- the judge on synthetic events ---------------------------------------------------------------------
@@ -176,11 +179,11 @@ def test_alarms_the_plant_explains_are_neither_false_nor_wrong_blame():
 
 
 def test_excuse_spells_from_the_truth():
-    spells = A._Spells()
+    spells = _Spells()
     for t, z in ((0.0, 10.0), (1.0, 5.0), (2.0, 0.5), (3.0, 10.0)):  # 35 m of water: beyond 29 m above 6 m
         spells.truth({"t": t, "eta": [0, 0, z, 0, 0, 0], "state": {}}, bottom=35.0)
     assert spells.close() == {"sonar": [(1.0, 3.0)]}
-    spells = A._Spells()
+    spells = _Spells()
     spells.truth({"t": 0.0, "eta": [0, 0, 5, 0, 0, 0], "state": {"attached": 1.0, "wheel_left_slipping": 1.0}}, None)
     assert spells.close() == {"encoders": [(0.0, math.inf)]}
 
@@ -200,7 +203,7 @@ def test_excuse_spells_from_the_truth():
     ("perception load", set()),
 ])
 def test_blame_parsing(name, sensors):
-    assert A._sensors_of(name) == sensors
+    assert _sensors_of(name) == sensors
 
 
 def test_summary_goals_and_false_alarms_per_hour():

@@ -1,4 +1,4 @@
-"""The estimation filters' numba kernels (agents/perception/filter_kernels.py) against numpy written afresh.
+"""The estimation filters' numba kernels (agents/perception/filter_kernels/) against numpy written afresh.
 
 The references below are written from the equations of the module docs of
 agents/perception/ahrs.py and agents/perception/navigation.py (and the Ahrs
@@ -8,7 +8,8 @@ matrices, R_zyx as Rz Ry Rx, T^-1 as the inverse of Fossen's T_Theta, the
 chi-square gates from scipy.stats. Both run the same inputs, a few hundred steps
 of a rotating, accelerating vehicle with its sensors' noise, outliers
 included, and must agree to 1e-9 relative at every step; the outliers must be
-rejected by both.
+rejected by both. The kernels' flat vectors are laid out from one declaration each; the offsets
+they give are checked against the numbers the kernels were written with.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from scipy import stats
 
 from agents.perception import filter_kernels as fk
 from agents.perception.ahrs import NIS_CLIP_FACTOR, AhrsParams, AttitudeFilter
+from agents.perception.filter_kernels import ahrs as fk_ahrs, layout as fk_layout, navigation as fk_navigation
+from agents.perception.filter_kernels.layout import Layout
+from agents.perception.filter_kernels.update import _clear_measurement, _inv_pd
 from agents.perception.navigation import NavigationFilter, NavigationParams
 
 RTOL = 1e-9
@@ -316,9 +320,9 @@ def test_the_explicit_inverse_matches_numpy() -> None:
             s = a @ a.T + 0.01 * np.eye(m)
             work = np.zeros((3, 3))
             work[:m, :m] = s
-            assert fk._inv_pd(work, m, out)
+            assert _inv_pd(work, m, out)
             close(out[:m, :m], np.linalg.inv(s), f"inv {m}x{m}", 0)
-        assert not fk._inv_pd(-np.eye(3), m, out)
+        assert not _inv_pd(-np.eye(3), m, out)
 
 
 # -- the navigation filter -----------------------------------------------------------------------
@@ -461,3 +465,78 @@ def test_navigation_filter_methods_follow_the_numpy_ekf() -> None:
         close(f.x, ref.x, "x", k)
         close(f.P, ref.P, "P", k)
     assert f.rejected == ref.rejected == 1
+
+
+# -- the layouts ---------------------------------------------------------------------------------------
+
+#: per vector: its layout, the module whose kernels index it, the offsets and the size the kernels were first
+#: written with (numbered by hand), and the name of the size's constant
+WRITTEN_WITH = {
+    "ahrs state": (fk_ahrs.AHRS_STATE_LAYOUT, fk_ahrs, {"A_Q": 0, "A_B": 4, "A_GYRO": 7, "A_P": 10, "A_NIS": 46},
+                   47, "AHRS_STATE"),
+    "ahrs config": (fk_ahrs.AHRS_CONFIG_LAYOUT, fk_ahrs, {
+        "AC_EULER_SIGMA2": 0, "AC_FLOOR2": 3, "AC_GATE": 4, "AC_GYRO_NOISE": 5, "AC_BIAS_WALK": 6, "AC_BIAS_SIGMA": 7,
+        "AC_ACCEL_SIGMA": 8, "AC_ACCEL_GATE": 9, "AC_G": 10, "AC_NIS_WINDOW": 11, "AC_NIS_SOFTNESS": 12,
+        "AC_SIGMA_SCALE_DEG": 13, "AC_MAX_PITCH_DEG": 14, "AC_MAX_REJECTIONS": 15, "AC_NIS_CLIP": 16},
+                    17, "AHRS_CONFIG"),
+    "navigation state": (fk_navigation.NAV_STATE_LAYOUT, fk_navigation, {"N_X": 0, "N_P": 6}, 42, "NAV_STATE"),
+    "navigation config": (fk_navigation.NAV_CONFIG_LAYOUT, fk_navigation, {
+        "NC_ACCEL_VAR": 0, "NC_HEADING_SIGMA": 1, "NC_GATE_1": 2, "NC_GATE_3": 3, "NC_DVL_VAR": 4,
+        "NC_ODOMETRY_VAR": 5, "NC_CONSTRAINT_VAR": 6, "NC_DEPTH_VAR": 7, "NC_SIGMA_SCALE": 8, "NC_HAS_HULL": 9,
+        "NC_HULL": 10}, 13, "NAV_CONFIG"),
+    "work": (fk_layout.WORK_LAYOUT, fk_layout, {
+        "W_H": 0, "W_R": 18, "W_Y": 27, "W_Z": 30, "W_PHT": 33, "W_S": 51, "W_SINV": 60, "W_K": 69, "W_DX": 87,
+        "W_A": 93, "W_M": 129, "W_KR": 165, "W_ROT": 183, "W_TOP": 192}, 210, "WORK"),
+}
+
+
+@pytest.mark.parametrize("vector", WRITTEN_WITH)
+def test_a_layout_gives_the_offsets_the_kernels_were_written_with(vector: str) -> None:
+    """The declared fields give the hand-numbered offsets and size, and the module constants the kernels read
+    (in their own module and re-exported by the package) are those offsets, each under its field's name."""
+    layout, module, offsets, size, size_name = WRITTEN_WITH[vector]
+    assert {f.name: f.offset for f in layout.fields} == offsets
+    assert layout.size == size
+    for f in layout.fields:
+        assert type(getattr(module, f.name)) is int  # a plain int: numba freezes it as a constant
+        assert getattr(module, f.name) == getattr(fk, f.name) == f.offset, f.name
+    assert getattr(module, size_name) == getattr(fk, size_name) == size
+
+
+@pytest.mark.parametrize("vector", WRITTEN_WITH)
+def test_a_layout_covers_its_vector_once_without_overlap_or_gap(vector: str) -> None:
+    layout = WRITTEN_WITH[vector][0]
+    covered = np.zeros(layout.size, dtype=int)
+    for f in layout.fields:
+        assert f.size > 0 and 0 <= f.offset and f.end <= layout.size, f
+        covered[f.offset:f.end] += 1
+    assert np.all(covered == 1), covered
+    assert [f.offset for f in layout.fields] == [0] + [f.end for f in layout.fields[:-1]]
+
+
+def test_the_measurement_is_one_run_at_the_start_of_the_work_vector() -> None:
+    """_clear_measurement zeroes H, R, y, z as one run, from W_H to the end of W_Z."""
+    names = [f.name for f in fk_layout.WORK_LAYOUT.fields]
+    assert names[:4] == ["W_H", "W_R", "W_Y", "W_Z"]
+    assert fk.W_H == 0 and fk_layout.WORK_LAYOUT["W_Z"].end == fk.W_Z + 3
+    w = np.ones(fk.WORK)
+    _clear_measurement(w)
+    assert np.all(w[:fk.W_Z + 3] == 0.0) and np.all(w[fk.W_Z + 3:] == 1.0)
+
+
+def test_a_field_added_to_a_layout_moves_only_the_fields_after_it() -> None:
+    before = Layout(("a", 3), ("b", 1), ("c", 36))
+    after = Layout(("a", 3), ("new", 2), ("b", 1), ("c", 36))
+    assert before.offsets == (0, 3, 4) and before.size == 40
+    assert after.offsets == (0, 3, 5, 6) and after.size == 42
+    assert after["a"] == before["a"] and after["c"].offset == before["c"].offset + 2
+
+
+def test_a_layout_refuses_a_field_declared_twice_or_without_a_positive_size() -> None:
+    with pytest.raises(ValueError, match="'a' declared twice"):
+        Layout(("a", 1), ("b", 2), ("a", 3))
+    for size in (0, -1, 1.0):
+        with pytest.raises(ValueError, match="positive int"):
+            Layout(("a", size))
+    with pytest.raises(KeyError):
+        Layout(("a", 1))["b"]
