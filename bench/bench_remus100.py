@@ -47,7 +47,8 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 from _common import bench_parser, machine, median, pin, table, write_json  # noqa: E402
 
 import test_remus100 as reference  # noqa: E402  (the plain-numpy reference model)
-from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100Params, build_remus100,  # noqa: E402
+from vehicles.remus100_fossen import SEMI_IMPLICIT_VS_FOSSEN_M  # noqa: E402
+from vehicles.remus100 import (Remus100Params, build_remus100,  # noqa: E402
                                fossen_environment)
 
 DT = 0.02

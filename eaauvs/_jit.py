@@ -10,6 +10,23 @@ load it (tenths of a second). The cache holds per source file, Python and
 numba version, and CPU, so a fresh clone, an edited kernel or an upgrade
 compiles again, once.
 
+numba alone would stamp a kernel's cache with its own file only, and a fused
+kernel calls laws of other files (``rk4_for``, ``coriolis_times``,
+``damping_add``, the filters' ``_joseph``) and reads their constants: after an
+edit to one of those it would load its old machine code, the old law, with no
+sign. :mod:`eaauvs._numba_cache` prevents it: importing it installs a cache
+locator whose stamp for a project function (under ``eaauvs/``, ``vehicles/``,
+``agents/``) adds one digest of the project's files with compiled code and of
+the project modules they import, found once per process (about 10 ms). An
+edit to any of them compiles every project kernel again, once (10 to 40 s);
+an edit elsewhere compiles nothing; where numba keeps the cache, and what it
+does for other code, are unchanged. numba stamps a function when it is
+decorated, so a kernel module takes ``njit`` (numba's own) from
+:mod:`eaauvs.kinematics` (``from eaauvs.kinematics import njit``; in eaauvs,
+from ``._numba_cache``), above its first ``@njit(cache=True)``;
+tests/test_jit_cache.py checks that every one does, and proves the
+recompilation with real processes.
+
 :func:`announce_compilation` tells a user why a first run is slow, without
 guessing where numba looks: it listens for numba's own ``numba:compile``
 event, which numba broadcasts only when a function is compiled, not when it

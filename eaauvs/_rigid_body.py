@@ -12,6 +12,14 @@ eq. 10.137 and Property 10.1: exact for a constant, irrotational current;
 for a slowly varying current the current's own acceleration is neglected,
 as in Fossen's MSS). Kinematics: p_dot = R(q) v, q_dot = T(q) w.
 
+The Runge-Kutta step is written once, here (:func:`rk4_stages`): the hub's
+composed path runs it on the contributors in Python, and
+:func:`eaauvs.kinematics.rk4_for` compiles it for a vehicle's fused
+derivative. A body with such a fused path takes it only for the
+contributors its kernel knows; for any other list it says so once
+(:meth:`RigidBody.fast_path_declined`, a warning on the ``eaauvs.plant``
+logger) and runs this composed path.
+
 Importing this module loads no numba: the compiled kernels
 (:mod:`eaauvs.kinematics`) are bound when the first body is built, or the
 first initial state asked for, so ``from eaauvs import *`` stays light.
@@ -19,7 +27,8 @@ first initial state asked for, so ``from eaauvs import *`` stays light.
 
 from __future__ import annotations
 
-from typing import Any, Protocol, Sequence
+import logging
+from typing import Any, Callable, Protocol, Sequence
 
 import numpy as np
 
@@ -30,6 +39,7 @@ __all__ = ["RigidBody", "PlantState", "ForceContributor", "Contributor", "STATE_
 
 STATE_SIZE = 13
 _ZERO6 = np.zeros(6)
+_log = logging.getLogger("eaauvs.plant")
 
 # the compiled kernels of eaauvs.kinematics, bound by _bind_kernels() on first use (they load numba)
 _derivative: Any = None
@@ -126,13 +136,36 @@ class Contributor:
         return {}
 
 
+def rk4_stages(f: Callable[[np.ndarray, int, Any], np.ndarray]) -> Callable[[np.ndarray, float, Any], np.ndarray]:
+    """The classical Runge-Kutta step of x_dot = f(x, stage, args): ``step(x, h, args)``, x after one step.
+
+    ``stage`` is 0 at the step's start t, 1 at t + h/2 (the second and third evaluations), 2 at t + h.
+    The one RK4 of the project: :func:`rk4_increment` runs it in Python, and
+    :func:`eaauvs.kinematics.rk4_for` compiles it with numba for a vehicle's compiled derivative.
+    """
+    def step(x, h, args):
+        k1 = f(x, 0, args)
+        k2 = f(x + 0.5 * h * k1, 1, args)
+        k3 = f(x + 0.5 * h * k2, 1, args)
+        k4 = f(x + h * k3, 2, args)
+        return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return step
+
+
+_STAGE_FRACTION = (0.0, 0.5, 1.0)  # of the step h, at stages 0, 1, 2
+
+
+def _at_stage(x: np.ndarray, stage: int, args: tuple) -> np.ndarray:
+    f, t, h, rest = args
+    return f(t + _STAGE_FRACTION[stage] * h, x, *rest)
+
+
+_rk4_timed = rk4_stages(_at_stage)
+
+
 def rk4_increment(f, t: float, x: np.ndarray, h: float, *args) -> np.ndarray:
     """x after one classical Runge-Kutta step of x_dot = f(t, x, *args) (no renormalisation)."""
-    k1 = f(t, x, *args)
-    k2 = f(t + 0.5 * h, x + 0.5 * h * k1, *args)
-    k3 = f(t + 0.5 * h, x + 0.5 * h * k2, *args)
-    k4 = f(t + h, x + h * k3, *args)
-    return x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    return _rk4_timed(x, h, (f, t, h, args))
 
 
 def initial_state(position: Sequence[float] = (0, 0, 0), euler: Sequence[float] = (0, 0, 0),
@@ -177,7 +210,20 @@ class RigidBody:
         if np.min(np.linalg.eigvalsh(self.M)) <= 0.0:
             raise ValueError("M = M_RB + M_A must be positive definite")
         self.M_inv = np.linalg.inv(self.M)
-        self._packed = np.concatenate(([self.m], self.r_g, self.i_o.ravel()))
+        self._declined: set[str] = set()
+
+    def fast_path_declined(self, vehicle: str, contributor: Any = None, why: str = "") -> None:
+        """Say once per body and reason, as a warning on the ``eaauvs.plant`` logger, that the ``vehicle``'s
+        fused kernel does not apply: it does not know ``contributor``, or ``why``. The caller then runs the
+        composed path (:meth:`rk4`)."""
+        if contributor is not None:
+            why = (f"its fused kernel does not know the contributor {getattr(contributor, 'name', '?')!r} "
+                   f"({type(contributor).__name__})")
+        said = self.__dict__.setdefault("_declined", set())
+        if why not in said:
+            said.add(why)
+            _log.warning("%s: %s, so it runs the composed path (the same equations, contributor by contributor, "
+                         "slower)", vehicle, why)
 
     def kinetic_energy(self, nu: np.ndarray) -> float:
         return 0.5 * float(nu @ self.M @ nu)
@@ -193,7 +239,7 @@ class RigidBody:
         tau = _ZERO6
         for c in contributors:
             tau = tau + c.force(s, inputs, env)
-        return _derivative(self.M_inv, self.m_a, self._packed, x, s.R, s.nu_r, tau)
+        return _derivative(self.M_inv, self.M, x, s.R, s.nu_r, tau)
 
     def rk4(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:

@@ -3,9 +3,15 @@
 Not re-exported from ``eaauvs`` (importing this module loads numba): a vehicle
 imports it where it needs the kernels, as the built-in plants and sensors do.
 The hub's own kernels are at the end (:func:`hub_derivative`,
-:func:`relative_velocity`, :func:`normalise_quaternion`): what
+:func:`relative_velocity`, :func:`normalise_quaternion`, and :func:`rk4_for`,
+the hub's Runge-Kutta step compiled for a vehicle's own derivative): what
 :class:`eaauvs.RigidBody` calls, and what a vehicle that compiles its whole
-tick in numba calls from its own kernel.
+tick in numba calls from its own kernel. C(nu) nu is one function,
+:func:`coriolis_times`, which the hub and every vehicle kernel call.
+:data:`njit` is numba's, exported for the built-in kernel modules: importing
+this module first installs :mod:`eaauvs._numba_cache`'s cache locator, so a
+kernel's cache is compiled again after an edit to a law it calls in another
+file.
 
 SNAME notation, NED inertial frame, body frame x forward, y starboard, z
 down. The attitude is a unit quaternion q = (q0, q1, q2, q3) (scalar first)
@@ -22,12 +28,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from ._numba_cache import njit  # numba's, with the project's cache locator installed first
+from ._rigid_body import rk4_stages
 
 __all__ = [
     "skew", "quat_to_rotation", "quat_to_euler", "quat_to_euler_floats", "euler_to_quat", "quat_derivative", "mass_matrix_rb",
-    "coriolis_rb_times", "coriolis_added_times", "euler_rate_matrix", "hub_derivative", "relative_velocity",
-    "normalise_quaternion",
+    "coriolis_times", "coriolis_rb_times", "coriolis_added_times", "euler_rate_matrix", "hub_derivative",
+    "relative_velocity", "normalise_quaternion", "rk4_for", "njit",
 ]
 
 
@@ -78,7 +86,7 @@ def quat_to_euler_floats(q0: float, q1: float, q2: float, q3: float) -> tuple[fl
 
     The same operations in the same order (the entries of ``quat_to_rotation`` it reads, atan2, the clamp,
     asin; compiled code without fast-math neither fuses nor reorders them, and calls the same libm), so the
-    same angles to the bit, in floats and without the cost of a compiled call on an array slice.
+    same angles exactly, in floats and without the cost of a compiled call on an array slice.
     """
     r21 = 2.0 * (q2 * q3 + q1 * q0)
     r22 = 1.0 - 2.0 * (q1 * q1 + q2 * q2)
@@ -117,121 +125,93 @@ def euler_rate_matrix(phi: float, theta: float) -> np.ndarray:
 
 
 @njit(cache=True)
-def mass_matrix_rb(m: float, r_g: np.ndarray, i_g: np.ndarray) -> np.ndarray:
-    """M_RB about the origin CO, with the CG at r_g and inertia i_g about the CG (Fossen eq. 3.44).
-
-    M_RB = [[m I, -m S(r_g)], [m S(r_g), I_o]],  I_o = I_g - m S(r_g)^2 (parallel axes).
-    """
+def _mass_matrix_about_origin(m: float, r_g: np.ndarray, i_o: np.ndarray) -> np.ndarray:
+    """[[m I, -m S(r_g)], [m S(r_g), I_o]] with I_o the inertia about the origin (Fossen eq. 3.44)."""
     s = skew(r_g)
     mrb = np.zeros((6, 6))
     for i in range(3):
         mrb[i, i] = m
     mrb[0:3, 3:6] = -m * s
     mrb[3:6, 0:3] = m * s
-    mrb[3:6, 3:6] = i_g - m * (s @ s)
+    mrb[3:6, 3:6] = i_o
     return mrb
 
 
 @njit(cache=True)
-def coriolis_rb_times(m: float, r_g: np.ndarray, i_o: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """C_RB(nu) nu, in the velocity-independent-of-lever-arm form (Fossen eq. 3.63)."""
-    v = nu[0:3]
-    w = nu[3:6]
-    sw = skew(w)
+def mass_matrix_rb(m: float, r_g: np.ndarray, i_g: np.ndarray) -> np.ndarray:
+    """M_RB about the origin CO, with the CG at r_g and inertia i_g about the CG (Fossen eq. 3.44).
+
+    M_RB = [[m I, -m S(r_g)], [m S(r_g), I_o]],  I_o = I_g - m S(r_g)^2 (parallel axes).
+    """
+    s = skew(r_g)
+    return _mass_matrix_about_origin(m, r_g, i_g - m * (s @ s))
+
+
+@njit(cache=True)
+def coriolis_times(mm: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C(nu) nu of a 6x6 mass matrix ``mm`` (M_RB, M_A or their sum: C is linear in it), Kirchhoff's form.
+
+    With a = mm nu = (a1, a2): C(nu) nu = [w x a1, w x a2 + v x a1] (Fossen 2021, eq. 3.63 for M_RB,
+    eq. 6.43 for M_A). Written out (no slicing of ``mm``, no BLAS call on a 6-vector).
+    """
+    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
+    a = np.empty(6)
+    for i in range(6):
+        s = 0.0
+        for j in range(6):
+            s += mm[i, j] * nu[j]
+        a[i] = s
     out = np.empty(6)
-    out[0:3] = m * (sw @ v) - m * (sw @ (skew(r_g) @ w))
-    out[3:6] = m * (skew(r_g) @ (sw @ v)) - skew(i_o @ w) @ w
+    out[0] = q * a[2] - r * a[1]
+    out[1] = r * a[0] - p * a[2]
+    out[2] = p * a[1] - q * a[0]
+    out[3] = (q * a[5] - r * a[4]) + (v * a[2] - w * a[1])
+    out[4] = (r * a[3] - p * a[5]) + (w * a[0] - u * a[2])
+    out[5] = (p * a[4] - q * a[3]) + (u * a[1] - v * a[0])
     return out
 
 
 @njit(cache=True)
+def coriolis_rb_times(m: float, r_g: np.ndarray, i_o: np.ndarray, nu: np.ndarray) -> np.ndarray:
+    """C_RB(nu) nu of the rigid body (Fossen eq. 3.63): :func:`coriolis_times` of M_RB, ``i_o`` about the origin."""
+    return coriolis_times(_mass_matrix_about_origin(m, r_g, i_o), nu)
+
+
+@njit(cache=True)
 def coriolis_added_times(ma: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """C_A(nu) nu for a general symmetric added-mass matrix (Fossen eq. 6.43).
+    """C_A(nu) nu for a general symmetric added-mass matrix (Fossen eq. 6.43): :func:`coriolis_times` of M_A.
 
     C_A = [[0, -S(A11 v + A12 w)], [-S(A11 v + A12 w), -S(A21 v + A22 w)]].
     """
-    v = nu[0:3]
-    w = nu[3:6]
-    a = ma @ nu  # (A11 v + A12 w, A21 v + A22 w), without slicing M_A (contiguous for numba)
-    a1 = a[0:3].copy()
-    a2 = a[3:6].copy()
-    out = np.empty(6)
-    out[0:3] = -(skew(a1) @ w)
-    out[3:6] = -(skew(a1) @ v) - (skew(a2) @ w)
-    return out
+    return coriolis_times(np.ascontiguousarray(ma), nu)
 
 
 # -- the rigid-body hub's kernels (eaauvs.RigidBody calls them; a fused vehicle kernel may too) --------
 
 @njit(cache=True)
-def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple:
-    return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
-
-
-@njit(cache=True)
-def _matvec(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """a @ v for the small matrices of the hub, summed left to right (no BLAS call: it costs more than the sum)."""
-    n, m = a.shape
-    out = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for j in range(m):
-            s += a[i, j] * v[j]
-        out[i] = s
-    return out
-
-
-@njit(cache=True)
-def hub_derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
-                x: np.ndarray, r: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> np.ndarray:
+def hub_derivative(minv: np.ndarray, mm: np.ndarray, x: np.ndarray, r: np.ndarray, nu_r: np.ndarray,
+                   tau: np.ndarray) -> np.ndarray:
     """x_dot of the 13-state x under the summed generalised force tau (eq. 10.137 and the kinematics).
 
-    ``minv`` is M^-1 and ``ma`` M_A (:class:`eaauvs.RigidBody` ``M_inv``, ``m_a``); ``r``, ``nu_r`` are
-    :func:`relative_velocity` of x.
-
-    ``body`` packs m, r_g (3) and I_o (3x3, row-major). C_RB(nu_r) nu_r is
-    eq. 3.63 and C_A(nu_r) nu_r eq. 6.43, written out as cross products.
+    ``mm`` is M = M_RB + M_A and ``minv`` its inverse (:class:`eaauvs.RigidBody` ``M``, ``M_inv``); ``r``,
+    ``nu_r`` are :func:`relative_velocity` of x. C_RB(nu_r) nu_r + C_A(nu_r) nu_r is
+    :func:`coriolis_times` of M.
     """
-    m = body[0]
-    gx, gy, gz = body[1], body[2], body[3]
-    u, v, w, p, q, rr = nu_r[0], nu_r[1], nu_r[2], nu_r[3], nu_r[4], nu_r[5]
-    # C_RB nu = [m w x v - m w x (w x r_g)... in the form m S(w) v - m S(w) S(r_g) w, m S(r_g) S(w) v - S(I_o w) w]
-    wv = _cross(p, q, rr, u, v, w)
-    rgw = _cross(gx, gy, gz, p, q, rr)
-    wrgw = _cross(p, q, rr, rgw[0], rgw[1], rgw[2])
-    rgwv = _cross(gx, gy, gz, wv[0], wv[1], wv[2])
-    io_w0 = body[4] * p + body[5] * q + body[6] * rr
-    io_w1 = body[7] * p + body[8] * q + body[9] * rr
-    io_w2 = body[10] * p + body[11] * q + body[12] * rr
-    iow_w = _cross(io_w0, io_w1, io_w2, p, q, rr)
-    c = np.empty(6)
-    c[0] = m * (wv[0] - wrgw[0])
-    c[1] = m * (wv[1] - wrgw[1])
-    c[2] = m * (wv[2] - wrgw[2])
-    c[3] = m * rgwv[0] - iow_w[0]
-    c[4] = m * rgwv[1] - iow_w[1]
-    c[5] = m * rgwv[2] - iow_w[2]
-    # C_A nu = [-a1 x w, -a1 x v - a2 x w] with a = M_A nu
-    a = _matvec(ma, nu_r)
-    a1w = _cross(a[0], a[1], a[2], p, q, rr)
-    a1v = _cross(a[0], a[1], a[2], u, v, w)
-    a2w = _cross(a[3], a[4], a[5], p, q, rr)
-    c[0] -= a1w[0]
-    c[1] -= a1w[1]
-    c[2] -= a1w[2]
-    c[3] -= a1v[0] + a2w[0]
-    c[4] -= a1v[1] + a2w[1]
-    c[5] -= a1v[2] + a2w[2]
+    c = coriolis_times(mm, nu_r)
     for i in range(6):
         c[i] = tau[i] - c[i]
-    acc = _matvec(minv, c)
+    dx = np.empty(13)
+    for i in range(6):  # M^-1 (tau - C nu_r), summed left to right (no BLAS call: it costs more than the sum)
+        s = 0.0
+        for j in range(6):
+            s += minv[i, j] * c[j]
+        dx[7 + i] = s
     # nu_c_dot for a current constant in NED: d/dt (R^T v_c) = -S(w) R^T v_c = v_c,b x w
     wa, wb, wc = x[10], x[11], x[12]
-    vc0, vc1, vc2 = x[7] - u, x[8] - v, x[9] - w
-    acc[0] += vc1 * wc - vc2 * wb
-    acc[1] += vc2 * wa - vc0 * wc
-    acc[2] += vc0 * wb - vc1 * wa
-    dx = np.empty(13)
+    vc0, vc1, vc2 = x[7] - nu_r[0], x[8] - nu_r[1], x[9] - nu_r[2]
+    dx[7] += vc1 * wc - vc2 * wb
+    dx[8] += vc2 * wa - vc0 * wc
+    dx[9] += vc0 * wb - vc1 * wa
     for i in range(3):
         dx[i] = r[i, 0] * x[7] + r[i, 1] * x[8] + r[i, 2] * x[9]
     q0, q1, q2, q3 = x[3], x[4], x[5], x[6]
@@ -239,8 +219,6 @@ def hub_derivative(minv: np.ndarray, ma: np.ndarray, body: np.ndarray,
     dx[4] = 0.5 * (q0 * wa - q3 * wb + q2 * wc)
     dx[5] = 0.5 * (q3 * wa + q0 * wb - q1 * wc)
     dx[6] = 0.5 * (-q2 * wa + q1 * wb + q0 * wc)
-    for i in range(6):
-        dx[7 + i] = acc[i]
     return dx
 
 
@@ -263,3 +241,16 @@ def normalise_quaternion(x: np.ndarray) -> np.ndarray:
     for i in range(3, 7):
         y[i] /= n
     return y
+
+
+def rk4_for(derivative):
+    """The hub's classical Runge-Kutta step (:func:`eaauvs.rk4_increment`'s), compiled for ``derivative``.
+
+    ``derivative(x, stage, args)`` is a numba function giving x_dot at the stage's time: ``stage`` 0 at the
+    step's start t, 1 at t + h/2, 2 at t + h (a vehicle passes, in ``args``, what it evaluated at those
+    times: the currents, a disturbance). The step returned, ``step(x, h, args)``, is x after one step (no
+    renormalisation). Build it once, at a module's top level, and call it from that module's own compiled
+    kernels (``cache=True``): numba caches it inside them. It keeps no cache of its own (a closure's would
+    gain an entry at every compilation, under a key no later run finds).
+    """
+    return njit(rk4_stages(derivative))

@@ -25,13 +25,13 @@ from eaauvs import Runtime
 from eaauvs._mission import Mission
 from eaauvs._recording import read_json
 
-from agents.diagnostic_checks import SENSOR_POLICIES, Alarm, StreamMonitor
+from agents.diagnostic import SENSOR_POLICIES, Alarm, StreamMonitor
 from agents.safety import SafetyParams
 from eaauvs._environment import Environment
 from vehicles.forces.restoring import BOX, CIRCLE, FreeSurface, Restoring, submerged_fraction
 from vehicles.openrov import OpenROVParams, build_openrov
 from vehicles.remus100 import Remus100Params, build_remus100, fossen_environment
-from vehicles.remus100 import simulate as simulate_remus
+from vehicles.remus100_fossen import simulate as simulate_remus
 from eaauvs._rigid_body import RigidBody, initial_state
 from vehicles.torpedo import TorpedoParams, build_torpedo
 from vehicles.torpedo import simulate as simulate_torpedo
@@ -76,7 +76,7 @@ def test_submerged_fraction_from_emerged_to_submerged(section):
     assert submerged_fraction(-1.0, height, 0.0) == 1.0  # no free surface
 
 
-def test_restoring_below_the_radius_is_the_deep_one_to_the_bit():
+def test_restoring_below_the_radius_is_the_deep_one_exactly():
     env = Environment()
     free = Restoring(30.0, (0, 0, 0.02), (0, 0, 0), volume=0.03, surface=FreeSurface(0.19))
     deep = Restoring(30.0, (0, 0, 0.02), (0, 0, 0), volume=0.03)
@@ -110,7 +110,7 @@ def test_torpedo_fused_step_equals_the_contributors_through_the_surface():
         emerged += restoring.fraction(x[2]) < 1.0
         fast = body.rk4(1.0, x, 0.01, {}, env, contributors, {})
         slow = RigidBody.rk4(body, 1.0, x, 0.01, {}, env, contributors, {})
-        assert np.max(np.abs(fast - slow)) < 1e-12  # as tests/test_torpedo.py's deep states
+        np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)  # as tests/test_torpedo.py's deep states
     assert emerged > 30
 
 
@@ -124,11 +124,11 @@ def test_remus100_fused_path_equals_the_contributors_through_the_surface():
         x = np.concatenate((x13, lags))
         u = {"rudder_rad": 0.1, "stern_plane_rad": -0.05, "n_rpm": 1200.0}
         d_f, d_c = bf.fused_derivative(2.0, x, u, env), bf.composed_derivative(2.0, x, u, env, cf, {})
-        assert np.max(np.abs(d_f - d_c)) <= 1e-12 * (1.0 + np.max(np.abs(d_c)))
+        np.testing.assert_allclose(d_f, d_c, rtol=1e-12, atol=1e-12 * (1.0 + np.max(np.abs(d_c))))
         for step in ("rk4", "semi_implicit_euler"):
             y_f = getattr(bf, step)(2.0, x, 0.02, u, env, cf, {})
             y_c = getattr(bc, step)(2.0, x, 0.02, u, env, cc, {})
-            assert np.max(np.abs(y_f - y_c)) < 1e-12
+            np.testing.assert_allclose(y_f, y_c, rtol=1e-12, atol=1e-12)
 
 
 # -- floating drafts from the geometry -----------------------------------------------------------------------------
@@ -249,7 +249,7 @@ def depth_fault_kinds() -> dict[str, str]:
 
     StreamMonitor("pressure", SENSOR_POLICIES["pressure"], make, lambda: ())
     kinds = {a.event: a.severity for a in alarms}
-    kinds["sensor.drift"] = Alarm("sensor.drift", "depth/x vs DVL heave", 0.0, 5.0).severity  # _cross_checks
+    kinds["sensor.drift"] = Alarm("sensor.drift", "depth/x vs DVL heave", 0.0, 5.0).severity  # the vertical cross check's
     return kinds
 
 

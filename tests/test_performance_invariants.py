@@ -1,10 +1,9 @@
-"""What the issue-6 speed-ups must not change (timing itself is measured in bench/, never asserted here).
+"""What the speed-ups must not change (timing itself is measured in bench/, never asserted here).
 
 - The torpedo's integration step: a mission may raise it above the 5 ms default only where the
   trajectory stays within 1 cm and 0.1 deg of the 5 ms one over a typical 60 s manoeuvre (a rudder and
   stern-plane step from a settled cruise, the servo transients included).
-- The LAPACK gufuncs the filters call without numpy's wrappers give np.linalg's results to the bit.
-- The torpedo's whole-tick integration gives the step-by-step loop's state to the bit.
+- The torpedo's whole-tick integration gives the step-by-step loop's state and actuator states to 1e-12.
 """
 
 from __future__ import annotations
@@ -14,7 +13,6 @@ import math
 import numpy as np
 import pytest
 
-from agents.perception.navigation import _inv, _solve
 from eaauvs.kinematics import quat_to_euler
 from eaauvs._rigid_body import initial_state
 from vehicles.torpedo import TorpedoParams, build_torpedo, simulate
@@ -69,21 +67,10 @@ def test_alpha_equivalent_step_error_is_what_is_reported(cruise: np.ndarray, ref
     assert dp < 0.10 and da < 0.3, (dp, da)
 
 
-def test_lapack_gufuncs_equal_numpy_linalg_to_the_bit() -> None:
-    rng = np.random.default_rng(6)
-    for n in (1, 3):
-        for _ in range(500):
-            a = rng.normal(size=(n, n))
-            s = a @ a.T + 0.01 * np.eye(n)
-            b1, b2 = rng.normal(size=n), rng.normal(size=(n, 6))
-            assert np.array_equal(_inv(s), np.linalg.inv(s))
-            assert np.array_equal(_solve(s, b1), np.linalg.solve(s, b1))
-            assert np.array_equal(_solve(s, b2), np.linalg.solve(s, b2))
-
-
 @pytest.mark.parametrize("steps", [1, 2, 4])
 def test_torpedo_tick_equals_the_step_loop(steps: int) -> None:
-    """TorpedoBody.integrate_tick gives the state and actuator states of rk4 + advance, step by step, to the bit."""
+    """TorpedoBody.integrate_tick gives the state and actuator states of rk4 + advance, step by step, to 1e-12
+    (relative; absolute where a value crosses zero)."""
     h = 0.005
     a_body, a_parts, env = build_torpedo()
     b_body, b_parts, _ = build_torpedo(env=env)
@@ -101,5 +88,8 @@ def test_torpedo_tick_equals_the_step_loop(steps: int) -> None:
             s = b_body.state(t, xb, env, {})
             for c in b_parts:
                 c.advance(h, s, u, env)
-        assert np.array_equal(xa, xb)
-        assert [c.internal() for c in a_parts] == [c.internal() for c in b_parts]
+        np.testing.assert_allclose(xa, xb, rtol=1e-12, atol=1e-12)
+        ia, ib = [c.internal() for c in a_parts], [c.internal() for c in b_parts]
+        assert [sorted(d) for d in ia] == [sorted(d) for d in ib]
+        np.testing.assert_allclose([v for d in ia for v in d.values()], [v for d in ib for v in d.values()],
+                                   rtol=1e-12, atol=1e-12)

@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import asyncio
 import math
-import warnings
 
 import numpy as np
 import pytest
-from numba.core.errors import NumbaPerformanceWarning
 from pydantic import ValidationError
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
@@ -29,9 +27,9 @@ from scipy.optimize import brentq
 from eaauvs import ActuatorCommand, Agent, Registry, Runtime
 from eaauvs._mission import Mission
 from vehicles.forces.remus_hydro import MUNK_ENTRIES
-from eaauvs.kinematics import coriolis_added_times, coriolis_rb_times
-from vehicles.remus100 import (SEMI_IMPLICIT_VS_FOSSEN_M, Remus100, Remus100Params, _coriolis_times, build_remus100,
-                               fossen_environment, simulate)
+from eaauvs.kinematics import coriolis_added_times, coriolis_rb_times, coriolis_times
+from vehicles.remus100 import Remus100, Remus100Params, build_remus100, fossen_environment
+from vehicles.remus100_fossen import SEMI_IMPLICIT_VS_FOSSEN_M, simulate
 
 from conftest import endpoint
 
@@ -323,15 +321,15 @@ def test_fused_path_equals_the_contributor_composition(current_model, keep_munk_
         x = bf.initial_state(eta[0:3], eta[3:6], nu, act)
         u = commands(cmd)
         d_f, d_c = bf.fused_derivative(5.0, x, u, env), bf.composed_derivative(5.0, x, u, env, cf, {})
-        assert np.max(np.abs(d_f - d_c)) <= 1e-12 * (1.0 + np.max(np.abs(d_c)))
+        np.testing.assert_allclose(d_f, d_c, rtol=1e-12, atol=1e-12 * (1.0 + np.max(np.abs(d_c))))
         for step in ("rk4", "semi_implicit_euler"):
             y_f = getattr(bf, step)(5.0, x, 0.02, u, env, cf, {})
             y_c = getattr(bc, step)(5.0, x, 0.02, u, env, cc, {})
-            assert np.max(np.abs(y_f - y_c)) < 1e-12
+            np.testing.assert_allclose(y_f, y_c, rtol=1e-12, atol=1e-12)
     p = dict(current_speed=0.3, current_direction_rad=1.0)
     a = run(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, **p)
     b = run(commands((0.1, 0.03, 1525.0)), 20.0, 0.02, params=Remus100Params(fused=False), **p)
-    assert np.max(np.abs(a.x - b.x)) < 1e-12
+    np.testing.assert_allclose(a.x, b.x, rtol=1e-12, atol=1e-12)
 
 
 def test_hub_coriolis_and_zeroed_munk_terms_give_the_reference_coriolis():
@@ -341,15 +339,13 @@ def test_hub_coriolis_and_zeroed_munk_terms_give_the_reference_coriolis():
     for eta, nu, act, _ in random_states(10, seed=11):
         x = body.initial_state(eta[0:3], eta[3:6], nu, act)
         s = body.state(0.0, x, env, {})
-        with warnings.catch_warnings():  # kinematics.coriolis_added_times slices M_A: a warning on a cold cache
-            warnings.simplefilter("ignore", NumbaPerformanceWarning)
-            hub = coriolis_rb_times(body.m, body.r_g, body.i_o, s.nu_r) + coriolis_added_times(body.m_a, s.nu_r)
+        hub = coriolis_rb_times(body.m, body.r_g, body.i_o, s.nu_r) + coriolis_added_times(body.m_a, s.nu_r)
         c_a = m2c(MA, s.nu_r)
         for i, j in MUNK_ENTRIES:
             c_a[i, j] = 0.0
         reference = (m2c(MRB, s.nu_r) + c_a) @ s.nu_r
         assert hub - munk.force(s, {}, env) == pytest.approx(reference, abs=1e-12)
-        assert _coriolis_times(body.M, s.nu_r) == pytest.approx(hub, abs=1e-12)  # the body's kernel: the hub's form
+        assert coriolis_times(body.M, s.nu_r) == pytest.approx(hub, abs=1e-12)  # C of M = M_RB + M_A: the sum
     assert body.M == pytest.approx(M, rel=1e-14) and body.m == pytest.approx(31.0294, abs=1e-4)
 
 
@@ -407,9 +403,7 @@ def test_force_balance_at_the_steady_surge(full_ahead):
     env = fossen_environment()
     s = body.state(120.0, full_ahead.x[-1], env, {})
     forces = {c.name: c.force(s, {}, env) for c in contributors}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", NumbaPerformanceWarning)
-        coriolis = coriolis_rb_times(body.m, body.r_g, body.i_o, s.nu_r) + coriolis_added_times(body.m_a, s.nu_r)
+    coriolis = coriolis_rb_times(body.m, body.r_g, body.i_o, s.nu_r) + coriolis_added_times(body.m_a, s.nu_r)
     residual = sum(forces.values()) - coriolis
     thrust = forces["propeller"][0]
     assert thrust > 10.0 and np.max(np.abs(residual)) < 1e-6 * thrust

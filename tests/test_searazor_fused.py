@@ -6,14 +6,15 @@ pair's compiled ``advance``), one with ``fused=False``, and integrated side by
 side exactly as the plant steps (RK4, then ``body.state`` and every
 contributor's ``advance``), with the same inputs, in two environments built
 alike (the disturbance's noise from the same seed). After every step the
-states and every reported internal value must agree to round-off: the fused
-path evaluates the same equations with the same operations (on this machine it
-agrees to the bit; the tolerance leaves room for another BLAS).
+states and every reported internal value must agree to 1e-12, relative (with
+an absolute 1e-12 where a value crosses zero): both paths call the same
+compiled force laws; the order of a few sums differs (the plate's distance is
+the hull's own method on the composed path).
 
 The whole tick (``SearazorBody.integrate_tick``: several steps and their
 ``advance`` in one compiled call, as the plant takes it) is checked against the
-plant's step loop on the fused body, to the bit: the same kernels in the same
-order.
+plant's step loop on the fused body, to the same tolerance; the wheel and servo
+states and the disturbance's draws too.
 """
 
 from __future__ import annotations
@@ -28,7 +29,8 @@ from eaauvs._environment import Environment, PlateHull
 from eaauvs._rigid_body import Contributor
 from vehicles.searazor import SearazorBody, SearazorParams, build_searazor, prime, searazor_initial_state
 
-REL = 1e-12  # on max(1, |value|), per step
+RTOL = 1e-12  # relative, per step
+ATOL = 1e-12  # where a value crosses zero
 
 
 def environment() -> Environment:
@@ -85,18 +87,18 @@ def side_by_side(params: dict, control: Callable[[float], dict[str, float]], t_e
     return runs, xs, reports
 
 
-def worst(a: np.ndarray, b: np.ndarray) -> float:
-    return float(np.max(np.abs(a - b) / np.maximum(1.0, np.abs(b))))
+def assert_close(a, b, what: str = "") -> None:
+    np.testing.assert_allclose(a, b, rtol=RTOL, atol=ATOL, err_msg=what)
 
 
 def assert_agree(xs: np.ndarray, reports: list[list[dict[str, float]]]) -> None:
     fused, composed = xs
-    assert worst(fused, composed) <= REL
+    assert_close(fused, composed, "states")
     keys = sorted(reports[1][0])
     assert sorted(reports[0][0]) == keys
     rf = np.array([[d[k] for k in keys] for d in reports[0]])
     rc = np.array([[d[k] for k in keys] for d in reports[1]])
-    bad = np.abs(rf - rc) > REL * np.maximum(1.0, np.abs(rc))
+    bad = ~np.isclose(rf, rc, rtol=RTOL, atol=ATOL)
     assert not bad.any(), f"reports differ: {sorted({keys[i] for i in np.nonzero(bad)[1]})}"
 
 
@@ -122,7 +124,7 @@ def test_the_fused_step_is_taken_only_for_its_own_contributors_on_a_plate():
     x[7:13] = (0.02, -0.01, 0.003, 0.05, -0.2, 0.1)
     composed = body.derivative(0.25, x, inputs, env, contributors, {})
     fused = body.fused_derivative(0.25, x, inputs, env)
-    assert worst(fused, composed) <= REL
+    assert_close(fused, composed, "derivative")
     assert np.abs(composed[7:13]).max() > 1.0  # a state far from rest: the contact is working
 
 
@@ -195,21 +197,24 @@ def tick_and_loop(params: dict, control: Callable[[float], dict[str, float]], st
 @pytest.mark.parametrize("steps", [1, 2, 5])
 @pytest.mark.parametrize("case", ["drive", "braked", "lift-off"])
 def test_searazor_tick_equals_the_step_loop(case: str, steps: int) -> None:
-    """SearazorBody.integrate_tick gives the step loop's state, wheel and servo states, reports and
-    disturbance draws to the bit, while climbing and turning, braked, and lifting off the hull."""
+    """SearazorBody.integrate_tick gives the step loop's state, wheel and servo states and reports to 1e-12,
+    and the same disturbance draws, while climbing and turning, braked, and lifting off the hull."""
     params, control, t_end = {"drive": ({}, drive, 3.0),
                               "braked": ({"wheel_brake": True, "friction": 0.08}, drive, 1.5),
                               "lift-off": ({"adhesion": 8.0, "thrust": 20.0}, lift_off, 1.0)}[case]
     ticks = int(round(t_end / (steps * SearazorParams(**params).integration_step)))
     seen_slip = seen_detached = False
     for (env_a, xa, parts_a), (env_b, xb, parts_b) in tick_and_loop(params, control, steps, ticks):
-        assert np.array_equal(xa, xb)
+        assert_close(xa, xb, "states")
         reports_a, reports_b = [c.internal() for c in parts_a], [c.internal() for c in parts_b]
-        assert reports_a == reports_b
+        assert [sorted(r) for r in reports_a] == [sorted(r) for r in reports_b]
+        for ra, rb in zip(reports_a, reports_b):
+            assert_close([ra[k] for k in sorted(ra)], [rb[k] for k in sorted(ra)], "reports")
         wa, wb = parts_a[0], parts_b[0]
-        assert np.array_equal(wa.left.ws, wb.left.ws) and np.array_equal(wa.right.ws, wb.right.ws)
+        assert_close(wa.left.ws, wb.left.ws, "left wheel")
+        assert_close(wa.right.ws, wb.right.ws, "right wheel")
         ta, tb = parts_a[1], parts_b[1]
-        assert (ta.alpha, ta.limited, ta.cmd) == (tb.alpha, tb.limited, tb.cmd)
+        assert_close((ta.alpha, ta.limited, ta.cmd), (tb.alpha, tb.limited, tb.cmd), "servo")
         assert (env_a._noise_k, env_a._noise) == (env_b._noise_k, env_b._noise)
         seen_slip |= reports_b[0]["wheel_left_slipping"] == 1.0
         seen_detached |= reports_b[0]["attached"] == 0.0

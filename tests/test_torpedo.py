@@ -252,16 +252,14 @@ def test_fused_rk4_equals_the_composed_contributors():
     rudder, stern = contributors[3], contributors[4]
     rudder.set_deflection(0.11)
     stern.set_deflection(-0.07)
-    worst = 0.0
     for k in range(50):
         x = initial_state(position=rng.normal(0, 10, 3), euler=rng.uniform(-1.0, 1.0, 3),
                           nu=np.r_[rng.uniform(-0.5, 2.0), rng.normal(0, 0.3, 5)])
         t = float(rng.uniform(0, 100))
         fast = body.rk4(t, x, 0.01, {}, env, contributors, {})
         slow = RigidBody.rk4(body, t, x, 0.01, {}, env, contributors, {})
-        worst = max(worst, float(np.max(np.abs(fast - slow))))
+        np.testing.assert_allclose(fast, slow, rtol=1e-12, atol=1e-12)
     assert body.fused(contributors) and not body.fused(contributors[:-1])
-    assert worst < 1e-12
 
 
 class Throttle(Agent):

@@ -43,35 +43,14 @@ keeps that, ``"hub"`` uses the hub's exact R^T v_c and v_c x omega instead.
 
 **Fossen's model has no free surface**: his vehicle is fully buoyant at any
 depth, and his runs start from rest at z = 0. Below z = diam/2 the two
-models are the same equations to the bit (the submerged fraction is exactly
-1 there); from his initial state, compare with ``free_surface=False`` (as
+models are the same equations (the submerged fraction is exactly 1 there,
+and B * 1.0 is B); from his initial state, compare with ``free_surface=False`` (as
 ``Remus100Params(free_surface=False)``), or start both deeper than the
 radius.
 
-**How to compare with PythonVehicleSimulator.** :func:`simulate` runs fixed
-commands from rest, with no agent, runtime or bus::
-
-    import math
-    from vehicles.remus100 import Remus100Params, simulate
-    tr = simulate({"n_rpm": 1525, "rudder_rad": math.radians(10)}, 200.0, dt=0.02,
-                  integrator="semi_implicit_euler", current_speed=0.5,
-                  current_direction_rad=math.radians(170),
-                  params=Remus100Params(free_surface=False))
-    tr.t, tr.eta, tr.nu, tr.actuators   # rows at t = k dt
-
-On Fossen's side run his ``remus100`` with the control law replaced by the
-constant ``u_control = [delta_r, delta_s, n]``, ``V_c = 0.5``, ``beta_c = 170``
-(deg in his constructor) and ``sampleTime = 0.02``; his ``simData[:, 0:6]``
-is ``tr.eta`` (psi unwrapped here, as his), ``simData[:, 6:12]`` is
-``tr.nu`` and his last three columns (``u_actual``) are ``tr.actuators``.
-Both use rho = 1026 (:func:`fossen_environment`; a mission's environment
-uses its EOS-80 density instead). ``semi_implicit_euler`` is his step
-(nu and the lags forward, then the pose with the new nu) except that the
-attitude is a quaternion here and Euler angles there, an O(dt) difference
-(3.6e-4 m after 200 s of a 10 deg turn in a current; the bound
-``SEMI_IMPLICIT_VS_FOSSEN_M`` is tested). ``rk4`` at dt = 0.02 s is within
-1e-7 m of the continuous-time solution after 200 s, so against his output it
-measures his integrator's error (0.05 to 0.2 m after 200 s in the tests' cases).
+**How to compare with PythonVehicleSimulator**: :mod:`vehicles.remus100_fossen`
+(:func:`~vehicles.remus100_fossen.simulate`, fixed commands from rest, with
+no agent, runtime or bus).
 """
 
 from __future__ import annotations
@@ -81,27 +60,24 @@ from dataclasses import dataclass
 from typing import Literal, Mapping, Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 from pydantic import Field, PositiveFloat, PositiveInt
 
 from eaauvs import (STATE_SIZE, ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, PlantState, RigidBody,
                     rk4_increment)
-from eaauvs.kinematics import euler_to_quat, quat_derivative, quat_to_euler, quat_to_rotation
+from eaauvs.kinematics import coriolis_times, euler_to_quat, normalise_quaternion, quat_derivative, quat_to_rotation
+from eaauvs.kinematics import rk4_for
 
 from .forces.remus_actuators import LaggedContributor, RemusFins, RemusPropeller, lag_rates, saturate
 from .forces.remus_actuators import fin_forces, propeller_force
 from .forces.remus_hydro import CrossFlowDrag, FadingLinearDamping, HullLiftDrag, ZeroedMunkTerms
 from .forces.remus_hydro import cross_flow_drag, fading_linear_damping, hull_lift_drag, zeroed_munk_terms
-from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
+from .forces.restoring import FreeSurface, Restoring, restoring_force
 from .sensors import Dvl, Imu, PressureSensor, Sensor, Sonar, power_sensors
 
-__all__ = ["Remus100", "Remus100Params", "Remus100Body", "Trajectory", "build_remus100", "fossen_environment",
-           "simulate", "spheroid_mass", "SEMI_IMPLICIT_VS_FOSSEN_M"]
+__all__ = ["Remus100", "Remus100Params", "Remus100Body", "build_remus100", "fossen_environment", "spheroid_mass"]
 
 FOSSEN = "PythonVehicleSimulator vehicles/remus100.py"
-# A bound on the position difference between our semi_implicit_euler and Fossen's step (Euler-angle attitude),
-# 1525 rpm, rudder 10 deg, current 0.5 m/s, 200 s at dt = 0.02 s from rest: 3.6e-4 m measured (tests/test_remus100.py).
-SEMI_IMPLICIT_VS_FOSSEN_M = 1e-3
 
 
 class Remus100Params(PlantParams):
@@ -213,31 +189,9 @@ def _relative(x: np.ndarray, current_ned: np.ndarray, fossen: bool) -> tuple:
 
 
 @njit(cache=True)
-def _coriolis_times(mm: np.ndarray, nu: np.ndarray) -> np.ndarray:
-    """C(nu) nu for C = C_RB + C_A in the hub's form, from M = M_RB + M_A (Fossen eq. 3.63, 6.43).
-
-    Both are the Kirchhoff form, linear in the mass matrix: with a = M nu,
-    C(nu) nu = [w x a1, w x a2 + v x a1]. Written out (no slicing of M) for speed.
-    """
-    a = np.zeros(6)
-    for i in range(6):
-        for j in range(6):
-            a[i] += mm[i, j] * nu[j]
-    u, v, w, p, q, r = nu[0], nu[1], nu[2], nu[3], nu[4], nu[5]
-    out = np.empty(6)
-    out[0] = q * a[2] - r * a[1]
-    out[1] = r * a[0] - p * a[2]
-    out[2] = p * a[1] - q * a[0]
-    out[3] = q * a[5] - r * a[4] + v * a[2] - w * a[1]
-    out[4] = r * a[3] - p * a[5] + w * a[0] - u * a[2]
-    out[5] = p * a[4] - q * a[3] + u * a[1] - v * a[0]
-    return out
-
-
-@njit(cache=True)
 def _accel(minv: np.ndarray, mm: np.ndarray, nu_r: np.ndarray, tau: np.ndarray, dnu_c: np.ndarray) -> np.ndarray:
-    """nu_dot = Dnu_c + M^-1 (tau - C_RB(nu_r) nu_r - C_A(nu_r) nu_r)."""
-    f = tau - _coriolis_times(mm, nu_r)
+    """nu_dot = Dnu_c + M^-1 (tau - C_RB(nu_r) nu_r - C_A(nu_r) nu_r), C from the hub's ``coriolis_times``."""
+    f = tau - coriolis_times(mm, nu_r)
     acc = dnu_c.copy()
     for i in range(6):
         for j in range(6):
@@ -257,13 +211,6 @@ def _assemble(x: np.ndarray, r: np.ndarray, nu_dot: np.ndarray, lag_dot: np.ndar
 
 
 @njit(cache=True)
-def _normalised(x: np.ndarray) -> np.ndarray:
-    y = x.copy()
-    y[3:7] /= math.sqrt(y[3] ** 2 + y[4] ** 2 + y[5] ** 2 + y[6] ** 2)
-    return y
-
-
-@njit(cache=True)
 def _with_saturated_lags(x: np.ndarray, limit: np.ndarray) -> np.ndarray:
     y = x.copy()
     y[STATE_SIZE:] = saturate(x[STATE_SIZE:], limit)
@@ -277,17 +224,16 @@ K_M, K_RG, K_RB, K_D, K_FADE, K_HULL, K_CF, K_MUNK, K_FIN, K_PROP, K_LIM, K_TAU,
 
 
 @njit(cache=True)
-def _fused_rhs(x: np.ndarray, cmd: np.ndarray, current_ned: np.ndarray, rho: float, g: float, minv: np.ndarray,
-               ma: np.ndarray, mm: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """The contributor composition of :func:`build_remus100` in one kernel, summed in the same order."""
-    r, nu_r, dnu_c = _relative(x, current_ned, k[K_FOSSEN] != 0.0)
-    m = k[K_M]
-    r_g = k[K_RG:K_RG + 3]
-    tau = np.zeros(6)
-    weight = m * g
+def _derivative(x: np.ndarray, stage: int, args: tuple) -> np.ndarray:
+    """x_dot with the contributors of :func:`build_remus100`: each one's own kernel, summed in the list's
+    order, as :meth:`Remus100Body.composed_derivative` sums them. ``args`` = (cmd, cur, rho, g, M^-1, M_A,
+    M, k); ``cur[stage]`` is the current at the stage's time."""
+    cmd, cur, rho, g, minv, ma, mm, k = args
+    r, nu_r, dnu_c = _relative(x, cur[stage], k[K_FOSSEN] != 0.0)
+    weight = k[K_M] * g
     buoyancy = weight if k[K_VOL] == 0.0 else rho * g * k[K_VOL]  # Restoring.buoyancy
-    buoyancy = buoyancy * submerged_fraction(x[2], k[K_SURF], k[K_SURF + 1])  # Restoring.force
-    tau += _restoring(r, weight, buoyancy, r_g, k[K_RB:K_RB + 3])
+    tau = restoring_force(r, x[2], weight, buoyancy, k[K_RG:K_RG + 3], k[K_RB:K_RB + 3], k[K_SURF],
+                          k[K_SURF + 1])
     tau += fading_linear_damping(nu_r, k[K_D:K_D + 6], k[K_FADE])
     tau += hull_lift_drag(nu_r, rho, k[K_HULL], k[K_HULL + 1], k[K_HULL + 2], k[K_HULL + 3], k[K_HULL + 4])
     tau += cross_flow_drag(nu_r, rho, k[K_CF], k[K_CF + 1], k[K_CF + 2], int(k[K_CF + 3]))
@@ -303,15 +249,16 @@ def _fused_rhs(x: np.ndarray, cmd: np.ndarray, current_ned: np.ndarray, rho: flo
     return _assemble(x, r, nu_dot, lag_rates(x[13:16], cmd, k[K_LIM:K_LIM + 3], k[K_TAU:K_TAU + 3]))
 
 
+_rk4 = rk4_for(_derivative)  # the hub's RK4 on this derivative
+
+
 @njit(cache=True)
-def _fused_rk4(x: np.ndarray, h: float, cmd: np.ndarray, c0: np.ndarray, c_half: np.ndarray, c1: np.ndarray,
-               rho: float, g: float, minv: np.ndarray, ma: np.ndarray, mm: np.ndarray, k: np.ndarray) -> np.ndarray:
-    x = _with_saturated_lags(x, k[K_LIM:K_LIM + 3])
-    k1 = _fused_rhs(x, cmd, c0, rho, g, minv, ma, mm, k)
-    k2 = _fused_rhs(x + 0.5 * h * k1, cmd, c_half, rho, g, minv, ma, mm, k)
-    k3 = _fused_rhs(x + 0.5 * h * k2, cmd, c_half, rho, g, minv, ma, mm, k)
-    k4 = _fused_rhs(x + h * k3, cmd, c1, rho, g, minv, ma, mm, k)
-    return _normalised(x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4))
+def _fused_rk4(x: np.ndarray, h: float, cmd: np.ndarray, cur: np.ndarray, rho: float, g: float, minv: np.ndarray,
+               ma: np.ndarray, mm: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """:meth:`Remus100Body.rk4` on the fused derivative: the lags saturated, one RK4 step, the quaternion
+    renormalised."""
+    args = (cmd, cur, rho, g, minv, ma, mm, k)
+    return normalise_quaternion(_rk4(_with_saturated_lags(x, k[K_LIM:K_LIM + 3]), h, args))
 
 
 @njit(cache=True)
@@ -323,14 +270,14 @@ def _semi_implicit(x: np.ndarray, dx: np.ndarray, h: float) -> np.ndarray:
     for i in range(3):
         y[i] = x[i] + h * (r[i, 0] * y[7] + r[i, 1] * y[8] + r[i, 2] * y[9])
     y[3:7] = x[3:7] + h * quat_derivative(x[3:7], y[10:13])
-    return _normalised(y)
+    return normalise_quaternion(y)
 
 
 @njit(cache=True)
-def _fused_semi_implicit(x: np.ndarray, h: float, cmd: np.ndarray, c0: np.ndarray, rho: float, g: float,
+def _fused_semi_implicit(x: np.ndarray, h: float, cmd: np.ndarray, cur: np.ndarray, rho: float, g: float,
                          minv: np.ndarray, ma: np.ndarray, mm: np.ndarray, k: np.ndarray) -> np.ndarray:
     x = _with_saturated_lags(x, k[K_LIM:K_LIM + 3])
-    return _semi_implicit(x, _fused_rhs(x, cmd, c0, rho, g, minv, ma, mm, k), h)
+    return _semi_implicit(x, _derivative(x, 0, (cmd, cur, rho, g, minv, ma, mm, k)), h)
 
 
 # -- the body --------------------------------------------------------------------------------------------------
@@ -343,15 +290,15 @@ class Remus100Body(RigidBody):
     (x[13:16] = rudder_rad, stern_plane_rad, n_rpm for :func:`build_remus100`).
     Each step first saturates the lag states ("before integration"); the
     contributors saturate them again before use, which matters only inside
-    RK4 stages when a command lies outside the limits. ``fuse`` enables one
-    numba kernel per step for the exact contributor list it was given; any
-    other list (e.g. with a disturbance added) takes the composition.
+    RK4 stages when a command lies outside the limits. ``fuse`` enables the
+    hub's RK4 compiled for the fused derivative (each contributor's own
+    kernel) for the exact contributor list it was given; any other list (e.g.
+    with a disturbance added) takes the composition, and a contributor the
+    kernel does not know is said once (:meth:`RigidBody.fast_path_declined`).
 
-    The acceleration is the hub's equation with its C_RB + C_A form
-    (``_coriolis_times``, tested equal to ``kinematics.coriolis_rb_times +
-    coriolis_added_times``), written out here for two reasons: the current's
-    rate Dnu_c depends on the current model, and the hub's C_A kernel slices
-    M_A, which numba reports with a performance warning when it compiles.
+    The acceleration is the hub's equation with the hub's C_RB + C_A
+    (``eaauvs.kinematics.coriolis_times`` of M), with the current's rate
+    Dnu_c of the chosen current model.
     """
 
     def __init__(self, mass: float, r_g: Sequence[float], i_g: np.ndarray, added_mass: np.ndarray,
@@ -375,8 +322,11 @@ class Remus100Body(RigidBody):
         self.lag_names = tuple(names)
         self.lag_time_constants = np.array(time_constants, dtype=float)
         self.lag_limits = np.array(limits, dtype=float)
-        self._own: list[ForceContributor] | None = None
+        self._own: tuple[ForceContributor, ...] | None = None
         self._k = np.zeros(K_SIZE)
+        self._cur = np.zeros((3, 3))
+        self._cur_of: np.ndarray | None = None  # the constant current _cur holds in every row, if any
+        self._cmd, self._cmd_of = np.zeros(0), None  # the fused kernels' commands, and the values they hold
 
     # -- state ------------------------------------------------------------------------------------------------
 
@@ -420,11 +370,26 @@ class Remus100Body(RigidBody):
         lag_dot = lag_rates(x[STATE_SIZE:self.size], self.commands(inputs), self.lag_limits, self.lag_time_constants)
         return _assemble(x, r, nu_dot, lag_dot)
 
+    def _args(self, inputs: Mapping[str, float], env: Environment, t: float, h: float) -> tuple:
+        """The fused kernels' arguments: the commands, the currents at t, t + h/2, t + h, the constants."""
+        cur = self._cur
+        constant = env.constant_current
+        if constant is None:
+            cur[0], cur[1], cur[2] = env.current_ned(t), env.current_ned(t + 0.5 * h), env.current_ned(t + h)
+            self._cur_of = None
+        elif constant is not self._cur_of:  # a current that does not vary: the same rows every step
+            cur[:] = constant
+            self._cur_of = constant
+        get = inputs.get
+        values = [get(name, 0.0) for name in self.lag_names]
+        if values != self._cmd_of:  # the commands change at the control ticks, not at every step
+            self._cmd, self._cmd_of = np.array(values, dtype=float), values
+        return self._cmd, cur, env.rho, env.g, self.M_inv, self.m_a, self.M, self._k
+
     def fused_derivative(self, t: float, x: np.ndarray, inputs: Mapping[str, float], env: Environment) -> np.ndarray:
         if self._own is None:
             raise RuntimeError("the fused path is not enabled: call fuse(contributors) first")
-        return _fused_rhs(x, self.commands(inputs), env.current_ned(t), env.rho, env.g, self.M_inv, self.m_a,
-                          self.M, self._k)
+        return _derivative(x, 0, self._args(inputs, env, t, 0.0))
 
     def derivative(self, t: float, x: np.ndarray, inputs: dict[str, float], env: Environment,
                    contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
@@ -438,53 +403,42 @@ class Remus100Body(RigidBody):
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         """One classical Runge-Kutta step of the 16 states; lags saturated first, quaternion renormalised after."""
         if self._fusable(contributors):
-            c0 = env.current_ned(t)
-            if env.current_variation_amplitude == 0.0:
-                c_half = c1 = c0
-            else:
-                c_half, c1 = env.current_ned(t + 0.5 * h), env.current_ned(t + h)
-            return _fused_rk4(x, h, self.commands(inputs), c0, c_half, c1, env.rho, env.g, self.M_inv, self.m_a,
-                              self.M, self._k)
+            return _fused_rk4(x, h, *self._args(inputs, env, t, h))
         x = _with_saturated_lags(x, self.lag_limits)
-        return _normalised(rk4_increment(self.composed_derivative, t, x, h, inputs, env, contributors, internal))
+        return normalise_quaternion(rk4_increment(self.composed_derivative, t, x, h, inputs, env, contributors,
+                                                  internal))
 
     def semi_implicit_euler(self, t: float, x: np.ndarray, h: float, inputs: dict[str, float], env: Environment,
                             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         """Fossen's scheme: nu and the (saturated) lags forward, then the pose with the new nu."""
         if self._fusable(contributors):
-            return _fused_semi_implicit(x, h, self.commands(inputs), env.current_ned(t), env.rho, env.g,
-                                        self.M_inv, self.m_a, self.M, self._k)
+            return _fused_semi_implicit(x, h, *self._args(inputs, env, t, 0.0))
         x = _with_saturated_lags(x, self.lag_limits)
         return _semi_implicit(x, self.composed_derivative(t, x, inputs, env, contributors, internal), h)
 
     # -- the fused path -----------------------------------------------------------------------------------------
 
-    def fuse(self, contributors: list[ForceContributor]) -> None:
-        """Enable the fused kernel for exactly this list, as :func:`build_remus100` composes it.
+    def fuse(self, contributors: list[ForceContributor]) -> bool:
+        """Enable the fused kernel for exactly this list, as :func:`build_remus100` composes it; True if it is.
 
-        The contributors' coefficients are read here, once: to change one, build again.
+        The contributors' coefficients are read here, once: to change one, build again. A list the kernel
+        cannot take (a contributor it does not know, another order, other constants) leaves the composed
+        path on, and says why once (:meth:`RigidBody.fast_path_declined`).
         """
-        kinds = [type(c) for c in contributors]
-        munk = ZeroedMunkTerms in kinds
-        expected = [Restoring, FadingLinearDamping, HullLiftDrag, CrossFlowDrag] + [ZeroedMunkTerms] * munk + [
-            RemusFins, RemusPropeller]
-        if kinds != expected or self.size != STATE_SIZE + 3:
-            raise ValueError("the fused REMUS 100 kernel needs the contributors of build_remus100, in its order")
+        self._own = None
+        why = self._unfusable(contributors)
+        if why is not None:
+            if isinstance(why, str):
+                self.fast_path_declined("remus100", why=why)
+            else:
+                self.fast_path_declined("remus100", why)
+            return False
+        munk = any(type(c) is ZeroedMunkTerms for c in contributors)
         rest, damp, hull, cross = contributors[0:4]
         fins, prop = contributors[-2:]
         assert isinstance(rest, Restoring) and isinstance(damp, FadingLinearDamping)
         assert isinstance(hull, HullLiftDrag) and isinstance(cross, CrossFlowDrag)
         assert isinstance(fins, RemusFins) and isinstance(prop, RemusPropeller)
-        if rest.pressure_dependent or rest.mass != self.m or fins.offset != STATE_SIZE or \
-                prop.offset != STATE_SIZE + 2:
-            raise ValueError("the fused REMUS 100 kernel needs a Restoring of the body's mass whose buoyancy does "
-                             "not vary with depth, and the lags of fins then propeller")
-        if rest.volume is not None and not rest.volume > 0.0:
-            raise ValueError("the fused REMUS 100 kernel needs a positive displaced volume (or None: neutral)")
-        if munk and not np.array_equal(contributors[4].ma, self.m_a):  # type: ignore[attr-defined]
-            raise ValueError("the Munk correction must use the body's added mass")
-        if not np.array_equal(rest.r_g, self.r_g):
-            raise ValueError("the restoring CG must be the body's CG")
         k = np.zeros(K_SIZE)
         k[K_M] = self.m
         k[K_RG:K_RG + 3] = rest.r_g
@@ -502,15 +456,50 @@ class Remus100Body(RigidBody):
         k[K_VOL] = 0.0 if rest.volume is None else rest.volume
         k[K_SURF], k[K_SURF + 1] = rest.hull_height, rest.section
         self._k = k
-        self._own = contributors
+        self._own = tuple(contributors)
+        return True
+
+    def _unfusable(self, contributors: Sequence[ForceContributor]) -> ForceContributor | str | None:
+        """Why the fused kernel cannot take ``contributors``: the first contributor it does not know, or a
+        sentence; None when it can."""
+        known = (Restoring, FadingLinearDamping, HullLiftDrag, CrossFlowDrag, ZeroedMunkTerms, RemusFins,
+                 RemusPropeller)
+        unknown = next((c for c in contributors if type(c) not in known), None)
+        if unknown is not None:
+            return unknown
+        kinds = [type(c) for c in contributors]
+        munk = ZeroedMunkTerms in kinds
+        expected = [Restoring, FadingLinearDamping, HullLiftDrag, CrossFlowDrag] + [ZeroedMunkTerms] * munk + [
+            RemusFins, RemusPropeller]
+        if kinds != expected or self.size != STATE_SIZE + 3:
+            return "its fused kernel takes the contributors of build_remus100, each once, in its order"
+        rest, fins, prop = contributors[0], contributors[-2], contributors[-1]
+        assert isinstance(rest, Restoring) and isinstance(fins, RemusFins) and isinstance(prop, RemusPropeller)
+        if rest.pressure_dependent or rest.mass != self.m or fins.offset != STATE_SIZE or \
+                prop.offset != STATE_SIZE + 2:
+            return ("its fused kernel takes a restoring of the body's mass whose buoyancy does not vary with depth, "
+                    "and the lags of the fins then the propeller")
+        if rest.volume is not None and not rest.volume > 0.0:
+            return "its fused kernel takes a positive displaced volume (or none: neutral)"
+        if munk and not np.array_equal(contributors[4].ma, self.m_a):  # type: ignore[attr-defined]
+            return "its fused kernel takes a Munk correction with the body's added mass"
+        if not np.array_equal(rest.r_g, self.r_g):
+            return "its fused kernel takes the restoring's CG at the body's CG"
+        return None
 
     def _fusable(self, contributors: Sequence[ForceContributor]) -> bool:
+        """Whether the fused kernel takes ``contributors``: the list it was fused for (else the composed path,
+        and a contributor it does not know is said once)."""
         own = self._own
         if own is None:
             return False
-        if contributors is own:
+        if tuple(contributors) == own:
             return True
-        return len(contributors) == len(own) and all(a is b for a, b in zip(contributors, own))
+        ids = set(map(id, own))
+        unknown = next((c for c in contributors if id(c) not in ids), None)
+        if unknown is not None:
+            self.fast_path_declined("remus100", unknown)
+        return False
 
 
 # -- composition ------------------------------------------------------------------------------------------------
@@ -571,70 +560,6 @@ def fossen_environment(current_speed: float = 0.0, current_direction_rad: float 
     env = Environment(current_speed=current_speed, current_direction=current_direction_rad)
     env.rho = rho
     return env
-
-
-# -- the helper for tests and users of PythonVehicleSimulator ---------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Trajectory:
-    """Samples at t = k dt: ``eta`` = x y z (NED, m), phi theta psi (ZYX, rad, psi unwrapped); ``nu`` body."""
-
-    t: np.ndarray  # (N,)
-    eta: np.ndarray  # (N, 6)
-    nu: np.ndarray  # (N, 6)
-    actuators: np.ndarray  # (N, 3): the lag states rudder_rad, stern_plane_rad, n_rpm (saturated)
-    x: np.ndarray  # (N, 16): the plant states
-
-
-def simulate(commands: Mapping[str, float], duration_s: float, dt: float = 0.02, *,
-             integrator: Literal["rk4", "semi_implicit_euler"] = "rk4", params: Remus100Params | None = None,
-             current_speed: float = 0.0, current_direction_rad: float = 0.0, initial: np.ndarray | None = None,
-             every: int = 1) -> Trajectory:
-    """Fixed ``commands`` (rudder_rad, stern_plane_rad, n_rpm; absent = 0) from rest, ``duration_s`` at ``dt``.
-
-    A pure function: it builds its own body, contributors and environment
-    (:func:`fossen_environment`), clips the commands to the actuator limits as
-    the plant does, and records every ``every``-th step (the first and the
-    last always; psi is unwrapped between records, so keep them closer than
-    pi of yaw). ``initial`` is a 16-state to start from instead of rest.
-    """
-    p = params or Remus100Params()
-    env = fossen_environment(current_speed, current_direction_rad, p.rho_kg_m3)
-    body, contributors = build_remus100(p, env)
-    unknown = sorted(set(commands) - set(body.lag_names))
-    if unknown:
-        raise ValueError(f"unknown REMUS 100 command(s) {unknown}; the inputs are {list(body.lag_names)}")
-    if integrator not in ("rk4", "semi_implicit_euler"):
-        raise ValueError(f"integrator must be 'rk4' or 'semi_implicit_euler', not {integrator!r}")
-    if not dt > 0.0 or every < 1:
-        raise ValueError("dt must be > 0 and every >= 1")
-    inputs = {name: min(lim, max(-lim, float(commands.get(name, 0.0))))
-              for name, lim in zip(body.lag_names, body.lag_limits)}
-    x = body.initial_state() if initial is None else np.array(initial, dtype=float)
-    if x.shape != (body.size,):
-        raise ValueError(f"initial must have {body.size} values, not {x.shape}")
-    step = body.rk4 if integrator == "rk4" else body.semi_implicit_euler
-    n = int(round(duration_s / dt))
-    keep = list(range(0, n + 1, every))
-    if keep[-1] != n:
-        keep.append(n)
-    out = np.empty((len(keep), body.size))
-    internal: dict[str, float] = {}
-    j = 0
-    for i in range(n + 1):
-        if i == keep[j]:
-            out[j] = x
-            j += 1
-        if i < n:
-            x = step(i * dt, x, dt, inputs, env, contributors, internal)
-    t = np.array(keep, dtype=float) * dt
-    eta = np.empty((len(keep), 6))
-    eta[:, 0:3] = out[:, 0:3]
-    eta[:, 3:6] = [quat_to_euler(row[3:7]) for row in out]
-    eta[:, 5] = np.unwrap(eta[:, 5])
-    acts = np.array([saturate(row[STATE_SIZE:], body.lag_limits) for row in out])
-    return Trajectory(t, eta, out[:, 7:13].copy(), acts, out)
 
 
 # -- the plant --------------------------------------------------------------------------------------------------

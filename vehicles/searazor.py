@@ -41,25 +41,27 @@ and at 3.5 ms the lateral stick chatters. The default ``integration_step`` is
 2 ms, a 1.5x margin (the plant's 100 Hz tick is 5 such steps).
 
 Fast path: :class:`SearazorBody` integrates the contributors of
-:func:`build_searazor` with one compiled Runge-Kutta step on a plate hull
-(``fused``, the default): the wheel pair's scalar kernel
-(``vehicles.forces.wheels.pair_force``: tyre, adhesion, traction, the lateral
-stick/slip spring from the step's anchors), the thrust, damping, restoring and
-the disturbance, summed in the contributors' order, then the hub's
-``hub_derivative``. The wheels advance in one compiled call
-(``pair_advance``). Any other contributor list or hull, or ``fused=False``,
-takes the composed path (the hub's loop over the contributors), which
-``tests/test_searazor_fused.py`` checks it against, step for step (they agree
-to the bit: the small products are summed left to right on both paths, never
-by a BLAS call). The plant takes a whole tick of such steps, each followed by
-the wheels' and the thruster's ``advance``, in one compiled call
-(:meth:`SearazorBody.integrate_tick`, the same arithmetic as its step loop).
+:func:`build_searazor` on a plate hull (``fused``, the default) with the
+hub's Runge-Kutta step compiled (``eaauvs.kinematics.rk4_for``) for a
+derivative that calls each contributor's own kernel: the wheel pair's
+(``vehicles.forces.wheels.pair_force``: the wheels' ``_geometry`` and
+``_wheel``, as their ``force`` calls them), the thrust (``_thrust``),
+damping, restoring and the disturbance, summed in the contributors' order,
+then the hub's ``hub_derivative``. The wheels advance in one compiled call
+(``pair_advance``: their own ``_advance_wheel``). Any other contributor list
+or hull takes the composed path (the hub's loop over the contributors), and
+the body says once which contributor or hull its step does not take;
+``fused=False`` takes it silently. ``tests/test_searazor_fused.py`` checks the
+two paths against each other, step for step, to 1e-12. The plant takes a
+whole tick of such steps, each followed by the wheels' and the thruster's
+``advance``, in one compiled call (:meth:`SearazorBody.integrate_tick`, the
+same kernels as its step loop, in the same order).
 
-numba caches each module's kernels under a hash of that module's own source:
-the kernels here inline those of ``forces/wheels.py``,
-``forces/vectored_thruster.py`` and ``rigid_body.py``, so after changing one of
-them clear ``vehicles/__pycache__`` (touching this file is not enough: the
-hash is of the content), as for the torpedo.
+The kernels here compile those of ``forces/wheels.py``,
+``forces/vectored_thruster.py``, ``forces/damping.py``,
+``forces/restoring.py``, ``forces/disturbance.py`` and ``eaauvs/kinematics.py``
+into their own; their numba cache is stamped with those files too
+(``eaauvs.kinematics.njit``), so an edit of one compiles them again, once.
 """
 
 from __future__ import annotations
@@ -70,16 +72,16 @@ from types import SimpleNamespace
 from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 from pydantic import Field, PositiveFloat
 
 from eaauvs import (STATE_SIZE, ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, PlateHull, RigidBody,
                     Sensor)
-from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity
+from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity, rk4_for
 
-from .forces.damping import Damping
-from .forces.disturbance import Disturbance
-from .forces.restoring import Restoring
+from .forces.damping import Damping, damping_add
+from .forces.disturbance import Disturbance, disturbance_add
+from .forces.restoring import Restoring, restoring_add
 from .forces.vectored_thruster import SV_ALPHA, SV_LIMITED, VectoredThruster, _thrust, servo_step
 from .forces.wheels import WORK_SIZE, MagneticWheel, WheelPair, pair_advance, pair_force
 from .sensors import Camera, CameraParams, Imu, PressureSensor, Sonar, SonarParams, WheelEncoders, power_sensors
@@ -172,96 +174,62 @@ class SearazorParams(PlantParams):
 
 # -- the fused path ------------------------------------------------------------------
 
-# The constants of the fused step, packed in one float array ``k``: thrust F_th and its position r_th, the
-# damping D_p (6x6, row-major) and D_t (6), the restoring CG and CB, the disturbance's direction and its moment
-# per newton.
-K_THRUST, K_RTH, K_DLIN, K_DQUAD, K_RG, K_RB, K_DIR, K_MPN = 0, 1, 4, 40, 46, 49, 52, 55
-K_SIZE = 58
+# The restoring's CG and CB, the disturbance's direction and its moment per newton, the free surface (the
+# hull's height and its section's code), packed in one float array ``k``.
+K_RG, K_RB, K_DIR, K_MPN, K_SURF = 0, 3, 6, 9, 12
+K_SIZE = 14
 
 
 @njit(cache=True)
-def _f_searazor(x: np.ndarray, cur: np.ndarray, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray,
-                tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float, thrust: np.ndarray, k: np.ndarray,
-                weight: float, buoyancy: float, f_dis: float, minv: np.ndarray, ma: np.ndarray, packed: np.ndarray,
-                e: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """x_dot with the contributors of build_searazor, summed in their order (``thrust``: the thruster's tau)."""
-    r, nu_r = relative_velocity(x, cur)
+def _derivative(x: np.ndarray, stage: int, args: tuple) -> np.ndarray:
+    """x_dot with the contributors of :func:`build_searazor`: each one's own kernel (the wheel pair's, the
+    thruster's ``thrust`` held over the step, damping, restoring, the disturbance), summed in their order,
+    then the hub's. ``cur[stage]`` and ``dis[stage]`` are the current and the disturbance at the stage's
+    time; ``e`` and ``tau`` are work vectors."""
+    (cur, dis, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, d_lin, d_quad, k, weight, buoyancy, minv, mm,
+     e, tau) = args
+    r, nu_r = relative_velocity(x, cur[stage])
     pair_force(x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e, tau)  # the wheel pair: left + right
-    down0, down1, down2 = r[2, 0], r[2, 1], r[2, 2]  # restoring: NED z in the body frame
-    fw0, fw1, fw2 = weight * down0, weight * down1, weight * down2
-    nb = -buoyancy
-    fb0, fb1, fb2 = nb * down0, nb * down1, nb * down2
-    g0, g1, g2 = k[K_RG], k[K_RG + 1], k[K_RG + 2]
-    b0, b1, b2 = k[K_RB], k[K_RB + 1], k[K_RB + 2]
-    rest = ((fw0 + fb0), (fw1 + fb1), (fw2 + fb2),
-            (g1 * fw2 - g2 * fw1) + (b1 * fb2 - b2 * fb1),
-            (g2 * fw0 - g0 * fw2) + (b2 * fb0 - b0 * fb2),
-            (g0 * fw1 - g1 * fw0) + (b0 * fb1 - b1 * fb0))
-    for i in range(6):
-        lin = 0.0
-        for j in range(6):
-            lin += k[K_DLIN + 6 * i + j] * nu_r[j]
-        damp = -lin - k[K_DQUAD + i] * abs(nu_r[i]) * nu_r[i]
-        dis = f_dis * k[K_DIR + i] if i < 3 else f_dis * k[K_MPN + i - 3]
-        tau[i] = (((tau[i] + thrust[i]) + damp) + rest[i]) + dis
-    return hub_derivative(minv, ma, packed, x, r, nu_r, tau)
+    for i in range(6):  # then each contributor added in the list's order, as the hub's sum does
+        tau[i] += thrust[i]
+    damping_add(d_lin, d_quad, nu_r, tau)
+    restoring_add(r, x[2], weight, buoyancy, k[K_RG:K_RG + 3], k[K_RB:K_RB + 3], k[K_SURF], k[K_SURF + 1], tau)
+    disturbance_add(dis[stage], k[K_DIR:K_DIR + 3], k[K_MPN:K_MPN + 3], tau)
+    return hub_derivative(minv, mm, x, r, nu_r, tau)
+
+
+_rk4 = rk4_for(_derivative)  # the hub's RK4 on this derivative
 
 
 @njit(cache=True)
-def _rk4_searazor(x: np.ndarray, h: float, c0: np.ndarray, c1: np.ndarray, c2: np.ndarray, d0: float, d1: float,
-                  d2: float, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray,
-                  ws_r: np.ndarray, tq_r: float, alpha: float, k: np.ndarray, weight: float, buoyancy: float,
-                  minv: np.ndarray, ma: np.ndarray, packed: np.ndarray, e: np.ndarray) -> np.ndarray:
-    """RigidBody.rk4, term for term: currents c0, c1, c2 and disturbances d0, d1, d2 at t, t + h/2, t + h;
-    ``e``: the wheel pair's work vector (2 * WORK_SIZE)."""
-    tau = np.empty(6)
-    thrust = np.empty(6)  # _thrust: constant over the step
-    f_th = k[K_THRUST]
-    thrust[0] = f_th * math.cos(alpha)
-    thrust[1] = 0.0
-    thrust[2] = -f_th * math.sin(alpha)
-    r0, r1, r2 = k[K_RTH], k[K_RTH + 1], k[K_RTH + 2]
-    thrust[3] = r1 * thrust[2] - r2 * thrust[1]
-    thrust[4] = r2 * thrust[0] - r0 * thrust[2]
-    thrust[5] = r0 * thrust[1] - r1 * thrust[0]
-    n = x.shape[0]
-    hh = 0.5 * h
-    y = np.empty(n)
-    k1 = _f_searazor(x, c0, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d0, minv, ma,
-                     packed, e, tau)
-    for i in range(n):  # x + 0.5 * h * k1, element by element (the same operations, no array temporaries)
-        y[i] = x[i] + hh * k1[i]
-    k2 = _f_searazor(y, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d1, minv, ma,
-                     packed, e, tau)
-    for i in range(n):
-        y[i] = x[i] + hh * k2[i]
-    k3 = _f_searazor(y, c1, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d1, minv, ma,
-                     packed, e, tau)
-    for i in range(n):
-        y[i] = x[i] + h * k3[i]
-    k4 = _f_searazor(y, c2, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, k, weight, buoyancy, d2, minv, ma,
-                     packed, e, tau)
-    h6 = h / 6.0
-    for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
-        y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
-    return normalise_quaternion(y)
+def _step(x: np.ndarray, h: float, cur: np.ndarray, dis: np.ndarray, plate: np.ndarray, wc_l: np.ndarray,
+          ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float, f_th: float, alpha: float,
+          r_th: np.ndarray, d_lin: np.ndarray, d_quad: np.ndarray, k: np.ndarray, weight: float, buoyancy: float,
+          minv: np.ndarray, mm: np.ndarray, e: np.ndarray) -> np.ndarray:
+    """:meth:`RigidBody.rk4` with the Searazor's contributors: currents ``cur`` and disturbances ``dis`` at
+    t, t + h/2, t + h; ``e``: the wheel pair's work vector (2 * WORK_SIZE)."""
+    thrust = _thrust(f_th, alpha, r_th)  # the thruster's angle is held over the step
+    args = (cur, dis, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, thrust, d_lin, d_quad, k, weight, buoyancy, minv,
+            mm, e, np.empty(6))
+    return normalise_quaternion(_rk4(x, h, args))
 
 
 @njit(cache=True)
-def _tick_searazor(x: np.ndarray, h: float, steps: int, cur: np.ndarray, dis: np.ndarray, plate: np.ndarray,
-                   wc_l: np.ndarray, ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float,
-                   sv: np.ndarray, k: np.ndarray, weight: float, buoyancy: float, minv: np.ndarray, ma: np.ndarray,
-                   packed: np.ndarray, e: np.ndarray, e_adv: np.ndarray) -> tuple:
-    """``steps`` of :func:`_rk4_searazor`, each followed by what the contributors' ``advance`` do: the wheel
-    pair's (:func:`pair_advance`, at R of the step's end) and the thruster servo's (:func:`servo_step` on
-    ``sv``); the others keep no state. ``cur`` (2 steps + 1 rows of 3) and ``dis`` (2 steps + 1): the
-    currents and disturbances at t_0, t_0 + h/2, t_1, ..., t_steps (a step's end is the next one's start).
-    Returns the state and R at the end."""
+def _tick(x: np.ndarray, h: float, steps: int, cur: np.ndarray, dis: np.ndarray, plate: np.ndarray,
+          wc_l: np.ndarray, ws_l: np.ndarray, tq_l: float, wc_r: np.ndarray, ws_r: np.ndarray, tq_r: float,
+          f_th: float, r_th: np.ndarray, sv: np.ndarray, d_lin: np.ndarray, d_quad: np.ndarray, k: np.ndarray,
+          weight: float, buoyancy: float, minv: np.ndarray, mm: np.ndarray, e: np.ndarray,
+          e_adv: np.ndarray) -> tuple:
+    """``steps`` of :func:`_step`, each followed by what the contributors' ``advance`` do: the wheel pair's
+    (:func:`pair_advance`, at R of the step's end) and the thruster servo's (:func:`servo_step` on ``sv``);
+    the others keep no state. ``cur`` (2 steps + 1 rows of 3) and ``dis`` (2 steps + 1): the currents and
+    disturbances at t_0, t_0 + h/2, t_1, ..., t_steps (a step's end is the next one's start). Returns the
+    state and R at the end."""
     r = np.empty((3, 3))
     for s in range(steps):
         j = 2 * s
-        x = _rk4_searazor(x, h, cur[j], cur[j + 1], cur[j + 2], dis[j], dis[j + 1], dis[j + 2], plate, wc_l, ws_l,
-                          tq_l, wc_r, ws_r, tq_r, sv[SV_ALPHA], k, weight, buoyancy, minv, ma, packed, e)
+        x = _step(x, h, cur[j:j + 3], dis[j:j + 3], plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, f_th, sv[SV_ALPHA],
+                  r_th, d_lin, d_quad, k, weight, buoyancy, minv, mm, e)
         r, _ = relative_velocity(x, cur[j + 2])  # body.state(t + h, x): R
         pair_advance(h, x, r, plate, wc_l, ws_l, tq_l, wc_r, ws_r, tq_r, e_adv)
         servo_step(sv)
@@ -274,64 +242,89 @@ class SearazorBody(RigidBody):
     def __init__(self, mass: float, r_g: Sequence[float], i_g: np.ndarray, added_mass: np.ndarray) -> None:
         super().__init__(mass, r_g, i_g, added_mass)
         self._parts: tuple[ForceContributor, ...] | None = None
+        self._cur = np.empty((3, 3))
+        self._cur_of: np.ndarray | None = None  # the constant current _cur holds in every row, if any
+        self._dis = np.empty(3)
 
-    def fuse(self, contributors: Sequence[ForceContributor]) -> None:
-        """Enable the fused step for exactly this list (wheels, thruster, damping, restoring, disturbance).
+    def fuse(self, contributors: Sequence[ForceContributor]) -> bool:
+        """Enable the fused step for exactly this list (wheels, thruster, damping, restoring, disturbance);
+        True if it is.
 
-        The contributors' coefficients are read here, once: to change one, build again.
+        The contributors' coefficients are read here, once: to change one, build again. Any other list leaves
+        the composed path on, and says why once (:meth:`RigidBody.fast_path_declined`).
         """
-        kinds = [type(c) for c in contributors]
-        if kinds != [WheelPair, VectoredThruster, Damping, Restoring, Disturbance]:
-            raise ValueError("the fused Searazor step needs the contributors of build_searazor, in its order")
+        self._parts = None
+        known = [WheelPair, VectoredThruster, Damping, Restoring, Disturbance]
+        unknown = next((c for c in contributors if type(c) not in known), None)
+        if unknown is not None:
+            self.fast_path_declined("searazor", unknown)
+            return False
+        if [type(c) for c in contributors] != known:
+            self.fast_path_declined("searazor", why="its fused step takes the contributors of build_searazor, each "
+                                    "once, in its order")
+            return False
         wheels, thruster, damping, restoring, disturbance = contributors
         assert isinstance(wheels, WheelPair) and isinstance(thruster, VectoredThruster)
         assert isinstance(damping, Damping) and isinstance(restoring, Restoring)
         assert isinstance(disturbance, Disturbance)
         if restoring.pressure_dependent:
-            raise ValueError("the fused Searazor step takes a buoyancy that does not vary with depth")
+            self.fast_path_declined("searazor", why="its fused step takes a buoyancy that does not vary with depth")
+            return False
         k = np.zeros(K_SIZE)
-        k[K_THRUST] = thruster.thrust
-        k[K_RTH:K_RTH + 3] = thruster.r_th
-        k[K_DLIN:K_DLIN + 36] = damping.d_lin.ravel()
-        k[K_DQUAD:K_DQUAD + 6] = damping.d_quad
         k[K_RG:K_RG + 3] = restoring.r_g
         k[K_RB:K_RB + 3] = restoring.r_b
         k[K_DIR:K_DIR + 3] = disturbance.direction
         k[K_MPN:K_MPN + 3] = disturbance._moment_per_newton
+        k[K_SURF], k[K_SURF + 1] = restoring.hull_height, restoring.section
         self._k = k
         self._work = np.empty(2 * WORK_SIZE)
         wheels.fuse()
-        self.wheels, self.thruster, self.restoring, self.disturbance = wheels, thruster, restoring, disturbance
+        self.wheels, self.thruster, self.damping, self.restoring, self.disturbance = (wheels, thruster, damping,
+                                                                                     restoring, disturbance)
         self._parts = tuple(contributors)
+        return True
 
     def _plate(self, contributors: Sequence[ForceContributor], env: Environment) -> np.ndarray | None:
-        """The hull as the kernels take it when the fused step applies, else None."""
-        if self._parts is None or tuple(contributors) != self._parts:
+        """The hull as the kernels take it when the fused step applies, else None (and, for a contributor the
+        step does not know or a hull that is not a plate, says so once)."""
+        parts = self._parts
+        if parts is None:
+            return None
+        if tuple(contributors) != parts:
+            ids = set(map(id, parts))
+            unknown = next((c for c in contributors if id(c) not in ids), None)
+            if unknown is not None:
+                self.fast_path_declined("searazor", unknown)
             return None
         left, right = self.wheels.left, self.wheels.right
         if left.p_cp0 is None or right.p_cp0 is None:  # not primed
             return None
-        return self.wheels.plate(env.hull)
+        plate = self.wheels.plate(env.hull)
+        if plate is None:
+            self.fast_path_declined("searazor", why=f"its fused step takes a plate hull (eaauvs.PlateHull), not "
+                                    f"{type(env.hull).__name__}")
+        return plate
 
     def fused_derivative(self, t: float, x: np.ndarray, inputs: dict[str, float], env: Environment) -> np.ndarray:
         """x_dot from the fused kernel (what :meth:`derivative` gives through the contributors)."""
         plate = self._plate(self._parts or (), env)
         if plate is None:
             raise RuntimeError("the fused step does not apply: not fused, not primed, or not on a plate hull")
-        th, left, right = self.thruster, self.wheels.left, self.wheels.right
-        thrust = _thrust(th.thrust, th.alpha, th.r_th)
-        rest = self.restoring
-        return _f_searazor(x, env.current_ned(t), plate, self.wheels.wc_l, left.ws, left.torque(inputs),
-                           self.wheels.wc_r, right.ws, right.torque(inputs), thrust, self._k, rest.mass * env.g,
-                           rest.buoyancy(env, 0.0), env.disturbance(t), self.M_inv, self.m_a, self._packed,
-                           self._work, np.empty(6))
+        th, rest, damp = self.thruster, self.restoring, self.damping
+        cur = np.empty((3, 3))
+        cur[:] = env.current_ned(t)
+        wheels, left, right = self.wheels, self.wheels.left, self.wheels.right
+        args = (cur, np.full(3, env.disturbance(t)), plate, wheels.wc_l, left.ws, left.torque(inputs), wheels.wc_r,
+                right.ws, right.torque(inputs), _thrust(th.thrust, th.alpha, th.r_th), damp.d_lin, damp.d_quad,
+                self._k, rest.mass * env.g, rest.buoyancy(env, 0.0), self.M_inv, self.M, self._work, np.empty(6))
+        return _derivative(x, 0, args)
 
     def integrate_tick(self, t: float, x: np.ndarray, h: float, steps: int, inputs: dict[str, float],
                        env: Environment, contributors: Sequence[ForceContributor],
                        internal: dict[str, float]) -> np.ndarray | None:
         """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
 
-        The same operations in the same order as :meth:`rk4` then ``advance`` step by step, in one compiled
+        The same kernels in the same order as :meth:`rk4` then ``advance`` step by step, in one compiled
         call: the currents and disturbances of every stage are evaluated first, in the loop's order (the
         disturbance's noise is drawn in order of time, and a step's end is the next one's start, with the
         same value at the same time); the inputs are held, so the wheel torques and the
@@ -342,8 +335,7 @@ class SearazorBody(RigidBody):
         plate = self._plate(contributors, env)
         if plate is None or steps <= 0:
             return None
-        wheels, thruster, rest = self.wheels, self.thruster, self.restoring
-        left, right = wheels.left, wheels.right
+        wheels, thruster = self.wheels, self.thruster
         times = [t]
         half = 0.5 * h
         for _ in range(steps):  # t, t + h/2, then t + h, as rk4 takes them, and t += h as the loop does
@@ -352,13 +344,14 @@ class SearazorBody(RigidBody):
             times.append(t)
         current, disturbance = env.current_ned, env.disturbance
         cur = np.array([current(s) for s in times])
-        dis = [disturbance(s) for s in times]
-        self.disturbance.last = dis[-1]  # as the composed path leaves it: the last stage's value
+        dis = np.array([disturbance(s) for s in times])
+        self.disturbance.last = float(dis[-1])  # as the composed path leaves it: the last stage's value
         thruster.take_command(inputs)
         sv = thruster.servo(h)
-        x, r = _tick_searazor(x, h, steps, cur, np.array(dis), plate, wheels.wc_l, left.ws, left.torque(inputs),
-                              wheels.wc_r, right.ws, right.torque(inputs), sv, self._k, rest.mass * env.g,
-                              rest.buoyancy(env, 0.0), self.M_inv, self.m_a, self._packed, self._work, wheels.work)
+        rest, damp, left, right = self.restoring, self.damping, wheels.left, wheels.right
+        x, r = _tick(x, h, steps, cur, dis, plate, wheels.wc_l, left.ws, left.torque(inputs), wheels.wc_r, right.ws,
+                     right.torque(inputs), thruster.thrust, thruster.r_th, sv, damp.d_lin, damp.d_quad, self._k,
+                     rest.mass * env.g, rest.buoyancy(env, 0.0), self.M_inv, self.M, self._work, wheels.work)
         thruster.limited, thruster.alpha = float(sv[SV_LIMITED]), float(sv[SV_ALPHA])
         wheels.seen_at(r, plate[0:3])
         thruster.seen_at(r, x, env)
@@ -369,16 +362,23 @@ class SearazorBody(RigidBody):
         plate = self._plate(contributors, env)
         if plate is None:
             return super().rk4(t, x, h, inputs, env, contributors, internal)
-        wheels, dist = self.wheels, self.disturbance
-        left, right = wheels.left, wheels.right
         t_half, t_end = t + 0.5 * h, t + h
-        d0, d1, d2 = env.disturbance(t), env.disturbance(t_half), env.disturbance(t_end)
-        dist.last = d2  # as the composed path leaves it: the last stage's value
-        rest = self.restoring
-        return _rk4_searazor(x, h, env.current_ned(t), env.current_ned(t_half), env.current_ned(t_end), d0, d1, d2,
-                             plate, wheels.wc_l, left.ws, left.torque(inputs), wheels.wc_r, right.ws,
-                             right.torque(inputs), self.thruster.alpha, self._k, rest.mass * env.g,
-                             rest.buoyancy(env, 0.0), self.M_inv, self.m_a, self._packed, self._work)
+        dis = self._dis
+        dis[0], dis[1], dis[2] = env.disturbance(t), env.disturbance(t_half), env.disturbance(t_end)
+        self.disturbance.last = float(dis[2])  # as the composed path leaves it: the last stage's value
+        cur = self._cur
+        constant = env.constant_current
+        if constant is None:
+            cur[0], cur[1], cur[2] = env.current_ned(t), env.current_ned(t_half), env.current_ned(t_end)
+            self._cur_of = None
+        elif constant is not self._cur_of:  # a current that does not vary: the same rows every step
+            cur[:] = constant
+            self._cur_of = constant
+        wheels, th, rest, damp = self.wheels, self.thruster, self.restoring, self.damping
+        left, right = wheels.left, wheels.right
+        return _step(x, h, cur, dis, plate, wheels.wc_l, left.ws, left.torque(inputs), wheels.wc_r, right.ws,
+                     right.torque(inputs), th.thrust, th.alpha, th.r_th, damp.d_lin, damp.d_quad, self._k,
+                     rest.mass * env.g, rest.buoyancy(env, 0.0), self.M_inv, self.M, self._work)
 
 
 # -- construction ------------------------------------------------------------------

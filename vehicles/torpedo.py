@@ -63,12 +63,15 @@ Length: Prestero's REMUS is 1.33 m long (the REMUS 100 of Fossen's
 ``remus100.py`` is 1.6 m); the coefficients are for the 1.33 m hull, so its
 geometry is used (nose at x = +0.611 m, tail at x = -0.72 m).
 
-Fast path: :class:`TorpedoBody` integrates the same contributors with one
-compiled Runge-Kutta step that calls the contributors' own kernels
-(``submerged_fraction`` and ``_restoring``, ``_damping``, ``propeller_kernel``, ``fin_kernel``) and the
-hub's (``relative_velocity``, ``hub_derivative``, ``normalise_quaternion``); it is
-used only when the contributor list is the one it was built with, and a test
-checks it against the composed :meth:`RigidBody.rk4` to 1e-12.
+Fast path: :class:`TorpedoBody` integrates the same contributors with the
+hub's Runge-Kutta step compiled (``eaauvs.kinematics.rk4_for``) for a
+derivative that calls the contributors' own kernels (``restoring_force``,
+``damping_add``, ``propeller_kernel``, ``fin_kernel``) and the hub's
+(``relative_velocity``, ``hub_derivative``, ``normalise_quaternion``), and
+advances the actuators with their own ``lag_step``. It is used only when the
+contributor list is the one it was built with; for any other, the body says
+once which contributor its kernel does not know and runs the composed
+:meth:`RigidBody.rk4`, which a test checks it against to 1e-12.
 """
 
 from __future__ import annotations
@@ -77,16 +80,17 @@ import math
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 from pydantic import Field, PositiveFloat
 
 from eaauvs import ActuatorSpec, Environment, ForceContributor, Plant, PlantParams, RigidBody, Sensor, initial_state
-from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity
+from eaauvs.kinematics import hub_derivative, normalise_quaternion, relative_velocity, rk4_for
 
-from .forces.damping import Damping, _damping
+from .forces.damping import Damping, damping_add
 from .forces.fins import Fin, fin_kernel
+from .forces.lag import lag_step
 from .forces.propeller import RPM_TO_RPS, Propeller, propeller_kernel
-from .forces.restoring import FreeSurface, Restoring, _restoring, submerged_fraction
+from .forces.restoring import FreeSurface, Restoring, restoring_force
 from .sensors import Dvl, Imu, PressureSensor, Sonar, power_sensors
 
 __all__ = ["Torpedo", "TorpedoParams", "TorpedoBody", "build_torpedo", "simulate", "added_mass_matrix"]
@@ -157,93 +161,62 @@ def added_mass_matrix(p: TorpedoParams) -> np.ndarray:
 
 
 @njit(cache=True)
-def _tau_fused(r: np.ndarray, nu_r: np.ndarray, z: float, sc: np.ndarray, r_g: np.ndarray, r_b: np.ndarray,
-               d_lin: np.ndarray, d_quad: np.ndarray, ct: np.ndarray, cq: np.ndarray, p_pos: np.ndarray,
-               f_delta: np.ndarray, f_hinge: np.ndarray, f_normal: np.ndarray, f_coef: np.ndarray) -> np.ndarray:
-    # sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign, hull height, section): the contributors in their list
-    # order; z: the origin's depth, for the free surface (Restoring.force: B times the submerged fraction)
-    tau = _restoring(r, sc[1], sc[2] * submerged_fraction(z, sc[9], sc[10]), r_g, r_b)
-    a = _damping(d_lin, d_quad, nu_r)
-    b = propeller_kernel(nu_r, sc[4], sc[3], sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])
-    c = fin_kernel(nu_r, sc[3], f_delta, f_hinge, f_normal, f_coef)
-    for i in range(6):  # summed in the list's order, as tau += ... does (a loop: an array expression costs more)
-        tau[i] = ((tau[i] + a[i]) + b[i]) + c[i]
-    return tau
+def _derivative(x: np.ndarray, stage: int, args: tuple) -> np.ndarray:
+    """x_dot with the torpedo's contributors (:meth:`RigidBody.derivative`): each one's own kernel, summed in
+    the list's order, then the hub's. ``args``: see :meth:`TorpedoBody._args`; ``cur[stage]`` is the current
+    at the stage's time.
+
+    sc = (m, W, B, rho, n_rps, D, w, J_max, roll_sign, hull height, section); the f_ arrays hold every fin's
+    surfaces (fin j's are rows ``fin_start[j]:fin_start[j + 1]``), deflected by f_delta: ``fin_kernel`` sums
+    them in one call (the fins' sum, in the order of their surfaces).
+    """
+    cur, minv, mm, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef, fin_start = args
+    r, nu_r = relative_velocity(x, cur[stage])
+    rho = sc[3]
+    tau = restoring_force(r, x[2], sc[1], sc[2], r_g, r_b, sc[9], sc[10])  # Restoring
+    damping_add(d_lin, d_quad, nu_r, tau)  # Damping: each contributor added in the list's order
+    b = propeller_kernel(nu_r, sc[4], rho, sc[5], sc[6], sc[7], ct, cq, p_pos, sc[8])  # Propeller
+    c = fin_kernel(nu_r, rho, f_delta, f_hinge, f_normal, f_coef)  # the Fins
+    for i in range(6):
+        tau[i] += b[i]
+        tau[i] += c[i]
+    return hub_derivative(minv, mm, x, r, nu_r, tau)
+
+
+_rk4 = rk4_for(_derivative)  # the hub's RK4 on this derivative
 
 
 @njit(cache=True)
-def _f_fused(x, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-             f_coef):
-    r, nu_r = relative_velocity(x, cur)
-    tau = _tau_fused(r, nu_r, x[2], sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-                     f_coef)
-    return hub_derivative(minv, ma, packed, x, r, nu_r, tau)
+def _step(x, h, cur, minv, mm, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef,
+          fin_start):
+    """:meth:`RigidBody.rk4` with the torpedo's contributors: one RK4 step, the quaternion renormalised."""
+    args = (cur, minv, mm, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef, fin_start)
+    return normalise_quaternion(_rk4(x, h, args))
 
 
 @njit(cache=True)
-def _rk4_fused(x, h, c0, c1, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
-               f_normal, f_coef):
-    """RigidBody.rk4, term for term, with the torpedo's contributors; c0, c1, c2: currents at t, t + h/2, t + h."""
-    n = x.shape[0]
-    hh = 0.5 * h
-    y = np.empty(n)
-    k1 = _f_fused(x, c0, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-                  f_coef)
-    for i in range(n):  # x + 0.5 * h * k1, element by element (the same operations; no array expression)
-        y[i] = x[i] + hh * k1[i]
-    k2 = _f_fused(y, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-                  f_coef)
-    for i in range(n):
-        y[i] = x[i] + hh * k2[i]
-    k3 = _f_fused(y, c1, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-                  f_coef)
-    for i in range(n):
-        y[i] = x[i] + h * k3[i]
-    k4 = _f_fused(y, c2, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
-                  f_coef)
-    h6 = h / 6.0
-    for i in range(n):  # x + (h / 6) (k1 + 2 k2 + 2 k3 + k4), summed left to right
-        y[i] = x[i] + h6 * (((k1[i] + 2.0 * k2[i]) + 2.0 * k3[i]) + k4[i])
-    return normalise_quaternion(y)
-
-
-@njit(cache=True)
-def _tick_fused(x, h, steps, cur, minv, ma, packed, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
-                f_normal, f_coef, fin_of, fins, fin_cmd, fin_lag, prop, prop_cmd, prop_lag):
-    """``steps`` of _rk4_fused, each followed by the actuators' first-order lags, as the step loop does.
+def _tick(x, h, steps, cur, minv, mm, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal,
+          f_coef, fin_start, fins, fin_cmd, fin_lag, prop, prop_cmd, prop_lag):
+    """``steps`` of :func:`_step`, each followed by the actuators' ``advance`` (:func:`lag_step`), as the step
+    loop does.
 
     cur[2k], cur[2k + 1], cur[2k + 2]: the currents at t_k, t_k + h/2, t_k + h. ``fins``/``prop`` hold the
-    deflections (rad) and the rpm and are updated in place; a negative lag means no lag (the command is taken).
-    f_delta[i] is the deflection of fin fin_of[i] and sc[4] the propeller's rev/s, both set here before each
-    step from ``fins`` and ``prop``.
+    deflections (rad) and the rpm and are updated in place; a lag factor NO_LAG means no lag. f_delta (the
+    deflection of each fin's surfaces) and sc[4] (the propeller's rev/s) are set here before each step.
     """
     for k in range(steps):
         sc[4] = prop[0] * RPM_TO_RPS
-        for i in range(f_delta.shape[0]):
-            f_delta[i] = fins[fin_of[i]]
-        x = _rk4_fused(x, h, cur[2 * k], cur[2 * k + 1], cur[2 * k + 2], minv, ma, packed, sc, r_g, r_b, d_lin,
-                       d_quad, ct, cq, p_pos, f_delta, f_hinge, f_normal, f_coef)
-        # Propeller.advance, then each Fin.advance (the contributors' order; restoring and damping have none)
-        if prop_lag < 0.0:
-            prop[0] = prop_cmd
-        else:
-            prop[0] += (prop_cmd - prop[0]) * prop_lag
         for j in range(fins.shape[0]):
-            if fin_lag[j] < 0.0:
-                fins[j] = fin_cmd[j]
-            else:
-                fins[j] += (fin_cmd[j] - fins[j]) * fin_lag[j]
+            for i in range(fin_start[j], fin_start[j + 1]):
+                f_delta[i] = fins[j]
+        args = (cur[2 * k:2 * k + 3], minv, mm, sc, r_g, r_b, d_lin, d_quad, ct, cq, p_pos, f_delta, f_hinge,
+                f_normal, f_coef, fin_start)
+        x = normalise_quaternion(_rk4(x, h, args))
+        # Propeller.advance, then each Fin.advance (the contributors' order; restoring and damping have none)
+        prop[0] = lag_step(prop[0], prop_cmd, prop_lag)
+        for j in range(fins.shape[0]):
+            fins[j] = lag_step(fins[j], fin_cmd[j], fin_lag[j])
     return x
-
-
-def _lag(actuator: Fin | Propeller, dt: float) -> float:
-    """The first-order lag factor its ``advance`` uses over ``dt`` (cached there the same way); -1: no lag."""
-    if actuator.time_constant == 0.0:
-        return -1.0
-    a = -dt / actuator.time_constant
-    if a != actuator._lag_a:
-        actuator._lag_a, actuator._lag = a, -math.expm1(a)
-    return actuator._lag
 
 
 class TorpedoBody(RigidBody):
@@ -259,35 +232,38 @@ class TorpedoBody(RigidBody):
         self._f_normal = np.ascontiguousarray(np.vstack([f.normal for f in fins]))
         self._f_coef = np.ascontiguousarray(np.vstack([f.coef for f in fins]))
         self._f_delta = np.zeros(self._f_hinge.shape[0])
-        self._f_slices = []
-        k = 0
-        for f in fins:
-            self._f_slices.append((f, slice(k, k + f.surfaces)))
-            k += f.surfaces
+        self._fin_start = np.cumsum([0] + [f.surfaces for f in fins]).astype(np.int64)
+        self._fin_rows = [(f, slice(int(a), int(b))) for f, a, b in zip(fins, self._fin_start, self._fin_start[1:])]
         self._sc = np.zeros(11)
         self._sc[0] = self.m
-        self._fin_of = np.array([j for j, f in enumerate(fins) for _ in range(f.surfaces)], dtype=np.int64)
         self._fins = np.zeros(len(self.fins))
         self._fin_cmd = np.zeros(len(self.fins))
         self._fin_lag = np.zeros(len(self.fins))
         self._prop = np.zeros(1)
         self._cur = np.empty((0, 3))
-        self._loaded_for: tuple[Any, ...] | None = None  # what _load's constants were computed for
+        self._cur3 = np.empty((3, 3))
+        self._cur3_of: np.ndarray | None = None  # the constant current _cur3 holds in every row, if any
+        self._loaded_for: tuple[Any, ...] | None = None  # what _constants were computed for
         self._cur_of: np.ndarray | None = None  # the constant current _cur holds in every row, if any
 
     def fused(self, contributors: Sequence[ForceContributor]) -> bool:
         """True when ``contributors`` is this body's own list (and the water's density does not vary with depth:
-        the free surface's fraction is in the kernel)."""
-        return tuple(contributors) == self._parts and not self.restoring.pressure_dependent
+        the free surface's fraction is in the kernel). Otherwise the composed path runs, and a contributor the
+        kernel does not know is said once (:meth:`RigidBody.fast_path_declined`)."""
+        if tuple(contributors) == self._parts and not self.restoring.pressure_dependent:
+            return True
+        own = set(map(id, self._parts))
+        unknown = next((c for c in contributors if id(c) not in own), None)
+        if unknown is not None:
+            self.fast_path_declined("torpedo", unknown)
+        elif self.restoring.pressure_dependent:
+            self.fast_path_declined("torpedo", why="its fused kernel takes a buoyancy that does not vary with depth")
+        return False
 
-    def _load(self, env: Environment) -> np.ndarray:
-        """The scalars of the fused kernels: ``_constants`` with the propeller's rev/s and the fins' deflections
-        (``_f_delta``) of now."""
-        sc = self._constants(env)
-        sc[4] = self.propeller.n_rpm * RPM_TO_RPS
-        for f, sl in self._f_slices:
-            self._f_delta[sl] = f.delta
-        return sc
+    def _args(self, cur: np.ndarray, sc: np.ndarray) -> tuple:
+        r, d, p = self.restoring, self.damping, self.propeller
+        return (cur, self.M_inv, self.M, sc, r.r_g, r.r_b, d.d_lin, d.d_quad, p.ct, p.cq, p.position, self._f_delta,
+                self._f_hinge, self._f_normal, self._f_coef, self._fin_start)
 
     def _constants(self, env: Environment) -> np.ndarray:
         """sc = (m, W, B, rho, -, D, w, J_max, roll_sign, hull height, section), computed again only when the
@@ -311,8 +287,8 @@ class TorpedoBody(RigidBody):
                        internal: dict[str, float]) -> np.ndarray | None:
         """``steps`` RK4 steps, each followed by the contributors' ``advance``, as :meth:`Plant.step` does.
 
-        The same operations in the same order as ``rk4`` then ``advance`` step by step, in one compiled call
-        (``_tick_fused``): what does not change within a tick (gravity, the fully submerged buoyancy, density,
+        The same kernels in the same order as ``rk4`` then ``advance`` step by step, in one compiled call
+        (``_tick``): what does not change within a tick (gravity, the fully submerged buoyancy, density,
         the propeller's constants, the commands, the currents at the step times) is loaded once, and no
         :class:`PlantState` is built between steps: none of these contributors reads it in ``advance``. None
         when the contributors are not this body's own (the plant then runs its generic loop).
@@ -347,10 +323,10 @@ class TorpedoBody(RigidBody):
             lim = f.max_deflection
             fstate[j] = f.delta
             fcmd[j] = min(lim, max(-lim, float(inputs.get(f.input_name, 0.0))))
-            flag[j] = _lag(f, h)
-        x = _tick_fused(x, h, steps, cur, self.M_inv, self.m_a, self._packed, sc, r.r_g, r.r_b, d.d_lin, d.d_quad,
-                        pr.ct, pr.cq, pr.position, self._f_delta, self._f_hinge, self._f_normal, self._f_coef,
-                        self._fin_of, fstate, fcmd, flag, prop, float(inputs.get(pr.input_name, 0.0)), _lag(pr, h))
+            flag[j] = f.lag_factor(h)
+        x = _tick(x, h, steps, cur, self.M_inv, self.M, sc, r.r_g, r.r_b, d.d_lin, d.d_quad, pr.ct, pr.cq,
+                  pr.position, self._f_delta, self._f_hinge, self._f_normal, self._f_coef, self._fin_start, fstate,
+                  fcmd, flag, prop, float(inputs.get(pr.input_name, 0.0)), pr.lag_factor(h))
         pr.n_rpm = float(prop[0])
         for j, f in enumerate(fins):
             f.delta = float(fstate[j])
@@ -361,11 +337,19 @@ class TorpedoBody(RigidBody):
             contributors: Sequence[ForceContributor], internal: dict[str, float]) -> np.ndarray:
         if not self.fused(contributors):
             return super().rk4(t, x, h, inputs, env, contributors, internal)
-        sc = self._load(env)
-        r, d, p = self.restoring, self.damping, self.propeller
-        return _rk4_fused(x, h, env.current_ned(t), env.current_ned(t + 0.5 * h), env.current_ned(t + h), self.M_inv,
-                          self.m_a, self._packed, sc, r.r_g, r.r_b, d.d_lin, d.d_quad, p.ct, p.cq, p.position,
-                          self._f_delta, self._f_hinge, self._f_normal, self._f_coef)
+        sc = self._constants(env)
+        sc[4] = self.propeller.n_rpm * RPM_TO_RPS
+        for f, rows in self._fin_rows:
+            self._f_delta[rows] = f.delta
+        cur = self._cur3
+        constant = env.constant_current
+        if constant is None:
+            cur[0], cur[1], cur[2] = env.current_ned(t), env.current_ned(t + 0.5 * h), env.current_ned(t + h)
+            self._cur3_of = None
+        elif constant is not self._cur3_of:  # a current that does not vary: the same rows every step
+            cur[:] = constant
+            self._cur3_of = constant
+        return _step(x, h, *self._args(cur, sc))
 
 
 def build_torpedo(params: TorpedoParams | None = None,

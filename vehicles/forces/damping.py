@@ -10,19 +10,26 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState
 
 
 @njit(cache=True)
-def _damping(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
-    out = np.empty(6)
-    for i in range(6):  # -(D_l nu) - D_q |nu| nu, D_l nu summed left to right (no BLAS call)
+def damping_add(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray, tau: np.ndarray) -> None:
+    """tau += -(D_l nu_r) - D_q |nu_r| nu_r, component by component (a fused kernel's sum, without a temporary)."""
+    for i in range(6):  # D_l nu summed left to right (no BLAS call)
         s = 0.0
         for j in range(6):
             s += d_lin[i, j] * nu_r[j]
-        out[i] = -s - d_quad[i] * abs(nu_r[i]) * nu_r[i]
+        tau[i] += -s - d_quad[i] * abs(nu_r[i]) * nu_r[i]
+
+
+@njit(cache=True)
+def _damping(d_lin: np.ndarray, d_quad: np.ndarray, nu_r: np.ndarray) -> np.ndarray:
+    """:meth:`Damping.force`: -(D_l nu_r) - D_q |nu_r| nu_r."""
+    out = np.zeros(6)
+    damping_add(d_lin, d_quad, nu_r, out)
     return out
 
 

@@ -10,8 +10,27 @@ from __future__ import annotations
 from typing import Sequence
 
 import numpy as np
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState
+
+__all__ = ["Disturbance", "disturbance_add", "disturbance_force"]
+
+
+@njit(cache=True)
+def disturbance_add(f: float, direction: np.ndarray, moment_per_newton: np.ndarray, tau: np.ndarray) -> None:
+    """tau += F_dis along ``direction`` and its moment, ``moment_per_newton`` = lever_arm x direction (body)."""
+    for i in range(3):
+        tau[i] += f * direction[i]
+        tau[3 + i] += f * moment_per_newton[i]
+
+
+@njit(cache=True)
+def disturbance_force(f: float, direction: np.ndarray, moment_per_newton: np.ndarray) -> np.ndarray:
+    """:meth:`Disturbance.force`: :func:`disturbance_add` on zeros."""
+    tau = np.zeros(6)
+    disturbance_add(f, direction, moment_per_newton, tau)
+    return tau
 
 
 class Disturbance(Contributor):
@@ -28,7 +47,7 @@ class Disturbance(Contributor):
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         f = env.disturbance(state.t)
         self.last = f
-        return np.concatenate((f * self.direction, f * self._moment_per_newton))
+        return disturbance_force(f, self.direction, self._moment_per_newton)
 
     def internal(self) -> dict[str, float]:
         return {"disturbance_force_n": self.last,

@@ -56,9 +56,11 @@ import math
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState
+
+from .lag import LaggedActuator, lag_step_py
 
 __all__ = ["Fin", "fin_kernel", "lift_slope", "CX0", "INDUCED_DRAG", "CP_CHORD_FRACTION", "N_COEF"]
 
@@ -118,7 +120,7 @@ def fin_kernel(nu_r: np.ndarray, rho: float, delta: np.ndarray, hinge: np.ndarra
     return out
 
 
-class Fin(Contributor):
+class Fin(LaggedActuator, Contributor):
     """One control surface or a set deflected together (a pair of stern planes, upper and lower rudders).
 
     ``hinges``: (k, 3) hinge points (m, body frame, mid-span); ``normal``: the
@@ -154,7 +156,6 @@ class Fin(Contributor):
         self.delta = 0.0  # servo angle, internal state (rad)
         self._delta = np.zeros(k)
         self._key = f"{name}_rad"
-        self._lag_a, self._lag = math.nan, 0.0  # the servo's lag factor for the last step size
 
     @property
     def surfaces(self) -> int:
@@ -172,13 +173,7 @@ class Fin(Contributor):
         """One integration step of the servo; ``state`` is not read (the torpedo's fused tick passes None)."""
         lim = self.max_deflection
         cmd = min(lim, max(-lim, float(inputs.get(self.input_name, 0.0))))
-        if self.time_constant == 0.0:
-            self.delta = cmd
-        else:
-            a = -dt / self.time_constant
-            if a != self._lag_a:  # the lag factor, computed once per step size (and time constant)
-                self._lag_a, self._lag = a, -math.expm1(a)
-            self.delta += (cmd - self.delta) * self._lag
+        self.delta = lag_step_py(self.delta, cmd, self.lag_factor(dt))
         self._delta[:] = self.delta
 
     def internal(self) -> dict[str, float]:

@@ -34,13 +34,14 @@ shaft speed is reported as ``propeller_rpm``.
 
 from __future__ import annotations
 
-import math
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState
+
+from .lag import LaggedActuator, lag_step_py
 
 __all__ = ["Propeller", "CT", "CQ", "J_MAX", "propeller_kernel", "thrust_torque"]
 
@@ -84,7 +85,7 @@ def propeller_kernel(nu_r: np.ndarray, n_rps: float, rho: float, diameter: float
     return out
 
 
-class Propeller(Contributor):
+class Propeller(LaggedActuator, Contributor):
     """A propeller on the body x axis direction at ``position`` (m, body frame).
 
     ``diameter`` (m), ``wake_fraction`` w (-), ``time_constant`` of the shaft
@@ -109,7 +110,6 @@ class Propeller(Contributor):
         self.cq = np.asarray(cq, dtype=float)
         self.j_max = float(j_max)
         self.n_rpm = 0.0  # the shaft speed, internal state
-        self._lag_a, self._lag = math.nan, 0.0  # the shaft lag's factor for the last step size
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         return propeller_kernel(state.nu_r, self.n_rpm * RPM_TO_RPS, env.rho, self.diameter, self.wake, self.j_max,
@@ -121,14 +121,7 @@ class Propeller(Contributor):
                              self.j_max, self.ct, self.cq)
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
-        cmd = float(inputs.get(self.input_name, 0.0))
-        if self.time_constant == 0.0:
-            self.n_rpm = cmd
-        else:
-            a = -dt / self.time_constant
-            if a != self._lag_a:  # the lag factor, computed once per step size (and time constant)
-                self._lag_a, self._lag = a, -math.expm1(a)
-            self.n_rpm += (cmd - self.n_rpm) * self._lag
+        self.n_rpm = lag_step_py(self.n_rpm, float(inputs.get(self.input_name, 0.0)), self.lag_factor(dt))
 
     def internal(self) -> dict[str, float]:
         return {"propeller_rpm": self.n_rpm}

@@ -16,8 +16,8 @@ A hull of height H is taken as a prism whose cross-section is
   f = (acos(c) - c sqrt(1 - c^2)) / pi;
 - a rectangle of height H (a box-like frame, the OpenROV): f = h / H.
 
-f = 1 for z >= H/2 (fully submerged: B is then exactly the deep value, so
-every deep result is unchanged to the bit) and f = 0 for z <= -H/2. The
+f = 1 for z >= H/2 (fully submerged: B * f is then exactly the deep value, so
+every deep result is unchanged) and f = 0 for z <= -H/2. The
 section's centre is the body origin. Simplifications, each small for a
 vehicle that floats on an even keel:
 
@@ -42,11 +42,11 @@ from dataclasses import dataclass
 from typing import Literal, Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState
 
-__all__ = ["Restoring", "FreeSurface", "submerged_fraction", "SECTION_CODES"]
+__all__ = ["Restoring", "FreeSurface", "submerged_fraction", "restoring_force", "restoring_add", "SECTION_CODES"]
 
 # The section codes the kernels take (a float, so that they pack with the other constants): 0 no free surface.
 NO_SURFACE, CIRCLE, BOX = 0.0, 1.0, 2.0
@@ -78,18 +78,31 @@ def submerged_fraction(z: float, height: float, section: float) -> float:
 
 
 @njit(cache=True)
-def _restoring(r: np.ndarray, weight: float, buoyancy: float, r_g: np.ndarray, r_b: np.ndarray) -> np.ndarray:
+def restoring_add(r: np.ndarray, z: float, weight: float, buoyancy: float, r_g: np.ndarray, r_b: np.ndarray,
+                  height: float, section: float, tau: np.ndarray) -> None:
+    """tau += the restoring force: W at r_g, ``buoyancy`` (fully submerged) times the submerged fraction f(z)
+    at r_b (deeper than H/2, f = 1.0 exactly, so B * f is B). The fused kernels add it into their sum."""
+    b = buoyancy * submerged_fraction(z, height, section)
     d0, d1, d2 = r[2, 0], r[2, 1], r[2, 2]  # NED z expressed in the body frame: R^T e_z
     w0, w1, w2 = weight * d0, weight * d1, weight * d2
-    b0, b1, b2 = -buoyancy * d0, -buoyancy * d1, -buoyancy * d2
+    b0, b1, b2 = -b * d0, -b * d1, -b * d2
     g0, g1, g2 = r_g[0], r_g[1], r_g[2]
     c0, c1, c2 = r_b[0], r_b[1], r_b[2]
-    out = np.empty(6)
-    out[0], out[1], out[2] = w0 + b0, w1 + b1, w2 + b2
+    tau[0] += w0 + b0
+    tau[1] += w1 + b1
+    tau[2] += w2 + b2
     # r_g x f_W + r_b x f_B, element by element (what np.cross computes, without its temporaries)
-    out[3] = (g1 * w2 - g2 * w1) + (c1 * b2 - c2 * b1)
-    out[4] = (g2 * w0 - g0 * w2) + (c2 * b0 - c0 * b2)
-    out[5] = (g0 * w1 - g1 * w0) + (c0 * b1 - c1 * b0)
+    tau[3] += (g1 * w2 - g2 * w1) + (c1 * b2 - c2 * b1)
+    tau[4] += (g2 * w0 - g0 * w2) + (c2 * b0 - c0 * b2)
+    tau[5] += (g0 * w1 - g1 * w0) + (c0 * b1 - c1 * b0)
+
+
+@njit(cache=True)
+def restoring_force(r: np.ndarray, z: float, weight: float, buoyancy: float, r_g: np.ndarray, r_b: np.ndarray,
+                    height: float, section: float) -> np.ndarray:
+    """:meth:`Restoring.force`: :func:`restoring_add` on zeros."""
+    out = np.zeros(6)
+    restoring_add(r, z, weight, buoyancy, r_g, r_b, height, section, out)
     return out
 
 
@@ -128,7 +141,6 @@ class Restoring(Contributor):
         # what the kernels take: the hull's height (m) and its section's code (NO_SURFACE: no free surface)
         self.hull_height = surface.height if surface is not None else 0.0
         self.section = SECTION_CODES[surface.section] if surface is not None else NO_SURFACE
-        self._submerged_below = 0.5 * surface.height if surface is not None else -math.inf  # f = 1 from this z
 
     def buoyancy(self, env: Environment, depth: float) -> float:
         """B of the fully submerged hull, N (the free surface's fraction is applied in :meth:`force`)."""
@@ -143,7 +155,5 @@ class Restoring(Contributor):
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
         z = state.depth
-        b = self.buoyancy(env, z)
-        if z < self._submerged_below:  # near the surface (deeper, f = 1 exactly: the kernels' B * 1.0 is B)
-            b = b * submerged_fraction(z, self.hull_height, self.section)
-        return _restoring(state.R, self.mass * env.g, b, self.r_g, self.r_b)
+        return restoring_force(state.R, z, self.mass * env.g, self.buoyancy(env, z), self.r_g, self.r_b,
+                               self.hull_height, self.section)

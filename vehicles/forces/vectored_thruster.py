@@ -32,7 +32,7 @@ import math
 from typing import Sequence
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState, PlateHull
 
@@ -51,11 +51,14 @@ def surface_pitch(r: np.ndarray, n_out: np.ndarray) -> float:
 
 @njit(cache=True)
 def _thrust(thrust: float, alpha: float, r_th: np.ndarray) -> np.ndarray:
+    """F = F_th (cos alpha, 0, -sin alpha) at r_th, and M = r_th x F (eq. 8), body frame."""
+    f0, f1, f2 = thrust * math.cos(alpha), 0.0, -thrust * math.sin(alpha)
+    r0, r1, r2 = r_th[0], r_th[1], r_th[2]
     tau = np.empty(6)
-    tau[0] = thrust * math.cos(alpha)
-    tau[1] = 0.0
-    tau[2] = -thrust * math.sin(alpha)
-    tau[3:6] = np.cross(r_th, tau[0:3])
+    tau[0], tau[1], tau[2] = f0, f1, f2
+    tau[3] = r1 * f2 - r2 * f1
+    tau[4] = r2 * f0 - r0 * f2
+    tau[5] = r0 * f1 - r1 * f0
     return tau
 
 

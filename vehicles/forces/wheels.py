@@ -46,16 +46,20 @@ The shears and the slip flag are re-based once per step in ``advance``; within a
 step, ``force`` measures the contact point's displacement since the step started
 from the state itself, so every Runge-Kutta stage sees a consistent spring.
 
-Fused path. Each wheel keeps its spin, slip and contact state in one float
-vector ``ws`` (the attributes ``angle``, ``speed``, ``slipping``, ``s_y``,
-``r_cp0``, ... read and write it; the arrays are views) and its coefficients in
-``wc`` (read once, by :meth:`WheelPair.fuse`). On a flat plate
-(:class:`eaauvs.PlateHull`) the kernels :func:`pair_force`
-and :func:`pair_advance` evaluate ``force`` and ``advance`` with the same
-operations in one compiled call (scalars, and the same BLAS products), so that
-:class:`vehicles.searazor.SearazorBody` runs a whole Runge-Kutta step in one
-compiled call; ``tests/test_searazor_fused.py`` checks them against this
-composed path.
+Kernels. Each law is one compiled function, which ``force`` and ``advance``
+call and so does the fused path: :func:`_geometry` (the contact geometry at
+the hull's normal), :func:`_wheel` (the forces, from the hull's distance) and
+:func:`_advance_wheel` (the spin, the shears, the anchors). Each wheel keeps
+its spin, slip and contact state in one float vector ``ws`` (the attributes
+``angle``, ``speed``, ``slipping``, ``s_y``, ``r_cp0``, ... read and write it;
+the arrays are views), its coefficients in ``wc`` (read once, at
+construction) and its last contact evaluation in a work vector ``e``. The
+composed path asks any hull for its normal and distance in Python; on a flat
+plate (:class:`eaauvs.PlateHull`) :func:`_contact` computes them in the
+kernel, and :func:`pair_force` and :func:`pair_advance` evaluate both wheels
+in one compiled call, so that :class:`vehicles.searazor.SearazorBody` runs a
+whole Runge-Kutta step in one compiled call; ``tests/test_searazor_fused.py``
+checks the two paths against each other.
 """
 
 from __future__ import annotations
@@ -63,7 +67,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 
 from eaauvs import Contributor, Environment, PlantState, PlateHull
 
@@ -83,81 +87,92 @@ WC_RW, WC_RADIUS, WC_KN, WC_CN, WC_ADH, WC_GAP, WC_MU, WC_KT, WC_CT, WC_BRAKE, W
     0, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13)
 WC_SIZE = 14
 # A plate hull for the kernels: outward normal (3) then the origin (3), NED.
-# The kernels' work vector: tau (6), diag (9), r_c (3), p_c (3), t and lat in NED (3 + 3), s_y, s_x, then
-# scratch 3-vectors. The 3x3 products are the BLAS calls the composed path makes (so the two agree to the bit).
-_E_TAU, _E_DIAG, _E_RC, _E_PC, _E_T, _E_L, _E_SY, _E_SX, _E_V = 0, 6, 15, 18, 21, 24, 27, 28, 29
-WORK_SIZE = 32
+# A wheel's work vector ``e``, what one evaluation of the contact gives: tau (6), diag (9), r_c (body), p_c
+# (NED), the rolling and lateral directions t and lat (body), the shears s_y and s_x, the inward normal n_in
+# (body), the contact point's velocity v_c (body) and R r_c.
+_E_TAU, _E_DIAG, _E_RC, _E_PC, _E_T, _E_L, _E_SY, _E_SX, _E_N, _E_VC, _E_RRC = (
+    0, 6, 15, 18, 21, 24, 27, 28, 29, 32, 35)
+WORK_SIZE = 38
 
 
-@njit(cache=True)
-def _mv(r: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """r @ v for a 3x3 r, each row summed left to right (no BLAS call: it costs more than the sum, and its
-    kernel's fused multiply-adds would differ from the scalar code of the fused path)."""
-    out = np.empty(3)
-    v0, v1, v2 = v[0], v[1], v[2]
-    for i in range(3):
-        out[i] = r[i, 0] * v0 + r[i, 1] * v1 + r[i, 2] * v2
-    return out
-
-
-@njit(cache=True)
-def _mtv(r: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """r.T @ v for a 3x3 r, summed left to right (see :func:`_mv`)."""
-    out = np.empty(3)
-    v0, v1, v2 = v[0], v[1], v[2]
-    for i in range(3):
-        out[i] = r[0, i] * v0 + r[1, i] * v1 + r[2, i] * v2
-    return out
-
-
-@njit(cache=True)
-def _geometry(p: np.ndarray, r: np.ndarray, nu: np.ndarray, r_w: np.ndarray, n_out: np.ndarray,
-              radius: float) -> tuple:
-    """Contact point (body and NED), inward normal, rolling and lateral directions, contact velocity."""
-    n_in = -_mtv(r, n_out)
-    a, c = n_in[0], n_in[2]
+@njit(cache=True, inline="always")
+def _geometry(x: np.ndarray, r: np.ndarray, n_out: np.ndarray, wc: np.ndarray, e: np.ndarray) -> None:
+    """The contact geometry into ``e``: contact point (body and NED), inward normal, rolling and lateral
+    directions, the contact point's velocity, for the hull's outward normal ``n_out`` (NED) at the wheel."""
+    n0, n1, n2 = n_out[0], n_out[1], n_out[2]
+    a = -(r[0, 0] * n0 + r[1, 0] * n1 + r[2, 0] * n2)  # n_in = -(R^T n_out)
+    b = -(r[0, 1] * n0 + r[1, 1] * n1 + r[2, 1] * n2)
+    c = -(r[0, 2] * n0 + r[1, 2] * n1 + r[2, 2] * n2)
     h = math.sqrt(a * a + c * c)  # |n_in projected on the wheel plane|
     if h < 1e-9:  # hull normal along the axle: no meaningful contact, keep the body-z point
-        d = np.array((0.0, 0.0, 1.0))
-        t = np.array((1.0, 0.0, 0.0))
+        d0, d2 = 0.0, 1.0
+        t0, t2 = 1.0, 0.0
     else:
-        d = np.array((a / h, 0.0, c / h))
-        t = np.array((c / h, 0.0, -a / h))  # e_y x n_in, normalised
-    r_c = r_w + radius * d
-    lat = np.cross(n_in, t)
-    v_c = nu[0:3] + np.cross(nu[3:6], r_c)
-    p_c = p + _mv(r, r_c)
-    return r_c, p_c, n_in, t, lat, v_c
+        d0, d2 = a / h, c / h
+        t0, t2 = c / h, -a / h  # t = e_y x n_in, normalised (t1 = 0)
+    radius = wc[WC_RADIUS]
+    rc0 = wc[WC_RW] + radius * d0  # r_c = r_w + r d
+    rc1 = wc[WC_RW + 1]
+    rc2 = wc[WC_RW + 2] + radius * d2
+    u, v, w, p, q, rr = x[7], x[8], x[9], x[10], x[11], x[12]
+    e[_E_RC], e[_E_RC + 1], e[_E_RC + 2] = rc0, rc1, rc2
+    e[_E_N], e[_E_N + 1], e[_E_N + 2] = a, b, c
+    e[_E_T], e[_E_T + 1], e[_E_T + 2] = t0, 0.0, t2
+    e[_E_L], e[_E_L + 1], e[_E_L + 2] = b * t2, c * t0 - a * t2, -b * t0  # lat = n_in x t
+    e[_E_VC] = u + (q * rc2 - rr * rc1)  # v_c = v + w x r_c
+    e[_E_VC + 1] = v + (rr * rc0 - p * rc2)
+    e[_E_VC + 2] = w + (p * rc1 - q * rc0)
+    for i in range(3):  # R r_c, then p_c = p + R r_c
+        s = r[i, 0] * rc0 + r[i, 1] * rc1 + r[i, 2] * rc2
+        e[_E_RRC + i] = s
+        e[_E_PC + i] = x[i] + s
 
 
-@njit(cache=True)
-def _wheel(p: np.ndarray, r: np.ndarray, r_c: np.ndarray, n_in: np.ndarray, t: np.ndarray, lat: np.ndarray,
-           v_c: np.ndarray, distance: float, radius: float, k_n: float, c_n: float, f_adh: float, gap_len: float,
-           mu: float, k_t: float, c_t: float, brake: bool, slipping: bool, slip_sign: float, torque: float,
-           b_bear: float, s_y0: float, s_x0: float, r_cp0: np.ndarray, p_cp0: np.ndarray, l0: np.ndarray,
-           t0: np.ndarray) -> tuple:
-    """Body-frame generalised force of one wheel, its shears and diagnostics (pure)."""
+@njit(cache=True, inline="always")
+def _wheel(x: np.ndarray, r: np.ndarray, distance: float, wc: np.ndarray, ws: np.ndarray, torque: float,
+           e: np.ndarray) -> None:
+    """The wheel's body-frame generalised force, its shears and diagnostics into ``e``, from the geometry
+    :func:`_geometry` left there, the hull's signed ``distance`` from the contact point, the coefficients
+    ``wc`` and the wheel's state ``ws`` (read only)."""
+    a, b, c = e[_E_N], e[_E_N + 1], e[_E_N + 2]
+    t0, t2 = e[_E_T], e[_E_T + 2]
+    l0, l1, l2 = e[_E_L], e[_E_L + 1], e[_E_L + 2]
+    vc0, vc1, vc2 = e[_E_VC], e[_E_VC + 1], e[_E_VC + 2]
+    rc0, rc1, rc2 = e[_E_RC], e[_E_RC + 1], e[_E_RC + 2]
+    radius = wc[WC_RADIUS]
     delta = -distance
-    diag = np.zeros(_DIAG)
-    s_y = 0.0
-    s_x = 0.0
     n_force = 0.0
     f_x = 0.0
     f_y = 0.0
+    s_y = 0.0
+    s_x = 0.0
     demanded = 0.0
     cap = 0.0
-    v_x = v_c[0] * t[0] + v_c[1] * t[1] + v_c[2] * t[2]
+    contact = 0.0
+    v_x = vc0 * t0 + vc2 * t2
     if delta > 0.0:
-        rate = v_c[0] * n_in[0] + v_c[1] * n_in[1] + v_c[2] * n_in[2]
-        n_force = max(0.0, k_n * delta + c_n * rate)
-        f_m = f_adh
-        cap = mu * n_force
-        moved = p + _mv(r, r_cp0) - p_cp0  # NED motion of the step's contact point
-        s_y = s_y0 + moved[0] * l0[0] + moved[1] * l0[1] + moved[2] * l0[2]
-        v_y = v_c[0] * lat[0] + v_c[1] * lat[1] + v_c[2] * lat[2]
+        rate = vc0 * a + vc1 * b + vc2 * c
+        n_force = max(0.0, wc[WC_KN] * delta + wc[WC_CN] * rate)
+        f_m = wc[WC_ADH]
+        cap = wc[WC_MU] * n_force
+        if ws[WS_PRIMED] > 0.0:  # the step's contact point: R r_cp0 + p, against p_cp0
+            a0, a1, a2 = ws[WS_RCP0], ws[WS_RCP0 + 1], ws[WS_RCP0 + 2]
+            ra0 = r[0, 0] * a0 + r[0, 1] * a1 + r[0, 2] * a2
+            ra1 = r[1, 0] * a0 + r[1, 1] * a1 + r[1, 2] * a2
+            ra2 = r[2, 0] * a0 + r[2, 1] * a1 + r[2, 2] * a2
+            q0, q1, q2 = ws[WS_PCP0], ws[WS_PCP0 + 1], ws[WS_PCP0 + 2]
+        else:  # not primed: the anchors are the contact point itself
+            ra0, ra1, ra2 = e[_E_RRC], e[_E_RRC + 1], e[_E_RRC + 2]
+            q0, q1, q2 = e[_E_PC], e[_E_PC + 1], e[_E_PC + 2]
+        m0 = x[0] + ra0 - q0  # NED motion of the step's contact point
+        m1 = x[1] + ra1 - q1
+        m2 = x[2] + ra2 - q2
+        s_y = ws[WS_SY] + m0 * ws[WS_L0] + m1 * ws[WS_L0 + 1] + m2 * ws[WS_L0 + 2]
+        v_y = vc0 * l0 + vc1 * l1 + vc2 * l2
+        k_t, c_t = wc[WC_KT], wc[WC_CT]
         f_y = -(k_t * s_y + c_t * v_y)
-        if brake:  # both directions are shear springs: cap the shear force vector
-            s_x = s_x0 + moved[0] * t0[0] + moved[1] * t0[1] + moved[2] * t0[2]
+        if wc[WC_BRAKE] > 0.0:  # both directions are shear springs: cap the shear force vector
+            s_x = ws[WS_SX] + m0 * ws[WS_T0] + m1 * ws[WS_T0 + 1] + m2 * ws[WS_T0 + 2]
             f_x = -(k_t * s_x + c_t * v_x)
             demanded = f_x
             mag = math.sqrt(f_x * f_x + f_y * f_y)
@@ -168,137 +183,34 @@ def _wheel(p: np.ndarray, r: np.ndarray, r_c: np.ndarray, n_in: np.ndarray, t: n
         else:  # lateral grip first, traction from what the friction circle leaves
             f_y = min(cap, max(-cap, f_y))
             spare = math.sqrt(max(0.0, cap * cap - f_y * f_y))
-            demanded = (torque - b_bear * v_x / radius) / radius
-            f_x = spare * slip_sign if slipping else min(spare, max(-spare, demanded))
-        diag[8] = 1.0
-    else:
-        f_m = f_adh * math.exp(delta / gap_len)
-    f = (f_m - n_force) * n_in + f_x * t + f_y * lat
-    tau = np.empty(6)
-    tau[0:3] = f
-    tau[3:6] = np.cross(r_c, f)
-    diag[0] = delta
-    diag[1] = n_force
-    diag[2] = f_m
-    diag[3] = f_x
-    diag[4] = f_y
-    diag[5] = v_x
-    diag[6] = demanded
-    diag[7] = cap
-    return tau, s_y, s_x, diag
-
-
-@njit(cache=True)
-def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws: np.ndarray, torque: float,
-             e: np.ndarray) -> None:
-    """``_geometry``, ``PlateHull.distance`` and ``_wheel`` in one: fills the work vector ``e`` (tau, diag,
-    r_c, p_c, the rolling and lateral directions in the body frame, s_y, s_x) with the same operations in
-    the same order, so the result is the composed path's to the bit."""
-    n_out = plate[0:3]
-    n0, n1, n2 = plate[0], plate[1], plate[2]
-    a = -(r[0, 0] * n0 + r[1, 0] * n1 + r[2, 0] * n2)  # n_in = -(R^T n_out), as _mtv sums it
-    b = -(r[0, 1] * n0 + r[1, 1] * n1 + r[2, 1] * n2)
-    c = -(r[0, 2] * n0 + r[1, 2] * n1 + r[2, 2] * n2)
-    h = math.sqrt(a * a + c * c)
-    if h < 1e-9:
-        d0, d2 = 0.0, 1.0
-        t0, t2 = 1.0, 0.0
-    else:
-        d0, d2 = a / h, c / h
-        t0, t2 = c / h, -a / h
-    radius = wc[WC_RADIUS]
-    rc0 = wc[WC_RW] + radius * d0
-    rc1 = wc[WC_RW + 1] + radius * 0.0
-    rc2 = wc[WC_RW + 2] + radius * d2
-    # lat = n_in x t (t1 = 0)
-    l0 = b * t2 - c * 0.0
-    l1 = c * t0 - a * t2
-    l2 = a * 0.0 - b * t0
-    u, v, w, p, q, rr = x[7], x[8], x[9], x[10], x[11], x[12]
-    vc0 = u + (q * rc2 - rr * rc1)
-    vc1 = v + (rr * rc0 - p * rc2)
-    vc2 = w + (p * rc1 - q * rc0)
-    e[_E_RC], e[_E_RC + 1], e[_E_RC + 2] = rc0, rc1, rc2
-    rr0 = r[0, 0] * rc0 + r[0, 1] * rc1 + r[0, 2] * rc2  # R r_c (_mv)
-    rr1 = r[1, 0] * rc0 + r[1, 1] * rc1 + r[1, 2] * rc2
-    rr2 = r[2, 0] * rc0 + r[2, 1] * rc1 + r[2, 2] * rc2
-    pc0, pc1, pc2 = x[0] + rr0, x[1] + rr1, x[2] + rr2
-    e[_E_PC], e[_E_PC + 1], e[_E_PC + 2] = pc0, pc1, pc2
-    gap = e[_E_V:_E_V + 3]
-    gap[0], gap[1], gap[2] = pc0 - plate[3], pc1 - plate[4], pc2 - plate[5]
-    distance = np.dot(n_out, gap)  # PlateHull.distance
-    if ws[WS_PRIMED] > 0.0:  # R r_cp0 (_mv)
-        a0, a1, a2 = ws[WS_RCP0], ws[WS_RCP0 + 1], ws[WS_RCP0 + 2]
-        ra0 = r[0, 0] * a0 + r[0, 1] * a1 + r[0, 2] * a2
-        ra1 = r[1, 0] * a0 + r[1, 1] * a1 + r[1, 2] * a2
-        ra2 = r[2, 0] * a0 + r[2, 1] * a1 + r[2, 2] * a2
-        q0, q1, q2 = ws[WS_PCP0], ws[WS_PCP0 + 1], ws[WS_PCP0 + 2]
-    else:  # not primed: the anchors are the contact point itself
-        ra0, ra1, ra2 = rr0, rr1, rr2
-        q0, q1, q2 = pc0, pc1, pc2
-    # _wheel
-    delta = -distance
-    n_force = 0.0
-    f_x = 0.0
-    f_y = 0.0
-    demanded = 0.0
-    cap = 0.0
-    contact = 0.0
-    v_x = vc0 * t0 + vc1 * 0.0 + vc2 * t2
-    if delta > 0.0:
-        rate = vc0 * a + vc1 * b + vc2 * c
-        n_force = max(0.0, wc[WC_KN] * delta + wc[WC_CN] * rate)
-        f_m = wc[WC_ADH]
-        cap = wc[WC_MU] * n_force
-        m0 = x[0] + ra0 - q0
-        m1 = x[1] + ra1 - q1
-        m2 = x[2] + ra2 - q2
-        s_y = ws[WS_SY] + m0 * ws[WS_L0] + m1 * ws[WS_L0 + 1] + m2 * ws[WS_L0 + 2]
-        v_y = vc0 * l0 + vc1 * l1 + vc2 * l2
-        k_t, c_t = wc[WC_KT], wc[WC_CT]
-        f_y = -(k_t * s_y + c_t * v_y)
-        if wc[WC_BRAKE] > 0.0:
-            s_x = ws[WS_SX] + m0 * ws[WS_T0] + m1 * ws[WS_T0 + 1] + m2 * ws[WS_T0 + 2]
-            f_x = -(k_t * s_x + c_t * v_x)
-            demanded = f_x
-            mag = math.sqrt(f_x * f_x + f_y * f_y)
-            if mag > cap:
-                scale = cap / mag if mag > 0.0 else 0.0
-                f_x *= scale
-                f_y *= scale
-        else:
-            f_y = min(cap, max(-cap, f_y))
-            spare = math.sqrt(max(0.0, cap * cap - f_y * f_y))
             demanded = (torque - wc[WC_B] * v_x / radius) / radius
             f_x = spare * ws[WS_SLIP_SIGN] if ws[WS_SLIPPING] > 0.0 else min(spare, max(-spare, demanded))
         contact = 1.0
     else:
-        s_y = 0.0
-        s_x = 0.0
         f_m = wc[WC_ADH] * math.exp(delta / wc[WC_GAP])
     fn = f_m - n_force
-    f0 = fn * a + f_x * t0 + f_y * l0
-    f1 = fn * b + f_x * 0.0 + f_y * l1
+    f0 = fn * a + f_x * t0 + f_y * l0  # f = (F_m - N) n_in + F_x t + F_y lat
+    f1 = fn * b + f_y * l1
     f2 = fn * c + f_x * t2 + f_y * l2
-    e[0] = f0
-    e[1] = f1
-    e[2] = f2
-    e[3] = rc1 * f2 - rc2 * f1
+    e[0], e[1], e[2] = f0, f1, f2
+    e[3] = rc1 * f2 - rc2 * f1  # r_c x f
     e[4] = rc2 * f0 - rc0 * f2
     e[5] = rc0 * f1 - rc1 * f0
-    e[6] = delta
-    e[7] = n_force
-    e[8] = f_m
-    e[9] = f_x
-    e[10] = f_y
-    e[11] = v_x
-    e[12] = demanded
-    e[13] = cap
-    e[14] = contact
-    e[_E_T], e[_E_T + 1], e[_E_T + 2] = t0, 0.0, t2  # in the body frame here; advance turns them to NED
-    e[_E_L], e[_E_L + 1], e[_E_L + 2] = l0, l1, l2
+    d = _E_DIAG
+    e[d], e[d + 1], e[d + 2], e[d + 3], e[d + 4] = delta, n_force, f_m, f_x, f_y
+    e[d + 5], e[d + 6], e[d + 7], e[d + 8] = v_x, demanded, cap, contact
     e[_E_SY] = s_y  # the shears this evaluation measured (for advance)
     e[_E_SX] = s_x
+
+
+@njit(cache=True, inline="always")
+def _contact(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws: np.ndarray, torque: float,
+             e: np.ndarray) -> None:
+    """One wheel on a plate hull: :func:`_geometry`, the plate's distance (:meth:`PlateHull.distance`), then
+    :func:`_wheel`, into the work vector ``e``."""
+    _geometry(x, r, plate[0:3], wc, e)
+    p0, p1, p2 = e[_E_PC] - plate[3], e[_E_PC + 1] - plate[4], e[_E_PC + 2] - plate[5]
+    _wheel(x, r, plate[0] * p0 + plate[1] * p1 + plate[2] * p2, wc, ws, torque, e)
 
 
 @njit(cache=True)
@@ -314,10 +226,10 @@ def pair_force(x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc_l: np.ndarray
 
 
 @njit(cache=True)
-def _advance_wheel(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc: np.ndarray, ws: np.ndarray,
-                   torque: float, e: np.ndarray) -> None:
-    """:meth:`MagneticWheel.advance` on a plate hull, on the state vector ``ws``, line for line."""
-    _contact(x, r, plate, wc, ws, torque, e)
+def _advance_wheel(dt: float, r: np.ndarray, wc: np.ndarray, ws: np.ndarray, torque: float,
+                   e: np.ndarray) -> None:
+    """:meth:`MagneticWheel.advance` on the state vector ``ws``, from the contact ``e`` at the step's end (R
+    ``r``): the spin over ``dt``, the shears re-based, the step's anchors and the reports."""
     contact = e[_E_DIAG + 8] > 0.0
     cap, v_x, demanded = e[_E_DIAG + 7], e[_E_DIAG + 5], e[_E_DIAG + 6]
     s_y, s_x = e[_E_SY], e[_E_SX]
@@ -371,12 +283,12 @@ def _advance_wheel(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, w
     else:
         ws[WS_SX] = 0.0
         ws[WS_SY] = 0.0
-    t0, t2 = e[_E_T], e[_E_T + 2]  # R t and R lat (_mv; t1 = 0 is summed too, as _mv does)
+    t0, t1, t2 = e[_E_T], e[_E_T + 1], e[_E_T + 2]  # the anchors' directions in NED: R t, R lat
     l0, l1, l2 = e[_E_L], e[_E_L + 1], e[_E_L + 2]
     for i in range(3):
         ws[WS_RCP0 + i] = e[_E_RC + i]
         ws[WS_PCP0 + i] = e[_E_PC + i]
-        ws[WS_T0 + i] = r[i, 0] * t0 + r[i, 1] * 0.0 + r[i, 2] * t2
+        ws[WS_T0 + i] = r[i, 0] * t0 + r[i, 1] * t1 + r[i, 2] * t2
         ws[WS_L0 + i] = r[i, 0] * l0 + r[i, 1] * l1 + r[i, 2] * l2
     for i in range(_DIAG):
         ws[WS_DIAG + i] = e[_E_DIAG + i]
@@ -389,8 +301,11 @@ def _advance_wheel(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, w
 def pair_advance(dt: float, x: np.ndarray, r: np.ndarray, plate: np.ndarray, wc_l: np.ndarray, ws_l: np.ndarray,
                  torque_l: float, wc_r: np.ndarray, ws_r: np.ndarray, torque_r: float, e: np.ndarray) -> None:
     """Both wheels' ``advance`` on a plate hull, left then right, in place on their state vectors."""
-    _advance_wheel(dt, x, r, plate, wc_l, ws_l, torque_l, e[0:WORK_SIZE])
-    _advance_wheel(dt, x, r, plate, wc_r, ws_r, torque_r, e[WORK_SIZE:2 * WORK_SIZE])
+    el, er = e[0:WORK_SIZE], e[WORK_SIZE:2 * WORK_SIZE]
+    _contact(x, r, plate, wc_l, ws_l, torque_l, el)
+    _advance_wheel(dt, r, wc_l, ws_l, torque_l, el)
+    _contact(x, r, plate, wc_r, ws_r, torque_r, er)
+    _advance_wheel(dt, r, wc_r, ws_r, torque_r, er)
 
 
 def surface_heading(r: np.ndarray, n_out: np.ndarray) -> float:
@@ -489,6 +404,8 @@ class MagneticWheel(Contributor):
         self.l0 = np.array((0.0, 1.0, 0.0))
         self.t0 = np.array((1.0, 0.0, 0.0))
         self.ws[WS_DIAG + 2] = self.adhesion
+        self.wc = self.coefficients()  # the coefficients as the kernels take them, read once
+        self.e = np.zeros(WORK_SIZE)  # the last contact evaluation (a work vector, see _E_*)
 
     # -- the state vector, by name (arrays are views of ``ws``) ------------------------------
 
@@ -532,81 +449,32 @@ class MagneticWheel(Contributor):
         tau = float(inputs.get(self.input, 0.0))
         return min(self.torque_limit, max(-self.torque_limit, tau))
 
-    def _evaluate(self, state: PlantState, inputs: dict[str, float], env: Environment) -> tuple:
+    def _evaluate(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
+        """The contact at ``state`` in the work vector ``e`` (see _E_*): :func:`_geometry` at the hull's normal,
+        the hull's distance from the contact point, :func:`_wheel`; the same kernels as the fused path's
+        :func:`_contact`, with any hull."""
+        e = self.e
         hull = env.hull
-        p = state.x[0:3]
-        nu = state.x[7:13]
-        if hull is None:  # free water: no surface to touch or to attract
-            zero = np.zeros(3)
-            return np.zeros(6), 0.0, 0.0, np.array((-math.inf, 0, 0, 0, 0, 0, 0, 0, 0.0)), self.r_cp0, zero, \
-                np.array((1.0, 0, 0)), np.array((0.0, 1, 0))
-        centre = p + state.R @ self.r_w
-        n_out = np.asarray(hull.normal(centre), dtype=float)
-        r_c, p_c, n_in, t, lat, v_c = _geometry(p, state.R, nu, self.r_w, n_out, self.radius)
-        distance = float(hull.distance(p_c))
-        p_cp0 = p_c if self.p_cp0 is None else self.p_cp0
-        r_cp0 = r_c if self.p_cp0 is None else self.r_cp0
-        tau, s_y, s_x, diag = _wheel(
-            p, state.R, r_c, n_in, t, lat, v_c, distance, self.radius, self.k_n, self.c_n, self.adhesion,
-            self.gap_length, self.mu, self.k_t, self.c_t, self.brake, self.slipping, self.slip_sign,
-            self.torque(inputs), self.b, self.s_y, self.s_x, r_cp0, p_cp0, self.l0, self.t0)
-        return tau, s_y, s_x, diag, r_c, p_c, _mv(state.R, t), _mv(state.R, lat)
+        if hull is None:  # free water: no surface to touch or to attract, the anchors kept
+            e[:] = 0.0
+            e[_E_DIAG] = -math.inf
+            e[_E_RC:_E_RC + 3] = self.r_cp0
+            e[_E_T:_E_T + 3] = state.R[0]  # R^T e_x and R^T e_y: the anchors' directions become north and east
+            e[_E_L:_E_L + 3] = state.R[1]
+            return e
+        n_out = np.asarray(hull.normal(state.x[0:3] + state.R @ self.r_w), dtype=float)  # at the axle centre
+        _geometry(state.x, state.R, n_out, self.wc, e)
+        _wheel(state.x, state.R, float(hull.distance(e[_E_PC:_E_PC + 3])), self.wc, self.ws, self.torque(inputs), e)
+        return e
 
     def force(self, state: PlantState, inputs: dict[str, float], env: Environment) -> np.ndarray:
-        return self._evaluate(state, inputs, env)[0]
+        return self._evaluate(state, inputs, env)[_E_TAU:_E_TAU + 6].copy()
 
     def advance(self, dt: float, state: PlantState, inputs: dict[str, float], env: Environment) -> None:
-        """Integrate the spin over ``dt`` and re-base the shears at the new state (dt = 0 only primes)."""
-        tau_end, s_y, s_x, diag, r_c, p_c, t_ned, l_ned = self._evaluate(state, inputs, env)
-        self.tau = tau_end
-        contact = diag[8] > 0.0
-        cap, v_x, demanded = diag[7], diag[5], diag[6]
-        tau = self.torque(inputs)
-        old = self.speed
-        if self.brake:
-            self.speed = 0.0
-            self.slipping = False
-        elif not contact:  # spins freely against its bearing (semi-implicit in the viscous term)
-            self.speed = (old + dt * tau / self.inertia) / (1.0 + dt * self.b / self.inertia)
-            self.slipping = True
-            self.slip_sign = 0.0
-        else:
-            spare = math.sqrt(max(0.0, cap * cap - diag[4] * diag[4]))
-            rolling = v_x / self.radius
-            if self.slipping and self.slip_sign == 0.0:  # touching down: slipping if the rim speed differs
-                rim = self.radius * old - v_x
-                self.slipping = abs(rim) > 1e-3
-                self.slip_sign = math.copysign(1.0, rim) if self.slipping else 0.0
-            if not self.slipping and abs(demanded) > spare:
-                self.slipping = True
-                self.slip_sign = math.copysign(1.0, demanded)
-                old = rolling
-            if self.slipping:
-                drive = tau - self.radius * spare * self.slip_sign
-                self.speed = (old + dt * drive / self.inertia) / (1.0 + dt * self.b / self.inertia)
-                if (self.radius * self.speed - v_x) * self.slip_sign <= 0.0 and abs(demanded) <= spare:
-                    self.slipping = False
-                    self.slip_sign = 0.0
-                    self.speed = rolling
-            else:
-                self.speed = rolling
-        self.angle += 0.5 * dt * (old + self.speed)
-        # elasto-plastic shear: the anchor slides when the spring alone would pass the friction cap
-        if contact:
-            sx = s_x if self.brake else 0.0
-            spring = self.k_t * math.hypot(sx, s_y)
-            if spring > cap:
-                scale = cap / spring
-                sx *= scale
-                s_y *= scale
-            self.s_x, self.s_y = sx, s_y
-        else:
-            self.s_x = self.s_y = 0.0
-        self.r_cp0 = r_c
-        self.p_cp0 = p_c
-        self.t0 = t_ned
-        self.l0 = l_ned
-        self.diag = diag
+        """Integrate the spin over ``dt`` and re-base the shears at the new state (dt = 0 only primes):
+        :func:`_advance_wheel` on the contact there."""
+        e = self._evaluate(state, inputs, env)
+        _advance_wheel(dt, state.R, self.wc, self.ws, self.torque(inputs), e)
 
     # -- reporting ---------------------------------------------------------------
 
@@ -674,7 +542,7 @@ class WheelPair(Contributor):
     def fuse(self) -> None:
         """Advance both wheels with :func:`pair_advance` when the hull is a plate (the coefficients are
         read here, once)."""
-        self.wc_l, self.wc_r = self.left.coefficients(), self.right.coefficients()
+        self.wc_l, self.wc_r = self.left.wc, self.right.wc
         self.work = np.zeros(2 * WORK_SIZE)
         self.fused = True
 
