@@ -21,7 +21,7 @@ on 127.0.0.1. Three variants run interleaved, in blocks, in the same run:
 
 Usage::
 
-    python bench/bench_bus.py [--quick] [--json FILE]
+    python bench/bench_bus.py [--quick] [--inprocess] [--json FILE]
 """
 
 from __future__ import annotations
@@ -129,6 +129,31 @@ async def inproc_throughput(bus: Bus, total: int, burst: int, construct: bool) -
     return rounds * burst / dt
 
 
+def publish_cost_ns(bus: Bus, total: int) -> float:
+    """ns per publish() of a prebuilt message to three local subscriptions (latest-only, a callback, a mailbox
+    emptied between bursts), no task switch: the delivery itself, as a plant's commands and the agents' reads
+    take it."""
+    key = "eaauvs/b/bench/fan"
+    seen = []
+    subs = [bus.subscribe(key, Counter, owner="latest", latest_only=True),
+            bus.subscribe(key, Counter, owner="callback", callback=lambda k, m: seen.append(m)),
+            bus.subscribe(key, Counter, owner="mailbox", maxlen=256)]
+    msgs = [Counter(t=0.5, n=i) for i in range(256)]
+    publish = bus.publish
+    perf = time.perf_counter_ns
+    elapsed = 0
+    for _ in range(max(1, total // len(msgs))):
+        t0 = perf()
+        for m in msgs:
+            publish(key, m)
+        elapsed += perf() - t0
+        seen.clear()
+        subs[2].drain()
+    for sub in subs:
+        sub.close()
+    return elapsed / (max(1, total // len(msgs)) * len(msgs))
+
+
 def construct_rate(total: int) -> float:
     """Counter constructions (pydantic validation) per second, for comparison."""
     t0 = time.perf_counter()
@@ -150,9 +175,11 @@ async def run_inproc(quick: bool) -> dict:
             tp_pre: list[float] = []
             tp_con: list[float] = []
             con: list[float] = []
+            fan: list[float] = []
             await inproc_latency(bus, 500, 100)  # warm-up of every path
             for _ in range(reps):  # interleaved repetitions
                 lat += await inproc_latency(bus, n_lat // reps + 1, 100)
+                fan.append(publish_cost_ns(bus, tp_total // reps))
                 tp_pre.append(await inproc_throughput(bus, tp_total // reps, burst, construct=False))
                 tp_con.append(await inproc_throughput(bus, tp_total // reps, burst, construct=True))
                 con.append(construct_rate(tp_total // reps))
@@ -161,6 +188,7 @@ async def run_inproc(quick: bool) -> dict:
                 "throughput_prebuilt_msg_s": median(tp_pre),
                 "throughput_construct_msg_s": median(tp_con),
                 "construct_only_msg_s": median(con),
+                "publish_three_local_ns": median(fan),
                 "burst": burst,
                 "repetitions": reps,
                 "stats": {"published": bus.stats.published, "delivered": bus.stats.delivered,
@@ -404,6 +432,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--quick", action="store_true", help="a short run")
     ap.add_argument("--json", metavar="FILE", help="write the figures to FILE")
+    ap.add_argument("--inprocess", action="store_true", help="the in-process figures only")
     ap.add_argument("--peer", metavar="ENDPOINT", help=argparse.SUPPRESS)
     ap.add_argument("--core", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -413,6 +442,16 @@ def main() -> None:
     core = pin(args.core)
     gc.collect()
     inproc = asyncio.run(run_inproc(args.quick))
+    if args.inprocess:
+        import eaauvs
+
+        print(f"in-process only ({'quick' if args.quick else 'full'}), eaauvs from {Path(eaauvs.__file__).parent}")
+        print(f"publish() -> receiver wake-up: {inproc['latency']['median_us']:.2f} us median")
+        print(f"publish() to three local subscriptions: {inproc['publish_three_local_ns']:.0f} ns")
+        print(f"throughput, prebuilt: {inproc['throughput_prebuilt_msg_s']:.0f} msg/s")
+        write_json(args.json, {"benchmark": "bus", "quick": args.quick, "machine": machine(), "core": core,
+                               "inprocess": inproc})
+        return
     cross = asyncio.run(cross_main(args.quick))
 
     lat = inproc["latency"]
@@ -427,6 +466,8 @@ def main() -> None:
         ["construct (pydantic) + publish", inproc["throughput_construct_msg_s"]],
         ["construct only, no bus", inproc["construct_only_msg_s"]],
     ]))
+    print(f"publish() of a prebuilt message to three local subscriptions, no task switch: "
+          f"{inproc['publish_three_local_ns']:.0f} ns")
     print()
     print(f"Cross-process round trip over tcp/127.0.0.1 ({cross['rounds']} interleaved rounds"
           f" of {cross['block']} per variant)")

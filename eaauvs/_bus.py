@@ -28,7 +28,7 @@ import threading
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Callable, Generic, Protocol, TypeVar
+from typing import Any, Callable, Generic, Protocol, Sequence, TypeVar
 
 import pydantic
 import zenoh
@@ -89,21 +89,6 @@ class Subscription(Generic[M]):
         self.latest: M | None = None
         self.latest_key: str | None = None
         self.closed = False
-
-    def _deliver(self, key: str, msg: M) -> None:
-        self.latest = msg
-        self.latest_key = key
-        cb = self.callback
-        if cb is not None:
-            try:
-                cb(key, msg)
-            except Exception:  # a subscriber's bug must not reach the publisher
-                self.bus.stats.callback_errors += 1
-                log.exception("subscription callback of %s on %s failed", self.owner, self.pattern)
-            return
-        mb = self.mailbox
-        if mb is not None and not mb.put((key, msg)) and mb._lossless:
-            self.bus._overflow(self, key)
 
     async def get(self) -> tuple[str, M]:
         if self.mailbox is None:
@@ -292,6 +277,34 @@ def _required(model: type[Message]) -> tuple[str, ...]:
     return req
 
 
+def _deliver(bus: "Bus", subs: Sequence[Subscription[Any]], key: str, msg: Message) -> int:
+    """Hand ``msg`` to each of ``subs`` whose model it is, in order: the one delivery of a local message and of a
+    remote sample. Each subscription keeps it as ``latest``, and calls its callback (whose exception is counted
+    and logged, never raised to the publisher) or puts it in its mailbox (a full lossless one refuses it, and
+    ``bus`` reports the overflow); one of another model is counted as a type mismatch. Returns how many took
+    it."""
+    delivered = 0
+    for sub in subs:
+        if not isinstance(msg, sub.model):  # a subscriber of another model on this key (never a remote sample's)
+            bus.stats.type_mismatch += 1
+            continue
+        delivered += 1
+        sub.latest = msg
+        sub.latest_key = key
+        cb = sub.callback
+        if cb is not None:
+            try:
+                cb(key, msg)
+            except Exception:  # a subscriber's bug must not reach the publisher
+                bus.stats.callback_errors += 1
+                log.exception("subscription callback of %s on %s failed", sub.owner, sub.pattern)
+            continue
+        mb = sub.mailbox
+        if mb is not None and not mb.put((key, msg)) and mb._lossless:
+            bus._overflow(sub, key)
+    return delivered
+
+
 class Bus:
     """Typed publish/subscribe, local on the loop and remote over Zenoh.
 
@@ -357,25 +370,8 @@ class Bus:
         subs = self._routes.get(key)
         if subs is None:
             subs = self._route(key)
-        for sub in subs:
-            if isinstance(msg, sub.model):
-                # Subscription._deliver, inline: this is the in-process path of every message
-                sub.latest = msg
-                sub.latest_key = key
-                cb = sub.callback
-                if cb is not None:
-                    try:
-                        cb(key, msg)
-                    except Exception:  # a subscriber's bug must not reach the publisher
-                        stats.callback_errors += 1
-                        log.exception("subscription callback of %s on %s failed", sub.owner, sub.pattern)
-                else:
-                    mb = sub.mailbox
-                    if mb is not None and not mb.put((key, msg)) and mb._lossless:
-                        self._overflow(sub, key)
-                stats.delivered += 1
-            else:
-                stats.type_mismatch += 1
+        if subs:
+            stats.delivered += _deliver(self, subs, key, msg)
         try:
             outlet = self._outlets[key]
         except KeyError:
@@ -527,8 +523,7 @@ class Bus:
         if missing:
             self._malformed(key, model, missing[0], "Field required (a remote payload names it)")
             return
-        for sub in inlet.subscriptions:
-            sub._deliver(key, msg)
+        _deliver(self, inlet.subscriptions, key, msg)
         if self.recorder is not None and self._records(inlet, key):
             self.recorder.write(key, model, data, self.clock.now_ns(), origin=f"remote:{origin or 'unidentified'}")
 

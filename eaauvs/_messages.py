@@ -12,8 +12,7 @@ otherwise.
 
 from __future__ import annotations
 
-import math
-from typing import Any, ClassVar, Literal
+from typing import Any, Callable, ClassVar, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, JsonValue, field_validator
 
@@ -113,84 +112,32 @@ class Representation(Message):
     reason: str = ""
 
 
-# BaseModel's four slots, set through their descriptors (half the cost of object.__setattr__ by name)
-_SET_DICT = BaseModel.__dict__["__dict__"].__set__
-_SET_FIELDS_SET = BaseModel.__dict__["__pydantic_fields_set__"].__set__
-_SET_EXTRA = BaseModel.__dict__["__pydantic_extra__"].__set__
-_SET_PRIVATE = BaseModel.__dict__["__pydantic_private__"].__set__
+def validate_as(model: type[Message]) -> Callable[[dict[str, Any]], Any]:
+    """``model.model_validate`` without its Python wrapper: the model's own pydantic validator, which
+    ``model_validate`` (and the model's constructor) calls, so the same checks, conversions, errors and
+    instance, for half the cost of a small message's ``model_validate``. The builders below use it."""
+    return model.__pydantic_validator__.validate_python
 
 
-def _checked(cls: type[Message], fields: dict[str, Any], names: frozenset[str], _new: Any = object.__new__) -> Any:
-    """An instance of ``cls`` holding ``fields`` (every field, already checked by the caller), without
-    pydantic's validation pass: what pydantic's own constructor leaves in the instance."""
-    msg = _new(cls)
-    _SET_DICT(msg, fields)
-    _SET_FIELDS_SET(msg, set(names))
-    _SET_EXTRA(msg, None)
-    _SET_PRIVATE(msg, None)
-    return msg
-
-
-def _finite3(v: object) -> bool:
-    """None, or a tuple of three finite floats (what a Vec3 | None field keeps as it is)."""
-    if v is None:
-        return True
-    if type(v) is not tuple or len(v) != 3:  # type: ignore[arg-type]
-        return False
-    a, b, c = v  # type: ignore[misc]
-    return type(a) is float and type(b) is float and type(c) is float and a - a == 0.0 and b - b == 0.0 \
-        and c - c == 0.0
-
-
-_CONTEXT_FIELDS = frozenset(("stamp", "position", "depth", "attitude", "altitude"))
+_validate_acquisition_context = validate_as(AcquisitionContext)
 
 
 def make_context(stamp: float, position: tuple[float, float, float] | None = None, depth: float | None = None,
                  attitude: tuple[float, float, float] | None = None,
                  altitude: float | None = None) -> AcquisitionContext:
-    """``AcquisitionContext(...)``, the plain case (finite floats, 3-tuples of them or None) built without
-    pydantic's pass, as :func:`make_representation` does; anything else through pydantic."""
-    if (type(stamp) is float and stamp - stamp == 0.0
-            and (depth is None or (type(depth) is float and depth - depth == 0.0))
-            and (altitude is None or (type(altitude) is float and altitude - altitude == 0.0))
-            and _finite3(position) and _finite3(attitude)):
-        return _checked(AcquisitionContext, {"stamp": stamp, "position": position, "depth": depth,
-                                             "attitude": attitude, "altitude": altitude}, _CONTEXT_FIELDS)
-    return AcquisitionContext(stamp=stamp, position=position, depth=depth, attitude=attitude, altitude=altitude)
+    """``AcquisitionContext(...)`` with its fields in order, validated by pydantic."""
+    return _validate_acquisition_context({"stamp": stamp, "position": position, "depth": depth, "attitude": attitude,
+                                          "altitude": altitude})
 
 
-_REPRESENTATION_FIELDS = frozenset(("kind", "source", "stamp", "seq", "value", "confidence", "context", "valid",
-                                    "reason"))
+_validate_representation = validate_as(Representation)
 
 
 def make_representation(kind: str, source: str, stamp: float, seq: int, value: dict[str, Any], confidence: float,
                         context: AcquisitionContext, valid: bool = True, reason: str = "") -> Representation:
-    """``Representation(...)``, with the same checks for the common case done here, faster than pydantic.
-
-    When every argument is of the plain type its field declares (a finite float stamp and confidence in
-    [0, 1], a non-negative int seq, non-empty str kind and source, an AcquisitionContext, a dict of str to
-    finite floats, ints, strs, bools or None) the model is built from a copy of them without pydantic's
-    validation pass, which would accept and keep them exactly as they are. Anything else (a NaN, a numpy
-    float, a nested value, an out-of-range confidence) goes through pydantic, which converts it or raises
-    its usual ValidationError. ``tests/test_messages.py`` holds both paths to the same results.
-    """
-    plain = (type(kind) is str and kind and type(source) is str and source and type(stamp) is float
-             and stamp - stamp == 0.0 and type(seq) is int and seq >= 0 and type(confidence) is float
-             and 0.0 <= confidence <= 1.0 and type(context) is AcquisitionContext and type(valid) is bool
-             and type(reason) is str and type(value) is dict)
-    if plain:
-        for k, v in value.items():  # x - x == 0 exactly when x is finite
-            t = type(v)
-            if type(k) is not str or not ((t is float and v - v == 0.0) or t is int or t is str or t is bool
-                                          or v is None):
-                plain = False
-                break
-    if plain:
-        return _checked(Representation, {"kind": kind, "source": source, "stamp": stamp, "seq": seq,
-                                         "value": dict(value), "confidence": confidence, "context": context,
-                                         "valid": valid, "reason": reason}, _REPRESENTATION_FIELDS)
-    return Representation(kind=kind, source=source, stamp=stamp, seq=seq, value=value, confidence=confidence,
-                          context=context, valid=valid, reason=reason)
+    """``Representation(...)`` with its fields in order, validated by pydantic (``value`` is copied)."""
+    return _validate_representation({"kind": kind, "source": source, "stamp": stamp, "seq": seq, "value": value,
+                                     "confidence": confidence, "context": context, "valid": valid, "reason": reason})
 
 
 class Validity(Message):
@@ -247,16 +194,12 @@ class ActuatorCommand(Message):
     source: str = ""
 
 
-_COMMAND_FIELDS = frozenset(("t", "value", "unit", "source"))
+_validate_actuator_command = validate_as(ActuatorCommand)
 
 
 def make_command(t: float, value: float, source: str = "", unit: str = "") -> ActuatorCommand:
-    """``ActuatorCommand(...)``: finite floats and strs built without pydantic's pass, anything else through it
-    (a NaN is refused there, as on the wire)."""
-    if (type(t) is float and t - t == 0.0 and type(value) is float and value - value == 0.0
-            and type(source) is str and type(unit) is str):
-        return _checked(ActuatorCommand, {"t": t, "value": value, "unit": unit, "source": source}, _COMMAND_FIELDS)
-    return ActuatorCommand(t=t, value=value, unit=unit, source=source)
+    """``ActuatorCommand(...)``, validated by pydantic (a NaN is refused, as on the wire)."""
+    return _validate_actuator_command({"t": t, "value": value, "unit": unit, "source": source})
 
 
 class ScalarSample(Message):
@@ -264,14 +207,7 @@ class ScalarSample(Message):
 
     t: float
     value: float
-    unit: str = ""
-
-    @field_validator("value")
-    @classmethod
-    def _finite(cls, v: float) -> float:
-        if not math.isfinite(v):
-            raise ValueError("a sensor sample must be finite")
-        return v
+    unit: str = ""  # a non-finite value is refused by Message's allow_inf_nan=False
 
 
 class Truth(Message):
@@ -288,31 +224,12 @@ class Truth(Message):
     state: dict[str, float] = Field(default_factory=dict)
 
 
-_TRUTH_FIELDS = frozenset(("t", "eta", "nu", "state"))
-
-
-def _finite_floats(values: tuple[Any, ...], n: int) -> bool:
-    if type(values) is not tuple or len(values) != n:
-        return False
-    for v in values:
-        if type(v) is not float or v - v != 0.0:
-            return False
-    return True
+_validate_truth = validate_as(Truth)
 
 
 def make_truth(t: float, eta: tuple[float, ...], nu: tuple[float, ...], state: dict[str, float]) -> Truth:
-    """``Truth(...)``: 6-tuples of finite floats and a dict of str to finite floats built without pydantic's
-    pass (the dict copied), anything else through it."""
-    plain = type(t) is float and t - t == 0.0 and _finite_floats(eta, 6) and _finite_floats(nu, 6) \
-        and type(state) is dict
-    if plain:
-        for k, v in state.items():
-            if type(k) is not str or type(v) is not float or v - v != 0.0:
-                plain = False
-                break
-    if plain:
-        return _checked(Truth, {"t": t, "eta": eta, "nu": nu, "state": dict(state)}, _TRUTH_FIELDS)
-    return Truth(t=t, eta=eta, nu=nu, state=state)  # type: ignore[arg-type]
+    """``Truth(...)``, validated by pydantic (``state`` is copied)."""
+    return _validate_truth({"t": t, "eta": eta, "nu": nu, "state": state})
 
 
 class Counter(Message):
@@ -371,21 +288,14 @@ class Prediction(Message):
     tolerance: float = Field(gt=0.0, description="the residual, in the field's unit, that counts as abnormal")
 
 
-_PREDICTION_FIELDS = frozenset(("t", "behaviour", "kind", "field", "value", "t_for", "tolerance"))
+_validate_prediction = validate_as(Prediction)
 
 
 def make_prediction(t: float, behaviour: str, kind: str, field: str, value: float, t_for: float,
                     tolerance: float) -> Prediction:
-    """``Prediction(...)``: finite floats (a positive tolerance) and strs built without pydantic's pass,
-    anything else through it."""
-    if (type(t) is float and t - t == 0.0 and type(value) is float and value - value == 0.0
-            and type(t_for) is float and t_for - t_for == 0.0 and type(tolerance) is float
-            and 0.0 < tolerance < math.inf and type(behaviour) is str and type(kind) is str
-            and type(field) is str):
-        return _checked(Prediction, {"t": t, "behaviour": behaviour, "kind": kind, "field": field, "value": value,
-                                     "t_for": t_for, "tolerance": tolerance}, _PREDICTION_FIELDS)
-    return Prediction(t=t, behaviour=behaviour, kind=kind, field=field, value=value, t_for=t_for,
-                      tolerance=tolerance)
+    """``Prediction(...)``, validated by pydantic."""
+    return _validate_prediction({"t": t, "behaviour": behaviour, "kind": kind, "field": field, "value": value,
+                                 "t_for": t_for, "tolerance": tolerance})
 
 
 class ActiveBehaviours(Message):
@@ -418,17 +328,12 @@ class Setpoint(Message):
     behaviour: str = ""
 
 
-_SETPOINT_FIELDS = frozenset(("t", "variable", "value", "source", "behaviour"))
+_validate_setpoint = validate_as(Setpoint)
 
 
 def make_setpoint(t: float, variable: str, value: float, source: str = "", behaviour: str = "") -> Setpoint:
-    """``Setpoint(...)``: a finite time, any float value (the action agent refuses a non-finite one), a
-    non-empty variable and strs built without pydantic's pass; anything else through it."""
-    if (type(t) is float and t - t == 0.0 and type(value) is float and type(variable) is str and variable
-            and type(source) is str and type(behaviour) is str):
-        return _checked(Setpoint, {"t": t, "variable": variable, "value": value, "source": source,
-                                   "behaviour": behaviour}, _SETPOINT_FIELDS)
-    return Setpoint(t=t, variable=variable, value=value, source=source, behaviour=behaviour)
+    """``Setpoint(...)``, validated by pydantic (any float value: the action agent refuses a non-finite one)."""
+    return _validate_setpoint({"t": t, "variable": variable, "value": value, "source": source, "behaviour": behaviour})
 
 
 SafetyLevel = Literal["nominal", "warn", "hold", "surface", "all_stop"]

@@ -131,6 +131,19 @@ class ActiveFault:
     def active(self, t: float) -> bool:
         return self.start <= t < self.end
 
+    def offset(self, t: float) -> float | None:
+        """What a ``bias``, ``drift`` or ``spike`` adds to a value at ``t``: the magnitude, the magnitude per
+        second since the start, the magnitude until the spike has fired (on its first sample); None for the
+        other types and for a spike that has fired."""
+        kind = self.type
+        if kind == "bias":
+            return self.magnitude
+        if kind == "drift":
+            return self.magnitude * (t - self.start)
+        if kind == "spike" and not self.fired:
+            return self.magnitude
+        return None
+
 
 class Sensor:
     """Subclass: set ``name``, ``Params``, ``fields`` and implement ``measure``."""
@@ -218,16 +231,13 @@ class Sensor:
                     faulted = self._last_good.model_copy(update={"t": msg.t})  # type: ignore[attr-defined]
             elif kind in NUMERIC_FAULTS:
                 offset = self._offset if f.channel is None else partial(self._offset, channel=f.channel)
-                if kind == "bias":
-                    faulted = offset(msg, f.magnitude)
-                elif kind == "drift":
-                    faulted = offset(msg, f.magnitude * (t - f.start))
-                elif kind == "spike":
-                    if not f.fired:
-                        f.fired = True
-                        faulted = offset(msg, f.magnitude)
-                else:
+                if kind == "noise_burst":
                     faulted = offset(msg, None, noise=f.magnitude)
+                else:
+                    amount = f.offset(t)
+                    if amount is not None:
+                        faulted = offset(msg, amount)
+                    f.fired = True  # a spike acts on its first sample only
             elif kind == "delay":
                 delay = max(delay, f.magnitude)
             if faulted is None:

@@ -8,16 +8,11 @@ z down) unless a name says NED. A quantity the sensor could not measure is
 inherited from ``Message``).
 
 A simulated sensor builds its samples with the ``make_*`` functions below
-(``make_imu_sample`` and the like): when every value is of the plain type its
-field declares (a finite float, a tuple of three of them, a bool, an int, None
-where the field allows it) and within the field's bounds, the sample is built
-without pydantic's validation pass, as :func:`eaauvs._messages.make_representation`
-does, and holds exactly what pydantic would have kept; anything else (a NaN,
-an infinity, a numpy float, an int for a float, a negative range) goes through
-the model's constructor, which converts it or raises its usual
-``ValidationError``. ``tests/test_sensor_fast_paths.py`` holds both paths to
-the same results. A fast-built sample's ``model_fields_set`` is every field,
-as if each had been given.
+(``make_imu_sample`` and the like): each takes its model's fields in order and
+validates them with the model's own pydantic validator (what the model's
+constructor and ``model_validate`` run), so a sample is validated by pydantic
+whoever builds it, and pydantic converts (an int for a float, a list for a
+tuple) or refuses (a NaN, an infinity, a negative range) as it always does.
 """
 
 from __future__ import annotations
@@ -27,7 +22,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Literal
 
 from pydantic import Field, NonNegativeInt, PositiveFloat, PositiveInt, PrivateAttr, field_serializer, model_validator
 
-from ._messages import Message, _checked, _finite3
+from ._messages import Message, validate_as
 
 if TYPE_CHECKING:  # pragma: no cover
     import numpy as np
@@ -57,17 +52,13 @@ class ImuSample(Message):
     specific_force: Vec3
 
 
-_IMU_FIELDS = frozenset(("t", "attitude", "angular_rate", "specific_force"))
+_validate_imu_sample = validate_as(ImuSample)
 
 
 def make_imu_sample(t: float, attitude: Vec3, angular_rate: Vec3, specific_force: Vec3) -> ImuSample:
-    """``ImuSample(...)``; finite floats and 3-tuples of them built without pydantic's pass (see the module)."""
-    if (type(t) is float and t - t == 0.0 and attitude is not None and _finite3(attitude)
-            and angular_rate is not None and _finite3(angular_rate)
-            and specific_force is not None and _finite3(specific_force)):
-        return _checked(ImuSample, {"t": t, "attitude": attitude, "angular_rate": angular_rate,
-                                    "specific_force": specific_force}, _IMU_FIELDS)
-    return ImuSample(t=t, attitude=attitude, angular_rate=angular_rate, specific_force=specific_force)
+    """``ImuSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_imu_sample({"t": t, "attitude": attitude, "angular_rate": angular_rate,
+                                 "specific_force": specific_force})
 
 
 class PressureSample(Message):
@@ -77,14 +68,12 @@ class PressureSample(Message):
     pressure: float
 
 
-_PRESSURE_FIELDS = frozenset(("t", "pressure"))
+_validate_pressure_sample = validate_as(PressureSample)
 
 
 def make_pressure_sample(t: float, pressure: float) -> PressureSample:
-    """``PressureSample(...)``; finite floats built without pydantic's pass (see the module)."""
-    if type(t) is float and t - t == 0.0 and type(pressure) is float and pressure - pressure == 0.0:
-        return _checked(PressureSample, {"t": t, "pressure": pressure}, _PRESSURE_FIELDS)
-    return PressureSample(t=t, pressure=pressure)
+    """``PressureSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_pressure_sample({"t": t, "pressure": pressure})
 
 
 class DvlSample(Message):
@@ -102,19 +91,13 @@ class DvlSample(Message):
         return self
 
 
-_DVL_FIELDS = frozenset(("t", "bottom_lock", "velocity", "altitude"))
+_validate_dvl_sample = validate_as(DvlSample)
 
 
 def make_dvl_sample(t: float, bottom_lock: bool, velocity: Vec3 | None = None,
                     altitude: float | None = None) -> DvlSample:
-    """``DvlSample(...)``; finite floats, a 3-tuple of them or None, and a velocity exactly with bottom lock
-    (what ``_lock_consistent`` requires) built without pydantic's pass (see the module)."""
-    if (type(t) is float and t - t == 0.0 and type(bottom_lock) is bool and _finite3(velocity)
-            and bottom_lock == (velocity is not None)
-            and (altitude is None or (type(altitude) is float and altitude - altitude == 0.0))):
-        return _checked(DvlSample, {"t": t, "bottom_lock": bottom_lock, "velocity": velocity, "altitude": altitude},
-                        _DVL_FIELDS)
-    return DvlSample(t=t, bottom_lock=bottom_lock, velocity=velocity, altitude=altitude)
+    """``DvlSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_dvl_sample({"t": t, "bottom_lock": bottom_lock, "velocity": velocity, "altitude": altitude})
 
 
 class SonarSample(Message):
@@ -124,16 +107,12 @@ class SonarSample(Message):
     range: float | None = Field(None, ge=0.0)
 
 
-_SONAR_FIELDS = frozenset(("t", "range"))
+_validate_sonar_sample = validate_as(SonarSample)
 
 
 def make_sonar_sample(t: float, range: float | None = None) -> SonarSample:  # noqa: A002 - the field's name
-    """``SonarSample(...)``; a finite float t and a finite range >= 0 m or None built without pydantic's pass
-    (see the module)."""
-    if type(t) is float and t - t == 0.0 and (range is None or (type(range) is float and range - range == 0.0
-                                                                and range >= 0.0)):
-        return _checked(SonarSample, {"t": t, "range": range}, _SONAR_FIELDS)
-    return SonarSample(t=t, range=range)
+    """``SonarSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_sonar_sample({"t": t, "range": range})
 
 
 class EncoderSample(Message):
@@ -147,22 +126,15 @@ class EncoderSample(Message):
     counts_per_rev: PositiveInt
 
 
-_ENCODER_FIELDS = frozenset(("t", "left_ticks", "right_ticks", "left_speed", "right_speed", "counts_per_rev"))
+_validate_encoder_sample = validate_as(EncoderSample)
 
 
 def make_encoder_sample(t: float, left_ticks: int, right_ticks: int, left_speed: float, right_speed: float,
                         counts_per_rev: int) -> EncoderSample:
-    """``EncoderSample(...)``; finite floats, ints (not bools) and a positive ``counts_per_rev`` built without
-    pydantic's pass (see the module)."""
-    if (type(t) is float and t - t == 0.0 and type(left_ticks) is int and type(right_ticks) is int
-            and type(left_speed) is float and left_speed - left_speed == 0.0
-            and type(right_speed) is float and right_speed - right_speed == 0.0
-            and type(counts_per_rev) is int and counts_per_rev > 0):
-        return _checked(EncoderSample, {"t": t, "left_ticks": left_ticks, "right_ticks": right_ticks,
-                                        "left_speed": left_speed, "right_speed": right_speed,
-                                        "counts_per_rev": counts_per_rev}, _ENCODER_FIELDS)
-    return EncoderSample(t=t, left_ticks=left_ticks, right_ticks=right_ticks, left_speed=left_speed,
-                         right_speed=right_speed, counts_per_rev=counts_per_rev)
+    """``EncoderSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_encoder_sample({"t": t, "left_ticks": left_ticks, "right_ticks": right_ticks,
+                                     "left_speed": left_speed, "right_speed": right_speed,
+                                     "counts_per_rev": counts_per_rev})
 
 
 class BatterySample(Message):
@@ -174,16 +146,12 @@ class BatterySample(Message):
     soc: float = Field(ge=0.0, le=1.0)
 
 
-_BATTERY_FIELDS = frozenset(("t", "voltage", "current", "soc"))
+_validate_battery_sample = validate_as(BatterySample)
 
 
 def make_battery_sample(t: float, voltage: float, current: float, soc: float) -> BatterySample:
-    """``BatterySample(...)``; finite floats and a state of charge in [0, 1] built without pydantic's pass
-    (see the module)."""
-    if (type(t) is float and t - t == 0.0 and type(voltage) is float and voltage - voltage == 0.0
-            and type(current) is float and current - current == 0.0 and type(soc) is float and 0.0 <= soc <= 1.0):
-        return _checked(BatterySample, {"t": t, "voltage": voltage, "current": current, "soc": soc}, _BATTERY_FIELDS)
-    return BatterySample(t=t, voltage=voltage, current=current, soc=soc)
+    """``BatterySample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_battery_sample({"t": t, "voltage": voltage, "current": current, "soc": soc})
 
 
 class LeakSample(Message):
@@ -194,15 +162,12 @@ class LeakSample(Message):
     probe_voltage: float
 
 
-_LEAK_FIELDS = frozenset(("t", "detected", "probe_voltage"))
+_validate_leak_sample = validate_as(LeakSample)
 
 
 def make_leak_sample(t: float, detected: bool, probe_voltage: float) -> LeakSample:
-    """``LeakSample(...)``; finite floats and a bool built without pydantic's pass (see the module)."""
-    if (type(t) is float and t - t == 0.0 and type(detected) is bool and type(probe_voltage) is float
-            and probe_voltage - probe_voltage == 0.0):
-        return _checked(LeakSample, {"t": t, "detected": detected, "probe_voltage": probe_voltage}, _LEAK_FIELDS)
-    return LeakSample(t=t, detected=detected, probe_voltage=probe_voltage)
+    """``LeakSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_leak_sample({"t": t, "detected": detected, "probe_voltage": probe_voltage})
 
 
 class InternalPressureSample(Message):
@@ -212,14 +177,12 @@ class InternalPressureSample(Message):
     pressure: float
 
 
-_INTERNAL_PRESSURE_FIELDS = frozenset(("t", "pressure"))
+_validate_internal_pressure_sample = validate_as(InternalPressureSample)
 
 
 def make_internal_pressure_sample(t: float, pressure: float) -> InternalPressureSample:
-    """``InternalPressureSample(...)``; finite floats built without pydantic's pass (see the module)."""
-    if type(t) is float and t - t == 0.0 and type(pressure) is float and pressure - pressure == 0.0:
-        return _checked(InternalPressureSample, {"t": t, "pressure": pressure}, _INTERNAL_PRESSURE_FIELDS)
-    return InternalPressureSample(t=t, pressure=pressure)
+    """``InternalPressureSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_internal_pressure_sample({"t": t, "pressure": pressure})
 
 
 class InsSample(Message):
@@ -239,21 +202,14 @@ class InsSample(Message):
     position_std: float = Field(ge=0.0)
 
 
-_INS_FIELDS = frozenset(("t", "position", "velocity", "attitude", "angular_rate", "position_std"))
+_validate_ins_sample = validate_as(InsSample)
 
 
 def make_ins_sample(t: float, position: Vec3, velocity: Vec3, attitude: Vec3, angular_rate: Vec3,
                     position_std: float) -> InsSample:
-    """``InsSample(...)``; finite floats, 3-tuples of them and a ``position_std`` >= 0 built without pydantic's
-    pass (see the module)."""
-    if (type(t) is float and t - t == 0.0 and position is not None and _finite3(position)
-            and velocity is not None and _finite3(velocity) and attitude is not None and _finite3(attitude)
-            and angular_rate is not None and _finite3(angular_rate)
-            and type(position_std) is float and position_std - position_std == 0.0 and position_std >= 0.0):
-        return _checked(InsSample, {"t": t, "position": position, "velocity": velocity, "attitude": attitude,
-                                    "angular_rate": angular_rate, "position_std": position_std}, _INS_FIELDS)
-    return InsSample(t=t, position=position, velocity=velocity, attitude=attitude, angular_rate=angular_rate,
-                     position_std=position_std)
+    """``InsSample(...)`` with its fields in order, validated by pydantic (see the module)."""
+    return _validate_ins_sample({"t": t, "position": position, "velocity": velocity, "attitude": attitude,
+                                 "angular_rate": angular_rate, "position_std": position_std})
 
 
 class CameraFrame(Message):

@@ -247,3 +247,82 @@ def test_a_recording_names_the_session_each_remote_sample_came_from(tmp_path):
     zid = asyncio.run(main())
     origins = [(m.topic, m.origin) for m in iter_messages(tmp_path / "b.mcap")]
     assert origins == [("eaauvs/t/bench/ping", f"remote:{zid}")] * 3 + [("eaauvs/t/bench/own", "")]
+
+
+@pytest.mark.parametrize("path", ["local", "remote"])
+def test_local_and_remote_samples_are_delivered_alike(path: str):
+    """One delivery for both paths: the same subscriptions see the same things whether the message was
+    published in this process or came from a remote peer's bus: each key's messages in order, a callback's
+    exception counted and kept from the publisher and from the other subscribers, ``latest`` and
+    ``latest_key``, a stream's newest messages kept when its mailbox is full, a lossless mailbox that refuses
+    the newest and reports each refusal as a ``bus.overflow`` event."""
+    from eaauvs._messages import Control
+
+    async def main():
+        ep = endpoint()
+        a = open_session(NetworkSpec(listen=[ep]))
+        b = open_session(NetworkSpec(listen=[], connect=[ep])) if path == "remote" else None
+        try:
+            clock = WallClock()
+            sender = Bus(a, clock, event_key="eaauvs/t/event/bus")
+            receiver = Bus(b, clock, event_key="eaauvs/r/event/bus") if b is not None else sender
+            called: list[int] = []
+            last_called, overflowed = asyncio.Event(), asyncio.Event()
+            overflows: list[Event] = []
+
+            def callback(key: str, msg: Counter) -> None:
+                if msg.n == 9:
+                    last_called.set()
+                if msg.n == 3:
+                    raise RuntimeError("a subscriber's bug")
+                called.append(msg.n)
+
+            def on_bus_event(key: str, msg: Event) -> None:
+                overflows.append(msg)
+                if len(overflows) == 2:
+                    overflowed.set()
+
+            # one pattern and model: on the remote path one Zenoh subscriber feeds all three, in this order
+            every = receiver.subscribe("eaauvs/t/bench/*", Counter, maxlen=100)
+            newest = receiver.subscribe("eaauvs/t/bench/*", Counter, maxlen=2)
+            latest = receiver.subscribe("eaauvs/t/bench/*", Counter, latest_only=True)
+            receiver.subscribe("eaauvs/t/bench/a", Counter, callback=callback)
+            commands = receiver.subscribe("eaauvs/t/control/x", Control, maxlen=3)  # a lossless category
+            receiver.subscribe(receiver.event_key, Event, callback=on_bus_event, remote=False)
+            assert commands.mailbox is not None and commands.mailbox._lossless
+            if b is not None:
+                for key, model in (("eaauvs/t/bench/a", Counter), ("eaauvs/t/bench/b", Counter),
+                                   ("eaauvs/t/control/x", Control)):
+                    assert await sender.wait_remote_subscriber(key, model, 10)
+            for n in range(10):
+                sender.publish(f"eaauvs/t/bench/{'a' if n % 2 else 'b'}", Counter(t=float(n), n=n))
+            for n in range(5):
+                sender.publish("eaauvs/t/control/x", Control(t=float(n), agent=f"a{n}", action="inhibit"))
+            got = [(await asyncio.wait_for(every.get(), 10))[1].n for _ in range(10)]
+            await asyncio.wait_for(last_called.wait(), 10)
+            await asyncio.wait_for(overflowed.wait(), 10)
+            result = {
+                "per key": sorted(got, key=lambda n: n % 2) if b is not None else got,
+                "newest": [m.n for _, m in newest.drain()], "newest dropped": newest.dropped,
+                "latest": (latest.latest.n, latest.latest_key), "called": called,
+                "callback errors": receiver.stats.callback_errors,
+                "commands": [m.agent for _, m in commands.drain()], "refused": commands.dropped,
+                "overflow events": [(e.kind, "eaauvs/t/control/x" in e.text) for e in overflows],
+            }
+            if b is not None:
+                receiver.close()
+            sender.close()
+            return result
+        finally:
+            if b is not None:
+                b.close()
+            a.close()
+
+    result = asyncio.run(main())
+    per_key = [0, 2, 4, 6, 8, 1, 3, 5, 7, 9]  # the remote path keeps each key's order (Zenoh's, per publisher)
+    assert result == {
+        "per key": list(range(10)) if path == "local" else per_key,
+        "newest": [8, 9], "newest dropped": 8, "latest": (9, "eaauvs/t/bench/a"), "called": [1, 5, 7, 9],
+        "callback errors": 1, "commands": ["a0", "a1", "a2"], "refused": 2,
+        "overflow events": [("bus.overflow", True)] * 2,
+    }

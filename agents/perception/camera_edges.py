@@ -88,7 +88,7 @@ class CameraEdges(PerceptionAgent[CameraEdgesParams]):
                 found["depth"] = dep.context.depth
         if "depth" not in found and "position" in found:
             found["depth"] = found["position"][2]
-        return make_context(t, **found)  # AcquisitionContext(stamp=t, **found), without pydantic's pass
+        return make_context(t, **found)  # AcquisitionContext(stamp=t, **found), validated
 
 
 def _vec3(v: Any) -> tuple[float, float, float] | None:

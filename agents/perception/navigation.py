@@ -53,29 +53,13 @@ from typing import ClassVar
 import numpy as np
 from pydantic import Field, NonNegativeFloat, PositiveFloat
 
-from eaauvs import (AcquisitionContext, PerceptionAgent, PerceptionParams, Representation, acquisition_context,
-                    rotation_zyx)
+from eaauvs import PerceptionAgent, PerceptionParams, Representation, acquisition_context, rotation_zyx
 
 from . import filter_kernels as fk
 
 __all__ = ["Navigation", "NavigationParams", "NavigationFilter", "chi_square_gate", "odometry_direction"]
 
 Vec3 = tuple[float, float, float]
-
-# np.linalg.inv / solve without their Python wrappers (array checks, type promotion, errstate): the same
-# LAPACK gufuncs numpy calls, so the same results to the bit (tests/test_performance_invariants.py), for
-# small numpy callers. The filters themselves no longer use them: their 1x1 and 3x3 innovation covariances
-# are inverted inside the kernels of filter_kernels.py.
-try:
-    from numpy.linalg import _umath_linalg as _gufuncs
-
-    def _inv(a: np.ndarray) -> np.ndarray:
-        return _gufuncs.inv(a, signature="d->d")
-
-    def _solve(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return (_gufuncs.solve1 if b.ndim == 1 else _gufuncs.solve)(a, b, signature="dd->d")
-except ImportError:  # pragma: no cover - a numpy without the private module
-    _inv, _solve = np.linalg.inv, np.linalg.solve
 
 
 def chi_square_gate(sigma: float, dof: int) -> float:

@@ -56,7 +56,7 @@ from functools import lru_cache
 from typing import Any, ClassVar, Literal
 
 import numpy as np
-from numba import njit
+from eaauvs.kinematics import njit  # numba's, with the cache that notices edited dependencies
 from pydantic import Field, NonNegativeFloat, PositiveFloat, PositiveInt, model_validator
 
 from eaauvs import FAULT_TYPES, ActiveFault, CameraFrame, Params, PlateHull, Sensor, SensorParams
@@ -438,7 +438,7 @@ class Camera(Sensor):
     Params: ClassVar[type[SensorParams]] = CameraParams
     fields: ClassVar[tuple[str, ...]] = ()  # the camera applies the numeric faults to the image itself
     fault_types: ClassVar[frozenset[str]] = frozenset(FAULT_TYPES)  # dark too: its lights fail
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): timeout, lighting, motion
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py): timeout, lighting, motion
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"camera": {
         "sample": CameraFrame, "policy": {}, "produces": ["hull_edges"], "role": "camera"}}
 
@@ -484,14 +484,12 @@ class Camera(Sensor):
         for f in self._active.values():
             if f.type == "dark":
                 lamps = self.params.dark_lights  # type: ignore[attr-defined]
-            elif f.type == "bias":
-                offset += f.magnitude
-            elif f.type == "drift":
-                offset += f.magnitude * (t - f.start)
-            elif f.type == "spike" and not f.fired:  # the base marks it fired after this sample
-                offset += f.magnitude
             elif f.type == "noise_burst":
                 noise2 += f.magnitude**2
+            else:
+                amount = f.offset(t)  # a bias, drift or spike (the base marks a spike fired after this sample)
+                if amount is not None:
+                    offset += amount
         return offset, noise2, lamps
 
     def render(self, state: Any, env: Any) -> np.ndarray:

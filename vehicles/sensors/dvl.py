@@ -42,7 +42,7 @@ class Dvl(Sensor):
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("velocity",)
     field_sizes: ClassVar[Mapping[str, int]] = {"velocity": 3}
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py)
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"dvl": {
         "sample": DvlSample, "policy": {"field": "velocity.0", "spike_sigma_floor": 0.02},
         "produces": ["velocity"], "role": "dvl"}}

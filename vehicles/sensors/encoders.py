@@ -36,7 +36,7 @@ class WheelEncoders(Sensor):
     Params: ClassVar[type[SensorParams]] = EncoderParams
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("left_speed", "right_speed")
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py)
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"encoders": {
         "sample": EncoderSample, "policy": {"field": "left_speed"}, "produces": ["odometry"]}}
 

@@ -46,7 +46,7 @@ class Imu(Sensor):
     Params: ClassVar[type[SensorParams]] = ImuParams
     fields: ClassVar[tuple[str, ...]] = ("attitude", "angular_rate", "specific_force")
     field_sizes: ClassVar[Mapping[str, int]] = {"attitude": 3, "angular_rate": 3, "specific_force": 3}
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py); theta, not psi or phi: they are
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py); theta, not psi or phi: they are
     #: not unique at 90 deg of pitch
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"imu": {
         "sample": ImuSample, "policy": {"field": "attitude.1", "spike_sigma_floor": 0.01},

@@ -96,7 +96,7 @@ class Ins(Sensor):
     Params: ClassVar[type[SensorParams]] = InsParams
     fields: ClassVar[tuple[str, ...]] = ("position", "velocity", "attitude", "angular_rate")
     field_sizes: ClassVar[Mapping[str, int]] = {"position": 3, "velocity": 3, "attitude": 3, "angular_rate": 3}
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): theta, as the IMU's; it produces
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py): theta, as the IMU's; it produces
     #: its own navigation source, not the navigation filter's, which fuses others
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"ins": {
         "sample": InsSample, "policy": {"field": "attitude.1", "spike_sigma_floor": 0.01},

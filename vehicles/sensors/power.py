@@ -86,7 +86,7 @@ class Battery(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = BatteryParams
     fields: ClassVar[tuple[str, ...]] = ("voltage",)
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): the voltage, not the state of
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py): the voltage, not the state of
     #: charge, which clips at 1.0 and repeats
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"battery": {
         "sample": BatterySample, "policy": {"field": "voltage"}, "produces": [], "role": "battery"}}
@@ -126,7 +126,7 @@ class LeakDetector(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = LeakParams
     fields: ClassVar[tuple[str, ...]] = ()  # the numeric faults act on the probe before the threshold
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py)
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py)
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"leak": {
         "sample": LeakSample, "policy": {"field": "probe_voltage"}, "produces": [], "role": "leak"}}
 
@@ -147,14 +147,12 @@ class LeakDetector(Sensor):
         v = p.probe_wet_v * wet
         noise2 = p.probe_noise_v ** 2
         for f in self._active.values():
-            if f.type == "bias":
-                v += f.magnitude
-            elif f.type == "drift":
-                v += f.magnitude * (t - f.start)
-            elif f.type == "spike" and not f.fired:  # the base marks it fired after this sample
-                v += f.magnitude
-            elif f.type == "noise_burst":
+            if f.type == "noise_burst":
                 noise2 += f.magnitude ** 2
+            else:  # a bias, drift or spike, as on any sensor's fields (the base marks a spike fired after this sample)
+                amount = f.offset(t)
+                if amount is not None:
+                    v += amount
         if noise2:
             v += self.normals.normals(math.sqrt(noise2), 1)[0]  # rng.normal(0.0, sqrt(noise2)), see NormalStream
         return make_leak_sample(t, v > p.threshold_v, v)
@@ -174,7 +172,7 @@ class InternalPressure(Sensor):
     block_normals: ClassVar[bool] = True
     Params: ClassVar[type[SensorParams]] = InternalPressureParams
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): it corroborates a leak
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py): it corroborates a leak
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"internal_pressure": {
         "sample": InternalPressureSample, "policy": {"field": "pressure"}, "produces": [],
         "role": "housing_pressure"}}

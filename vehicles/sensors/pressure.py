@@ -65,7 +65,7 @@ class PressureSensor(Sensor):
     Params: ClassVar[type[SensorParams]] = PressureParams
     block_normals: ClassVar[bool] = True
     fields: ClassVar[tuple[str, ...]] = ("pressure",)
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py): sample, check policy, products
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py): sample, check policy, products
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {"pressure": {
         "sample": PressureSample, "policy": {"field": "pressure", "spike_sigma_floor": 100.0},  # Pa: 1 cm of water
         "produces": ["depth"], "role": "pressure"}}

@@ -68,21 +68,35 @@ def _ray_hull(hull: Any, origin: np.ndarray, d: np.ndarray) -> float | None:
     return s
 
 
-def ray_range(origin: np.ndarray, direction_ned: np.ndarray, env: Any) -> float | None:
-    """Distance (m) along the unit ray ``origin + s * direction_ned`` to the hull, the bottom or an obstacle."""
+def _bottom_range(env: Any, origin_z: float, down: np.ndarray) -> float | None:
+    """The nearest hit of the bottom along rays from the depth ``origin_z`` (m) whose NED down components are
+    ``down`` (one per ray): s = (z_b - z) / d_z over the rays pointing down; None without a bottom, from below
+    it, or with no ray pointing down."""
+    if env.bottom_depth is None:
+        return None
+    alt = env.bottom_depth - origin_z
+    down = down[down > PARALLEL_EPS]
+    return float((alt / down).min()) if alt > 0.0 and down.size else None
+
+
+def _surface_range(origin: np.ndarray, direction_ned: np.ndarray, env: Any) -> float | None:
+    """Distance (m) along one unit ray to the hull or an obstacle (the bottom aside)."""
     hits = []
     if env.hull is not None:
         s = _ray_hull(env.hull, origin, direction_ned)
         if s is not None:
             hits.append(s)
-    if env.bottom_depth is not None and direction_ned[2] > PARALLEL_EPS:
-        alt = env.bottom_depth - float(origin[2])
-        if alt > 0.0:
-            hits.append(alt / float(direction_ned[2]))
     if env.obstacles:
         s = env.ray_obstacles(origin, direction_ned)
         if s is not None:
             hits.append(s)
+    return min(hits) if hits else None
+
+
+def ray_range(origin: np.ndarray, direction_ned: np.ndarray, env: Any) -> float | None:
+    """Distance (m) along the unit ray ``origin + s * direction_ned`` to the hull, the bottom or an obstacle."""
+    d = np.asarray(direction_ned, dtype=float)
+    hits = [s for s in (_surface_range(origin, d, env), _bottom_range(env, float(origin[2]), d[2:3])) if s is not None]
     return min(hits) if hits else None
 
 
@@ -128,7 +142,7 @@ class Sonar(Sensor):
     reads_internal: ClassVar[bool] = False
     Params: ClassVar[type[SensorParams]] = SonarParams
     fields: ClassVar[tuple[str, ...]] = ("range",)
-    #: what the diagnostic agent watches of it (agents/diagnostic_sensors.py), per sensor name: the altimeter
+    #: what the diagnostic agent watches of it (agents/diagnostic/sensors.py), per sensor name: the altimeter
     #: (or a range to the hull: altitude-from-sonar with kind range) and the obstacle sonar are two streams of
     #: one model; ranges jump at edges: no spike gate
     diagnostics: ClassVar[dict[str, dict[str, Any]]] = {
@@ -153,18 +167,12 @@ class Sonar(Sensor):
         r = state.R
         origin = state.position + r @ np.asarray(p.position_body_m, dtype=float)
         dirs = self.rays() @ r.T  # each ray in NED, one per row
-        rng_m = None
-        if env.hull is None and not env.obstacles:
-            # only the bottom to hit: every ray at once, as ray_range does it ray by ray
-            if env.bottom_depth is not None:
-                alt = env.bottom_depth - float(origin[2])
-                down = dirs[:, 2]
-                down = down[down > PARALLEL_EPS]
-                if alt > 0.0 and down.size:
-                    rng_m = float((alt / down).min())
-        else:
+        # the nearest echo of the beam: the bottom along every ray at once, then the hull and obstacles ray by ray
+        # (ray_range, the distance along one ray, is made of the same two)
+        rng_m = _bottom_range(env, float(origin[2]), dirs[:, 2])
+        if env.hull is not None or env.obstacles:
             for d in dirs:
-                s = ray_range(origin, d, env)
+                s = _surface_range(origin, d, env)
                 if s is not None and (rng_m is None or s < rng_m):
                     rng_m = s
         lost = p.dropout_probability > 0.0 and self.rng.random() < p.dropout_probability
