@@ -49,10 +49,10 @@ def pin(core: int | None) -> int | None:
 
 
 def run_loop(main: Any) -> Any:
-    """Run a mission's coroutine as ``eaauvs run`` does: on ``eaauvs._loop``'s event loop, or on asyncio's in a
+    """Run a mission's coroutine as ``eaauvs run`` does: on ``eaauvs._event_loop``'s event loop, or on asyncio's in a
     checkout from before that module (``bench_torpedo_missions.py --tree`` runs such trees too)."""
     try:
-        from eaauvs._loop import run
+        from eaauvs._event_loop import run
     except ImportError:
         import asyncio
 

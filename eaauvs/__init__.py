@@ -71,9 +71,9 @@ _MODULES: dict[str, tuple[str, ...]] = {
     "._behaviour": ("RUNNING", "Behaviour", "BehaviourContext", "Dwell", "PredictionSpec", "Status"),
     "._bus": ("Bus", "Subscription"),
     "._clock": ("Clock", "SimClock", "WallClock"),
-    "._control": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
-    "._control.allocation": ("ThrustAllocator", "Allocation"),
-    "._diagnostics": ("Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector"),
+    "._controllers": ("PID", "PIDGains", "RateLimiter", "RateLoop"),
+    "._controllers.allocation": ("ThrustAllocator", "Allocation"),
+    "._detectors": ("Cusum", "Persistence", "SpikeGate", "StuckDetector", "TimeoutDetector"),
     "._environment": ("Environment", "HullSurface", "Obstacle", "PlateHull", "Sphere", "VerticalCylinder",
                      "VerticalWall"),
     "._errors": ("BusError", "ClockError", "EaauvsError", "MissionError", "NetworkError", "PluginError"),
@@ -121,9 +121,9 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
     from ._behaviour import RUNNING, Behaviour, BehaviourContext, Dwell, PredictionSpec, Status
     from ._bus import Bus, Subscription
     from ._clock import Clock, SimClock, WallClock
-    from ._control import PID, PIDGains, RateLimiter, RateLoop
-    from ._control.allocation import Allocation, ThrustAllocator
-    from ._diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
+    from ._controllers import PID, PIDGains, RateLimiter, RateLoop
+    from ._controllers.allocation import Allocation, ThrustAllocator
+    from ._detectors import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
     from ._environment import Environment, HullSurface, Obstacle, PlateHull, Sphere, VerticalCylinder, VerticalWall
     from ._errors import BusError, ClockError, EaauvsError, MissionError, NetworkError, PluginError
     from ._messages import (

@@ -16,7 +16,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Sequence
 
-from ._errors import EaauvsError, MissionError, RecordingError
+from ._errors import EaauvsError, MissionError
 
 if TYPE_CHECKING:  # each command imports what it needs where it needs it: 'eaauvs --help' loads nothing heavy
     from ._mission import Mission
@@ -244,7 +244,7 @@ def _main(argv: Sequence[str] | None) -> int:
             print(line, file=sys.stderr)
         n = len(exc.problems)
         code = _fail(f"the mission file is invalid ({n} problem{'s' if n != 1 else ''}); nothing was started")
-    except (EaauvsError, RecordingError) as exc:  # plug-ins, network settings, recordings
+    except EaauvsError as exc:  # plug-ins, network settings, recordings
         code = _fail(str(exc))
     sys.stdout.flush()  # a reader that has gone shows here, not as an error at exit
     return code
@@ -545,7 +545,7 @@ def _run(registry: Registry, args: argparse.Namespace) -> int:
     import inspect
 
     from ._jit import announce_compilation
-    from ._loop import run as run_loop
+    from ._event_loop import run as run_loop
     from ._runtime import Runtime
 
     announce_compilation()  # a cold numba cache (a fresh clone's first run) says so as it starts compiling
@@ -620,7 +620,7 @@ def _node(registry: Registry, args: argparse.Namespace) -> int:
 
 def _run_processes(registry: Registry, args: argparse.Namespace) -> int:
     from ._terminal import ProgressDisplay, format_result
-    from ._loop import run as run_loop
+    from ._event_loop import run as run_loop
     from ._processes import run_processes
 
     mission = _load(args.mission, registry)

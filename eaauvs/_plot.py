@@ -33,6 +33,7 @@ from typing import Any, Callable, Iterable
 
 import numpy as np
 
+from ._errors import PlotError
 from ._recording import RecordingError, iter_messages, read_metadata, summarize
 
 __all__ = ["EventMark", "PRESETS", "PlotError", "Signals", "chart_of", "faults_of", "lag", "load_signals",
@@ -42,10 +43,6 @@ TRUTH_NAMES = ("x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r
 PAPER_THETA_DEG = -23.0  # seed 000: theta held at -23 deg
 PAPER_BAND_DEG = (-28.0, -16.0)  # seed 000, Figure 15
 SETTLE_BAND = 0.02  # the 2 % settling band
-
-
-class PlotError(Exception):
-    """A recording cannot be plotted as asked (a sentence for the user)."""
 
 
 @dataclass(frozen=True)

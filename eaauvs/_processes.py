@@ -51,7 +51,7 @@ def run_node(mission: Mission, registry: Registry, name: str, *, seed: int | Non
              record: Path | None, listen: list[str] | None, connect: list[str] | None, client: bool,
              report: bool, quiet: bool = False) -> tuple[MissionResult, Callable[[dict[str, Any]], None]]:
     """Run node ``name`` of ``mission`` on the wall clock; its result, and the report writer."""
-    from ._loop import run as run_loop
+    from ._event_loop import run as run_loop
     from ._runtime import Runtime
 
     def emit(obj: dict[str, Any]) -> None:

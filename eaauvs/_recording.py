@@ -32,7 +32,7 @@ from mcap.stream_reader import StreamReader
 from mcap.summary import Summary
 from mcap.writer import CompressionType, Writer
 
-from ._errors import RecordingError  # defined with the others, so that the CLI catches it without mcap
+from ._errors import RecordingClosed, RecordingError  # with the others, so that the CLI catches them without mcap
 
 __all__ = [
     "ChannelSummary",
@@ -53,10 +53,6 @@ METADATA_NAME = "eaauvs.recording"
 DEFAULT_CHUNK_SIZE = 1024 * 1024
 
 StrPath = str | os.PathLike[str]
-
-
-class RecordingClosed(RuntimeError):
-    """``Recorder.write`` was called after ``Recorder.close``."""
 
 
 class Recorder:

@@ -48,21 +48,17 @@ import pydantic
 from ._agent import Vehicle
 from ._clock import NS_PER_S, SimClock, Ticker, to_ns
 from ._comparison import REP_CATEGORIES, VEHICLE_CATEGORIES, Comparison, KeyDifference, Scope, compare_recordings
-from ._errors import EaauvsError
+from ._errors import RecordingReplayError
 from ._messages import Message
 from ._mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, ClockSpec, Mission, VehicleSpec, load_mission
 from ._recording import RecordedMessage, iter_messages, read_metadata, summarize
 from ._registry import GROUPS, Registry
 
-__all__ = ["ReplayError", "ReplayResult", "Comparison", "KeyDifference", "replay", "replay_async",
+__all__ = ["RecordingReplayError", "ReplayResult", "Comparison", "KeyDifference", "replay", "replay_async",
            "compare_recordings", "message_model", "default_output"]
 
 REPLAY_LISTEN = "tcp/127.0.0.1:0"  # a free loopback port, connected to nothing: the replay is private
 ONE_SHOT_NS = 1 << 62  # the period of a timer that fires once (it cancels itself)
-
-
-class ReplayError(EaauvsError):
-    """A recording cannot be replayed into these agents (the sentence says why)."""
 
 
 # -- message models by schema name -----------------------------------------------------------------------
@@ -266,7 +262,7 @@ def default_output(recording: Path) -> Path:
 def replay(recording: Path | str, agents: Path | str | Mission, **options: Any) -> ReplayResult:
     """Replay ``recording`` into the agents of ``agents`` (a mission file, or a :class:`Mission`); see
     :func:`replay_async` for the options. Runs its own event loop."""
-    from ._loop import run
+    from ._event_loop import run
 
     return run(replay_async(recording, agents, **options))
 
@@ -280,7 +276,7 @@ async def replay_async(recording: Path | str, agents: Path | str | Mission, *, u
     (default :func:`default_output`); ``compare`` compares the outputs with the recorded ones;
     ``with_reps`` also feeds the representations of the recorded agents the replay does not run;
     ``registry`` holds the plug-ins (default: the installed ones). Bad input raises
-    :class:`ReplayError`, :class:`~eaauvs._recording.RecordingError` or
+    :class:`~eaauvs._errors.RecordingReplayError`, :class:`~eaauvs._recording.RecordingError` or
     :class:`~eaauvs._errors.MissionError`, each a sentence.
     """
     from ._runtime import Runtime
@@ -292,9 +288,9 @@ async def replay_async(recording: Path | str, agents: Path | str | Mission, *, u
     mission = agents if isinstance(agents, Mission) else load_mission(Path(agents), registry)
     output = Path(record) if record is not None else default_output(recording)
     if output.resolve() == recording.resolve():
-        raise ReplayError(f"the replay would overwrite the recording {recording}; give another --record path")
+        raise RecordingReplayError(f"the replay would overwrite the recording {recording}; give another --record path")
     if output.is_dir():
-        raise ReplayError(f"--record {output} is a directory; give a file path such as {output}/replay.mcap")
+        raise RecordingReplayError(f"--record {output} is a directory; give a file path such as {output}/replay.mcap")
 
     notes: list[str] = []
     recorded_vehicle, recorded_clock = _recorded(metadata)
@@ -344,13 +340,14 @@ def _vehicle_name(recording: Path, summary: Any, mission: Mission) -> str:
     roots = sorted({parts[1] for c in summary.channels
                     if len(parts := c.topic.split("/")) >= 4 and parts[0] == "eaauvs" and parts[2] == "sensor"})
     if not roots:
-        raise ReplayError(f"{recording} holds no sensor samples to replay (no eaauvs/<vehicle>/sensor/... key)")
+        raise RecordingReplayError(f"{recording} holds no sensor samples to replay "
+                                   f"(no eaauvs/<vehicle>/sensor/... key)")
     if mission.vehicle.name in roots:
         return mission.vehicle.name
     if len(roots) == 1:
         return roots[0]
-    raise ReplayError(f"{recording} holds the sensor samples of {', '.join(roots)}; name the one to replay as the "
-                      f"vehicle's name in the agents file (it names {mission.vehicle.name!r})")
+    raise RecordingReplayError(f"{recording} holds the sensor samples of {', '.join(roots)}; name the one to replay "
+                               f"as the vehicle's name in the agents file (it names {mission.vehicle.name!r})")
 
 
 def _vehicle_spec(vehicle: str, recorded: VehicleSpec | None, mission: Mission, registry: Registry,
@@ -464,7 +461,7 @@ def _float(text: str | None) -> float | None:
 def replay_command(recording: Path, agents: Path, *, until: float | None, record: Path | None, compare: bool,
                    with_reps: bool, as_json: bool) -> int:
     """``eaauvs replay``: print the result; exit 0, or with ``compare`` 0 identical and 1 different."""
-    from ._loop import run
+    from ._event_loop import run
 
     result = run(replay_async(recording, agents, until=until, record=record, compare=compare,
                               with_reps=with_reps, handle_signals=True))

@@ -18,7 +18,7 @@ import inspect
 import logging
 import signal
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Callable, Literal
 
@@ -47,7 +47,7 @@ __all__ = ["Runtime", "MissionResult", "AgentReport"]
 
 log = logging.getLogger("eaauvs.runtime")
 
-Status = Literal["succeeded", "failed", "aborted"]
+MissionStatus = Literal["succeeded", "failed", "aborted"]
 
 PLAN_ENDS = frozenset({"plan.completed", "plan.failed", "plan.aborted"})
 TEARDOWN_TIMEOUT_S = 0.5
@@ -71,7 +71,7 @@ class AgentReport:
 @dataclass
 class MissionResult:
     mission: str
-    status: Status
+    status: MissionStatus
     reasons: list[str]
     sim_time: float
     wall_time: float
@@ -90,6 +90,20 @@ class MissionResult:
     @property
     def deadline_misses(self) -> int:
         return sum(a.deadline_misses for a in self.agents)
+
+
+@dataclass(frozen=True)
+class _SlotSpec:
+    """What one slot is built from, before it has a context: the vehicle, an agent the mission lists, or one the
+    runtime adds (the decision agent for the plan, the interface agent, the safety envelope)."""
+
+    name: str
+    cls: type[Agent]
+    params: Any  # its Params, validated
+    agent_spec: AgentSpec | None  # the mission's entry, or the runtime's for an agent it adds; None for the vehicle
+    rate_hz: float | None  # None: an event-driven agent (run, not step)
+    overrun: str
+    environment: Any = None  # the vehicle's environment; None for an agent
 
 
 class _Slot:
@@ -187,7 +201,7 @@ class Runtime:
         self._slots: list[_Slot] = []
         self._stop = asyncio.Event()
         self._stopping = False
-        self._status: Status | None = None
+        self._status: MissionStatus | None = None
         self._reasons: list[str] = []
         self._events: dict[str, int] = {}
         self._criteria: CriteriaEvaluator | None = None
@@ -196,11 +210,13 @@ class Runtime:
         self._plan_ended = False
         self._plan_failed = False
         self._end_task: asyncio.Task[None] | None = None
+        self._task_group: asyncio.TaskGroup | None = None  # the owner of every task of the run, while it runs
+        self._started_error: Exception | None = None  # what the on_started hook raised, raised again by run()
         self._watchdog: Watchdog | None = None
 
     # -- public control ----------------------------------------------------
 
-    def request_stop(self, reason: str = "", status: Status | None = "aborted") -> None:
+    def request_stop(self, reason: str = "", status: MissionStatus | None = "aborted") -> None:
         """Stop the mission now; ``status`` None means it ended normally."""
         if self._stopping:
             return
@@ -247,6 +263,8 @@ class Runtime:
         finally:
             for sig in installed:
                 loop.remove_signal_handler(sig)
+        if self._started_error is not None:
+            raise self._started_error
         wall = time.perf_counter() - wall0
         return self._result(wall)
 
@@ -290,26 +308,30 @@ class Runtime:
 
     async def _run_tasks(self) -> None:
         assert self.bus is not None
-        async with asyncio.TaskGroup() as tg:
-            if isinstance(self.clock, SimClock) and self._own_clock:
-                self.clock.external_pending = self.bus.remote_pending  # this bus is all that comes from outside
-                driver = tg.create_task(self.clock.drive(), name="clock")
-            else:
-                driver = None
-            # Participants start busy: the clock waits for each to reach its first wait.
-            vehicle_slots = [s for s in self._slots if issubclass(s.cls, Vehicle)]
-            agent_slots = [s for s in self._slots if not issubclass(s.cls, Vehicle)]
-            for slot in vehicle_slots + agent_slots:
+        try:
+            async with asyncio.TaskGroup() as tg:
+                self._task_group = tg
+                if isinstance(self.clock, SimClock) and self._own_clock:
+                    self.clock.external_pending = self.bus.remote_pending  # this bus is all that comes from outside
+                    driver = tg.create_task(self.clock.drive(), name="clock")
+                else:
+                    driver = None
+                # Participants start busy: the clock waits for each to reach its first wait.
+                vehicle_slots = [s for s in self._slots if issubclass(s.cls, Vehicle)]
+                agent_slots = [s for s in self._slots if not issubclass(s.cls, Vehicle)]
+                for slot in vehicle_slots + agent_slots:
+                    self.clock.activity.enter()
+                    slot.task = tg.create_task(self._supervise(slot), name=f"agent:{slot.name}")
                 self.clock.activity.enter()
-                slot.task = tg.create_task(self._supervise(slot), name=f"agent:{slot.name}")
-            self.clock.activity.enter()
-            housekeeping = tg.create_task(self._housekeeping(), name="health")
-            progress = tg.create_task(self._progress(), name="progress") if self.on_progress else None
-            await self._stop.wait()
-            await self._shutdown(agent_slots, vehicle_slots)
-            for task in (housekeeping, progress, driver, self._end_task):
-                if task is not None:
-                    task.cancel()
+                housekeeping = tg.create_task(self._housekeeping(), name="health")
+                progress = tg.create_task(self._progress(), name="progress") if self.on_progress else None
+                await self._stop.wait()
+                await self._shutdown(agent_slots, vehicle_slots)
+                for task in (housekeeping, progress, driver, self._end_task):
+                    if task is not None:
+                        task.cancel()
+        finally:
+            self._task_group = None
 
     def _build_slots(self) -> None:
         m = self.mission
@@ -318,10 +340,8 @@ class Runtime:
         assert vplug is not None, "load_mission checks vehicle types"
         vcls = vplug.obj
         vrate = m.vehicle.rate_hz or float(vcls.loop)
-        specs: list[tuple[str, type[Agent], Any, AgentSpec | None, float | None, str, Any]] = [
-            (m.vehicle.name, vcls, vcls.Params.model_validate(m.vehicle.params), None, vrate,
-             vcls.overrun, m.environment)
-        ]
+        specs = [_SlotSpec(m.vehicle.name, vcls, vcls.Params.model_validate(m.vehicle.params), None, vrate,
+                           vcls.overrun, m.environment)]
         # the safety envelope's parameters this vehicle declares, under the mission's own
         safety_defaults = dict(getattr(vcls, "safety_defaults", {}))
         for spec in m.agents:
@@ -331,11 +351,12 @@ class Runtime:
             loop = spec.rate_hz or spec.loop or cls.loop
             rate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz, "event": None}.get(loop, loop)  # type: ignore[arg-type]
             given = {**safety_defaults, **spec.params} if spec.type == SAFETY_AGENT else spec.params
-            specs.append((spec.agent_name, cls, cls.Params.model_validate(given), spec,
-                          None if rate is None else float(rate), spec.overrun or cls.overrun, None))
+            specs.append(_SlotSpec(spec.agent_name, cls, cls.Params.model_validate(given), spec,
+                                   None if rate is None else float(rate), spec.overrun or cls.overrun))
         # The plan goes to the decision agent: the one listed, or one added for it (named 'decision').
         # a listed agent takes the plan when its Params has a 'plan' field (the decision agent, or a subclass)
-        deciders = [i for i, sp in enumerate(specs) if sp[3] is not None and "plan" in sp[1].Params.model_fields]
+        deciders = [i for i, sp in enumerate(specs)
+                    if sp.agent_spec is not None and "plan" in sp.cls.Params.model_fields]
         if m.plan.tasks or m.plan.contingencies or deciders:
             dplug = self.registry.get("agents", DECISION_AGENT)
             assert dplug is not None, "load_mission checks that the decision agent is installed"
@@ -343,14 +364,14 @@ class Runtime:
             plan = m.plan.model_dump(by_alias=True)
             if deciders:
                 i = deciders[0]
-                name, cls, params, spec, rate, overrun, env = specs[i]
-                specs[i] = (name, cls, cls.Params.model_validate({**spec.params, "plan": plan}), spec, rate,
-                            overrun, env)
+                sp = specs[i]
+                assert sp.agent_spec is not None
+                specs[i] = replace(sp, params=sp.cls.Params.model_validate({**sp.agent_spec.params, "plan": plan}))
             else:
                 drate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(dcls.loop, dcls.loop)
-                specs.append((DECISION_AGENT, dcls, dcls.Params.model_validate({"plan": plan}),
-                              AgentSpec(type=DECISION_AGENT, on_crash="restart"), float(drate), dcls.overrun, None))
-        listed = {sp[0] for sp in specs}
+                specs.append(_SlotSpec(DECISION_AGENT, dcls, dcls.Params.model_validate({"plan": plan}),
+                                       AgentSpec(type=DECISION_AGENT, on_crash="restart"), float(drate), dcls.overrun))
+        listed = {sp.name for sp in specs}
         if (m.safety is not None or m.network.commanders) and INTERFACE_AGENT not in listed:
             iplug = self.registry.get("agents", INTERFACE_AGENT)
             assert iplug is not None, "load_mission checks that the interface agent is installed"
@@ -359,32 +380,34 @@ class Runtime:
                        "window_s": m.network.command_window_s, "vehicle_type": m.vehicle.type,
                        "tasks": [t.name for t in m.plan.tasks], "start": m.plan.start,
                        "behaviours": sorted({b.behaviour_name for t in m.plan.tasks for b in t.behaviours}),
-                       "tunables": {sp[0]: {k: list(v) for k, v in getattr(sp[1], "tunable", {}).items()}
-                                    for sp in specs if getattr(sp[1], "tunable", None)}}
+                       "tunables": {sp.name: {k: list(v) for k, v in getattr(sp.cls, "tunable", {}).items()}
+                                    for sp in specs if getattr(sp.cls, "tunable", None)}}
             iparams["chart"] = mission_chart(m, self.registry).model_dump(exclude={"t"})
             if isinstance(m.safety, dict) and m.safety.get("operator_link_timeout") is not None:
                 iparams["lease_s"] = m.safety["operator_link_timeout"]
-            specs.append((INTERFACE_AGENT, icls, icls.Params.model_validate(iparams),
-                          AgentSpec(type=INTERFACE_AGENT, on_crash="restart"), float(icls.loop), icls.overrun, None))
+            specs.append(_SlotSpec(INTERFACE_AGENT, icls, icls.Params.model_validate(iparams),
+                                   AgentSpec(type=INTERFACE_AGENT, on_crash="restart"), float(icls.loop), icls.overrun))
         if m.safety is not None:
             splug = self.registry.get("agents", SAFETY_AGENT)
             assert splug is not None, "load_mission checks that the safety envelope is installed"
             scls = splug.obj
             srate = {"fast": m.clock.fast_hz, "slow": m.clock.slow_hz}.get(scls.loop, scls.loop)
             sspec = AgentSpec(type=SAFETY_AGENT, on_crash="restart")
-            specs.append((SAFETY_AGENT, scls, scls.Params.model_validate({**safety_defaults, **m.safety}), sspec,
-                          float(srate), scls.overrun, None))
+            specs.append(_SlotSpec(SAFETY_AGENT, scls, scls.Params.model_validate({**safety_defaults, **m.safety}),
+                                   sspec, float(srate), scls.overrun))
         seeds = np.random.SeedSequence(self.seed).spawn(len(specs))
-        for (name, cls, params, spec, rate, overrun, env), ss in zip(specs, seeds):
-            period_ns = None if rate is None else max(1, to_ns(1.0 / rate))
+        for sp, ss in zip(specs, seeds):
+            period_ns = None if sp.rate_hz is None else max(1, to_ns(1.0 / sp.rate_hz))
             ctx = AgentContext(
-                name=name, type_name=spec.type if spec else m.vehicle.type, vehicle_root=self.root,
+                name=sp.name, type_name=sp.agent_spec.type if sp.agent_spec else m.vehicle.type,
+                vehicle_root=self.root,
                 bus=self.bus, reps=self.reps, clock=self.clock, rng=np.random.default_rng(ss),
                 period=None if period_ns is None else period_ns / NS_PER_S, stats=AgentStats(),
             )
             ctx.registry = self.registry
-            if self.node is None or name in self.node.runs:  # a node builds every slot, runs its own
-                self._slots.append(_Slot(name, cls, params, spec, period_ns, overrun, ctx, env))
+            if self.node is None or sp.name in self.node.runs:  # a node builds every slot, runs its own
+                self._slots.append(_Slot(sp.name, sp.cls, sp.params, sp.agent_spec, period_ns, sp.overrun, ctx,
+                                         sp.environment))
 
     # -- supervision -------------------------------------------------------
 
@@ -485,8 +508,20 @@ class Runtime:
                 self._watchdog.arm()
             self._warn_if_insecure()
             if self.on_started is not None:
-                self.on_started(self)
+                self._call_on_started()
         await self._all_set_up.wait()
+
+    def _call_on_started(self) -> None:
+        """The ``on_started`` hook. What it raises is the run's error, not the crash of the agent that happened to
+        arrive last at the barrier: the mission stops (failed) and :meth:`run` raises it once all is closed."""
+        assert self.on_started is not None
+        try:
+            self.on_started(self)
+        except Exception as exc:
+            text = f"the on_started hook raised {type(exc).__name__}: {exc}; stopping the mission"
+            log.error("%s", text)
+            self._started_error = exc
+            self.request_stop(text, "failed")
 
     def _warn_if_insecure(self) -> None:
         """``network.insecure: true`` with a listener beyond loopback: say so, where everyone sees it."""
@@ -701,8 +736,19 @@ class Runtime:
                 self._reasons.append(f"the plan failed: {ev.text}")
                 self._plan_failed = True
             if self.mission.clock.end_with_plan and not self._stopping and (self.node is None or self.node.lead):
-                self.clock.activity.enter()  # the ending task is busy until its first wait
-                self._end_task = asyncio.get_running_loop().create_task(self._end_after_plan(), name="plan-end")
+                self._start_end_after_plan()
+
+    def _start_end_after_plan(self) -> None:
+        """The task that ends the mission ``linger`` s after its plan, in the runtime's task group: cancelled at
+        shutdown, and what it raises ends the run with it."""
+        tg = self._task_group
+        if tg is None:  # the run's tasks have not started, or have all ended: nothing to end
+            return
+        self.clock.activity.enter()  # the ending task is busy until its first wait
+        try:
+            self._end_task = tg.create_task(self._end_after_plan(), name="plan-end")
+        except RuntimeError:  # the task group is shutting down (a task of the run failed): the run is ending
+            self.clock.activity.leave()
 
     async def _end_after_plan(self) -> None:
         try:
@@ -733,7 +779,7 @@ class Runtime:
     def _result(self, wall: float) -> MissionResult:
         end = self._end_t if self._end_t is not None else self.clock.now()
         criteria = self._criteria.results(end) if self._criteria is not None else []
-        status: Status = self._status or ("failed" if self._plan_failed else "succeeded")
+        status: MissionStatus = self._status or ("failed" if self._plan_failed else "succeeded")
         reasons = list(self._reasons)
         if status == "succeeded":
             failed = [c for c in criteria if not c.passed]

@@ -42,6 +42,8 @@ from typing import Any, Union
 import pydantic
 import yaml
 
+from ._errors import MissionSourceError
+
 Loc = tuple[Union[str, int], ...]
 """A location path: mapping keys and list indices from the top-level value."""
 
@@ -58,22 +60,6 @@ MAX_FILE_BYTES = 1024 * 1024
 """The largest mission file :func:`load_yaml` reads, in bytes (1 MiB)."""
 _FAST_LOADER: type[Any] | None = getattr(yaml, "CSafeLoader", None)  # libyaml's parser, the safe constructor
 _MAX_REPR = 40
-
-
-class MissionSourceError(Exception):
-    """A mission file cannot be read or parsed; carries the position if known."""
-
-    def __init__(self, path: str, line: int | None, column: int | None, message: str) -> None:
-        super().__init__(path, line, column, message)
-        self.path = path
-        self.line = line
-        self.column = column
-        self.message = message
-
-    def __str__(self) -> str:
-        if self.line is None:
-            return f"{self.path}: {self.message}"
-        return f"{self.path}:{self.line}:{self.column}: {self.message}"
 
 
 @dataclass(frozen=True, eq=False)

@@ -34,6 +34,7 @@ import pydantic
 from cryptography.exceptions import InvalidSignature
 from cryptography.hazmat.primitives.asymmetric.ed25519 import Ed25519PrivateKey, Ed25519PublicKey
 
+from ._errors import CommandRefused
 from ._messages import Acknowledge, Message, SignedCommand
 from ._pki import load_verify_key
 from .operator_messages import Axes, BehaviourCommand, ControlRequest, Heartbeat, MissionCommand, ParamChange, SkipTask
@@ -108,10 +109,6 @@ class Accepted:
     command: str
     seq: int
     body: Message
-
-
-class CommandRefused(Exception):
-    """A signed command failed a check; the message is the reason, for a person."""
 
 
 class CommandVerifier:

@@ -12,7 +12,7 @@ import logging
 import pytest
 
 from eaauvs._clock import YIELD_EVERY, SimClock, Ticker
-from eaauvs._loop import run
+from eaauvs._event_loop import run
 from eaauvs._mailbox import Mailbox
 
 MS = 1_000_000

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from eaauvs._diagnostics import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
+from eaauvs._detectors import Cusum, Persistence, SpikeGate, StuckDetector, TimeoutDetector
 
 
 def test_stuck_needs_both_samples_and_duration_and_noise_never_trips_it():

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from eaauvs._control import PID, PIDGains, RateLimiter
+from eaauvs._controllers import PID, PIDGains, RateLimiter
 
 
 def first_order(pid: PID, setpoint: float, seconds: float, dt: float = 0.01, tau: float = 1.0, gain: float = 1.0,

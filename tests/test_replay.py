@@ -17,7 +17,7 @@ from agents.perception.depth import DepthFromPressure
 from eaauvs import Agent, Event
 from eaauvs._cli import main
 from eaauvs._recording import Recorder, iter_messages
-from eaauvs._replay import ReplayError, replay
+from eaauvs._replay import RecordingReplayError, replay
 from eaauvs.testing import agent, assert_differs, assert_identical, behaviour, mission, task, write_mission
 from eaauvs.testing import replay as replay_into
 from eaauvs.testing import run as run_headless
@@ -201,5 +201,5 @@ def test_bad_input_is_a_sentence_and_exit_2(recorded, tmp_path, capsys):
         assert main(["replay", *args, "--compare"]) == 2, args
         err = capsys.readouterr().err
         assert err.startswith("eaauvs: ") and sentence in err and err.count("\n") == 1, (args, err)
-    with pytest.raises(ReplayError, match="holds no sensor samples"):
+    with pytest.raises(RecordingReplayError, match="holds no sensor samples"):
         replay(quiet, MISSIONS / "default.yaml", record=tmp_path / "x.mcap")

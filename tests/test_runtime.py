@@ -6,6 +6,7 @@ Every test runs the real runtime with a real Zenoh session on loopback.
 from __future__ import annotations
 
 import asyncio
+import logging
 from typing import ClassVar
 
 import pytest
@@ -268,6 +269,28 @@ def test_stop_request_ends_at_once_with_safe_state(reg):
     result = asyncio.run(main())
     assert result.status == "aborted" and "test asked" in " ".join(result.reasons), result.reasons
     assert [what for _, _, what in LOG[-2:]] == ["safe", "teardown"]
+
+
+def test_a_raising_on_started_hook_stops_the_run_with_its_exception_and_blames_no_agent(reg, caplog):
+    """The hook runs in the task of whichever agent arrives last at the setup barrier; what it raises is the run's
+    error: logged as the hook's, the mission stopped at once, the agents stopped cleanly, none crashed."""
+    def hook(rt: Runtime) -> None:
+        raise LookupError("the hook's own failure")
+
+    m = mission([{"type": "recorder", "name": "r"}, {"type": "recorder", "name": "s"}], until=1000.0)
+    runtime = Runtime(m, reg, on_started=hook)
+    with caplog.at_level(logging.ERROR, logger="eaauvs.runtime"):
+        with pytest.raises(LookupError, match="the hook's own failure"):
+            asyncio.run(runtime.run())
+    messages = [r.getMessage() for r in caplog.records]
+    assert any(msg.startswith("the on_started hook raised LookupError: the hook's own failure") for msg in messages)
+    assert not any("crashed" in msg for msg in messages), messages
+    for name in runtime.agents:
+        stats = runtime.stats(name)
+        assert (stats.state, stats.restarts, stats.error) == ("stopped", 0, ""), name
+    assert runtime.clock.now() == 0.0  # stopped as it started, not at the end of its 1000 s
+    for name in ("r", "s"):
+        assert [what for n, _, what in LOG if n == name][-2:] == ["safe", "teardown"]
 
 
 def test_malformed_agent_is_refused_when_registered():

@@ -8,7 +8,7 @@ surface), a ``setpoint/depth`` (from a behaviour or a script; refused out of
 order from the mission file. At the envelope's ``all_stop`` it commands zero
 heave and resets the PID, so nothing winds up while stopped.
 
-The PID (:class:`eaauvs._control.PID`) has its derivative on the measurement,
+The PID (:class:`eaauvs._controllers.PID`) has its derivative on the measurement,
 filtered, conditional-integration anti-windup and output saturation. It
 updates when a new depth representation arrives (dt from the stamps); with no
 valid and fresh depth it publishes nothing, so the plant keeps the last

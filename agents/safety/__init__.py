@@ -84,7 +84,7 @@ or not finite is treated as no measurement.
 
 
 from agents.safety.envelope import SafetyEnvelope
-from agents.safety.limits import Adhesion, Battery, Leak, MaxDepth, MinAltitude, MissionTime, OperatorLink, Region, SafetyParams
+from agents.safety.limits import Adhesion, BatteryLimits, Leak, MaxDepth, MinAltitude, MissionTime, OperatorLink, Region, SafetyParams
 
-__all__ = ["SafetyEnvelope", "SafetyParams", "MaxDepth", "Region", "MinAltitude", "MissionTime", "Leak", "Battery",
-           "Adhesion", "OperatorLink"]
+__all__ = ["SafetyEnvelope", "SafetyParams", "MaxDepth", "Region", "MinAltitude", "MissionTime", "Leak",
+           "BatteryLimits", "Adhesion", "OperatorLink"]

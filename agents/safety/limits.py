@@ -125,7 +125,7 @@ class OperatorLink(Params):
     response: Response = Field("hold", description="on a lost operator link")
 
 
-class Battery(Params):
+class BatteryLimits(Params):
     """State of charge (fraction, 0-1). ``battery: true`` takes the defaults."""
 
     warn_soc: float | None = Field(0.3, gt=0.0, le=1.0, description="fraction; warn below it")
@@ -141,7 +141,7 @@ class Battery(Params):
     critical_response: Response = Field("surface", description="below critical_soc")
 
     @model_validator(mode="after")
-    def _order(self) -> "Battery":
+    def _order(self) -> "BatteryLimits":
         levels = [x for x in (self.warn_soc, self.low_soc, self.critical_soc) if x is not None]
         if levels != sorted(levels, reverse=True) or len(set(levels)) != len(levels):
             raise ValueError("thresholds must fall: warn_soc > low_soc > critical_soc")
@@ -185,8 +185,8 @@ class SafetyParams(Params):
     mission_time: MissionTime | None = Field(None, description="mission time, s (a number is limit_s)",
                                              json_schema_extra=_or_number)
     leak: Leak | None = Field(None, description="leak (true: the defaults)", json_schema_extra=_or_bool)
-    battery: Battery | None = Field(None, description="state of charge (true: the defaults)",
-                                    json_schema_extra=_or_bool)
+    battery: BatteryLimits | None = Field(None, description="state of charge (true: the defaults)",
+                                          json_schema_extra=_or_bool)
     adhesion: Adhesion | None = Field(None, description="loss of hull adhesion (true: the defaults)",
                                       json_schema_extra=_or_bool)
     operator_link: OperatorLink | None = Field(OperatorLink(), description="a lost operator link (false: off)",

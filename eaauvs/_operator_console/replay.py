@@ -21,12 +21,12 @@ from typing import Callable
 
 import pydantic
 
-from .._errors import EaauvsError
+from .._errors import ConsoleReplayError
 from .._messages import Message
 from .._recording import iter_messages, summarize
 from .state import SAMPLE_DT_S, route
 
-__all__ = ["Replay", "ReplayError", "SPEEDS"]
+__all__ = ["Replay", "ConsoleReplayError", "SPEEDS"]
 
 SPEEDS = (0.5, 1.0, 2.0, 5.0, 10.0)
 THINNED = frozenset({"truth", "rep", "telemetry"})
@@ -35,10 +35,6 @@ HISTORIES = frozenset({"truth", "telemetry", "event", "reply"})  # everything be
 
 #: ``feed(what, key, message, at)``: ``at`` is the message's time in the recording (s from its start)
 Feed = Callable[[str, str, Message, float], None]
-
-
-class ReplayError(EaauvsError):
-    """The recording cannot be replayed (nothing the console shows in it)."""
 
 
 @dataclass(frozen=True)
@@ -57,8 +53,8 @@ class Replay:
         self.path = path
         topics = [c.topic for c in summary.channels if not c.origin and route(c.topic) is not None]
         if not topics:
-            raise ReplayError(f"{path} holds nothing the console shows (no telemetry, truth, representations, "
-                              "events or health of a vehicle)")
+            raise ConsoleReplayError(f"{path} holds nothing the console shows (no telemetry, truth, representations, "
+                                     "events or health of a vehicle)")
         items: list[_Item] = []
         last_kept: dict[str, int] = {}
         thin_ns = int(SAMPLE_DT_S * 1e9) - 1000

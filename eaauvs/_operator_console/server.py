@@ -38,7 +38,7 @@ from typing import Any
 
 from aiohttp import WSMsgType, web
 
-from .._errors import EaauvsError
+from .._errors import ConsoleError, EaauvsError
 from .._keys import check_name
 from .._messages import Message
 from .live import CommandAuth, Link, load_auth
@@ -56,10 +56,6 @@ PUSHED = frozenset({"telemetry", "truth", "event", "decision", "safety", "author
 STATIC = Path(__file__).parent / "static"
 HOST = "127.0.0.1"
 MAX_PAGE_MESSAGE = 64 * 1024
-
-
-class ConsoleError(EaauvsError):
-    """The console cannot start: a port in use, a bad vehicle name, keys that do not load."""
 
 
 @dataclass
@@ -330,7 +326,7 @@ class Console:
 
 def serve(options: ConsoleOptions) -> int:
     """Run the console until SIGINT or SIGTERM; the exit code."""
-    from .._loop import run
+    from .._event_loop import run
 
     console = Console(options)
     run(console.run())

@@ -49,7 +49,7 @@ def replay(recording: Path | str | MissionRun, agents: Mission | Mapping[str, An
     ``plugins`` (name -> class) add a test's own agents; the options are :func:`eaauvs._replay.replay_async`'s
     (``until``, ``record``, ``with_reps``, ``compare``).
     """
-    from .._loop import run
+    from .._event_loop import run
 
     return run(replay_async(recording, agents, registry=registry, plugins=plugins, directory=directory, **options))
 

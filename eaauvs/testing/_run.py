@@ -315,6 +315,6 @@ def run(source: Mission | Mapping[str, Any] | Path | str, *, record: Path | str,
     tree as a mapping; ``plugins`` (name -> class) add a test's own plug-ins; ``seed`` and ``until``
     override the file's; ``faults`` are added to the vehicle's.
     """
-    from .._loop import run as run_loop
+    from .._event_loop import run as run_loop
 
     return run_loop(run_async(source, record=record, **options))
