@@ -111,6 +111,42 @@ def write_mission(tmp_path: Path):
     return write
 
 
+def shared_dir(tmp_path_factory: pytest.TempPathFactory, name: str) -> Path:
+    """A directory of this test session's, shared by pytest-xdist's workers (pytest-of-<user>/pytest-<n>/NAME)."""
+    base = tmp_path_factory.getbasetemp()
+    if os.environ.get("PYTEST_XDIST_WORKER"):
+        base = base.parent
+    shared = base / name
+    shared.mkdir(exist_ok=True)
+    return shared
+
+
+#: one mission of each vehicle type with its agents: what runs them compiles every kernel the shipped missions use
+WARM_UP_MISSIONS = ("torpedo-survey", "remus100-depth-heading", "hull-inspection", "openrov-station-keeping")
+
+
+@pytest.fixture(scope="session")
+def warm_kernels(tmp_path_factory) -> None:
+    """numba's cache holds every kernel the shipped missions use, before a wall-clock test starts its clock.
+
+    A cold cache (a fresh clone, an edited kernel) compiles a vehicle's kernels at its first tick and an
+    estimator's at its first sample, 10 to 40 s, more while the other workers compile theirs: a wall-clock
+    test would spend its waits on the compiler. One short simulated run of each vehicle type, once per
+    session across xdist's workers (the others wait on the lock), compiles and caches them.
+    """
+    import fcntl
+
+    shared = shared_dir(tmp_path_factory, "warm-kernels")
+    with open(shared / "lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if not (shared / "done").exists():
+            for name in WARM_UP_MISSIONS:
+                proc = run_cli("run", str(MISSIONS / f"{name}.yaml"), "--until", "2", "--listen", endpoint(),
+                               "--no-progress", timeout=600)
+                assert proc.returncode in (0, 1), proc.stdout + proc.stderr  # its criteria are for the whole run
+            (shared / "done").write_text("")
+
+
 @pytest.fixture(scope="session")
 def shipped_run(tmp_path_factory):
     """Run a shipped mission through the CLI once per test session: (result JSON, recording path).
@@ -122,11 +158,7 @@ def shipped_run(tmp_path_factory):
     import fcntl
     import json
 
-    base = tmp_path_factory.getbasetemp()
-    if os.environ.get("PYTEST_XDIST_WORKER"):
-        base = base.parent  # pytest-of-<user>/pytest-<n>/, shared by the session's workers
-    shared = base / "shipped-runs"
-    shared.mkdir(exist_ok=True)
+    shared = shared_dir(tmp_path_factory, "shipped-runs")
 
     def run(name: str) -> tuple[dict, Path]:
         record, result = shared / f"{name}.mcap", shared / f"{name}.json"

@@ -39,7 +39,9 @@ FIGURES = REPO / "docs" / "figures"
 SIGNER = "pilot"
 WAIT_MS = 30_000
 
-pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(240)]
+# warm_kernels: the missions watched run on the wall clock, which a cold numba cache would spend compiling
+pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(240),
+              pytest.mark.usefixtures("warm_kernels")]
 
 
 # -- processes --------------------------------------------------------------------------------------

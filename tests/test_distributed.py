@@ -24,7 +24,7 @@ from eaauvs._recording import summarize
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 
-pytestmark = pytest.mark.mission
+pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels")]  # wall-clock missions: a warm numba cache
 
 MISSION = MISSIONS / "openrov-two-nodes.yaml"
 STARTED = re.compile(r"^eaauvs: mission 'openrov-two-nodes' started \(wall clock\) on 2 nodes")

@@ -26,7 +26,7 @@ from eaauvs._recording import read_json
 from conftest import REPO, endpoint
 from test_security import LiveMission
 
-pytestmark = pytest.mark.mission
+pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels")]  # wall-clock missions: a warm numba cache
 
 ROOT = "eaauvs/rov1"
 

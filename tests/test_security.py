@@ -27,7 +27,7 @@ from eaauvs._recording import iter_messages, read_json
 
 from conftest import MISSIONS, endpoint
 
-pytestmark = pytest.mark.mission
+pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels")]  # wall-clock missions: a warm numba cache
 
 ROOT = "eaauvs/auv1"
 
