@@ -38,6 +38,8 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
 FIGURES = REPO / "docs" / "figures"
 SIGNER = "pilot"
 WAIT_MS = 30_000
+#: a torpedo gathering way from rest and turning 15 deg on the wall clock, while other tests load every core
+TURN_MS = 3 * WAIT_MS
 
 # warm_kernels: the missions watched run on the wall clock, which a cold numba cache would spend compiling
 pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(240),
@@ -368,7 +370,7 @@ def test_a_gamepad_drives_the_vehicle_the_way_its_sticks_say(page, live, keys):
     try:
         page.wait_for_function(
             f"() => {{ const h = +document.querySelector('{panel} canvas.plan').dataset.truthHeadingDeg; "
-            f"return ((h - {heading0} + 540) % 360) - 180 > 15; }}", timeout=WAIT_MS)
+            f"return ((h - {heading0} + 540) % 360) - 180 > 15; }}", timeout=TURN_MS)
         axes = page.evaluate("() => window.eaauvs.axes")
         gain = float(page.input_value(f'{panel} [data-role="gain"]'))
         assert axes["surge"] == pytest.approx(gain) and axes["yaw"] == pytest.approx(0.8 * gain) and axes["heave"] == 0
@@ -514,7 +516,7 @@ def test_taking_control_and_driving_with_the_keyboard_turns_the_vehicle_and_rele
     try:
         page.wait_for_function(
             f"() => {{ const h = +document.querySelector('{panel} canvas.plan').dataset.truthHeadingDeg; "
-            f"return ((h - {heading0} + 540) % 360) - 180 > 15; }}", timeout=WAIT_MS)
+            f"return ((h - {heading0} + 540) % 360) - 180 > 15; }}", timeout=TURN_MS)
         assert page.get_attribute(f'{panel} [data-role="authority"]', "data-authority") == "operator"
         assert page.evaluate("() => window.eaauvs.axes.surge") > 0
     finally:

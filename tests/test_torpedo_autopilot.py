@@ -127,7 +127,7 @@ def test_depth_step_settles_without_overshoot(steps):
     overshoot = z.max() - 15.0
     settle = settling_time(t, z, 15.0, 0.2) - DEPTH_STEP_AT
     print(f"depth step 5 -> 15 m: overshoot {overshoot:.3f} m, settled within 0.2 m after {settle:.1f} s")
-    assert overshoot < 0.5  # the brief's bound
+    assert overshoot < 0.5  # the autopilot's specified bound
     assert overshoot < 0.15  # what it does (about 0.05 m)
     assert settle < 30.0  # about 23 s: 10 m at 1.5 m/s sin(20 deg) takes 20 s
     pitch = np.degrees(steps.eta[window, 4])
