@@ -37,13 +37,14 @@ CHROMIUM_ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic"
                  "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 FIGURES = REPO / "docs" / "figures"
 SIGNER = "pilot"
-WAIT_MS = 30_000
+WAIT_MS = 60_000
 #: a torpedo gathering way from rest and turning 15 deg on the wall clock, while other tests load every core
-TURN_MS = 3 * WAIT_MS
+TURN_MS = 2 * WAIT_MS
 
 # warm_kernels: the missions watched run on the wall clock, which a cold numba cache would spend compiling
-pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(240),
-              pytest.mark.usefixtures("warm_kernels")]
+# xdist_group: the wall-clock tests run one after another on one worker, not two of them side by side on two cores
+pytestmark = [pytest.mark.mission, pytest.mark.slow, pytest.mark.timeout(300),
+              pytest.mark.usefixtures("warm_kernels"), pytest.mark.xdist_group("wall_clock")]
 
 
 # -- processes --------------------------------------------------------------------------------------
@@ -646,7 +647,7 @@ def make_console_screenshots(browser: Any, tmp: Path, keys: Path, out: Path = FI
             panel = vehicle_panel(pg, run.vehicle)
             pg.wait_for_selector(f'{panel}[data-link="ok"]', timeout=WAIT_MS)
             # 12 s of a wall-clock mission, on a machine whose every core may be running other tests
-            pg.wait_for_function(f"() => (window.eaauvs.vehicles['{run.vehicle}'].t || 0) > 12", timeout=3 * WAIT_MS)
+            pg.wait_for_function(f"() => (window.eaauvs.vehicles['{run.vehicle}'].t || 0) > 12", timeout=2 * WAIT_MS)
             pg.wait_for_selector(f'{panel} tr[data-agent="interface"]', timeout=WAIT_MS)
             assert pg.inner_text(f"{panel} .vtype") == vtype
             path = out / f"console-{vtype}.png"

@@ -24,7 +24,8 @@ from eaauvs._recording import summarize
 
 from conftest import MISSIONS, REPO, endpoint, run_cli
 
-pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels")]  # wall-clock missions: a warm numba cache
+# wall-clock missions: on a warm numba cache, one after another on one xdist worker
+pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels"), pytest.mark.xdist_group("wall_clock")]
 
 MISSION = MISSIONS / "openrov-two-nodes.yaml"
 STARTED = re.compile(r"^eaauvs: mission 'openrov-two-nodes' started \(wall clock\) on 2 nodes")

@@ -26,7 +26,8 @@ from eaauvs._recording import read_json
 from conftest import REPO, endpoint
 from test_security import LiveMission
 
-pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels")]  # wall-clock missions: a warm numba cache
+# wall-clock missions: on a warm numba cache, one after another on one xdist worker
+pytestmark = [pytest.mark.mission, pytest.mark.usefixtures("warm_kernels"), pytest.mark.xdist_group("wall_clock")]
 
 ROOT = "eaauvs/rov1"
 

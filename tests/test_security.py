@@ -345,6 +345,7 @@ def run_realtime(record: Path, flood_rate: float | None) -> tuple[dict[str, Any]
                 p.wait()
 
 
+@pytest.mark.xdist_group("wall_clock")
 def test_a_flood_of_ten_thousand_messages_a_second_does_not_reach_the_loops(tmp_path):
     clean, _ = run_realtime(tmp_path / "clean.mcap", None)
     flooded, said = run_realtime(tmp_path / "flooded.mcap", 10_000)
