@@ -90,7 +90,8 @@ _MODULES: dict[str, tuple[str, ...]] = {
     "._representations": ("RepresentationDB",),
     "._rigid_body": ("STATE_SIZE", "Contributor", "ForceContributor", "PlantState", "RigidBody", "initial_state",
                     "rk4_increment"),
-    "._runtime": ("MissionResult", "Runtime", "run_mission"),
+    "._mission_result": ("MissionResult",),
+    "._runtime": ("Runtime", "run_mission"),
     "._sensor": ("FAULT_TYPES", "ActiveFault", "NormalStream", "Sensor", "SensorParams", "build_sensors"),
     "._sensor_messages": ("SENSOR_MESSAGES", "BatterySample", "CameraFrame", "DvlSample", "EncoderSample",
                          "ImuSample", "InsSample", "InternalPressureSample", "LeakSample", "PressureSample",
@@ -172,7 +173,8 @@ if TYPE_CHECKING:  # what type checkers and editors see: the same names, importe
         initial_state,
         rk4_increment,
     )
-    from ._runtime import MissionResult, Runtime, run_mission
+    from ._mission_result import MissionResult
+    from ._runtime import Runtime, run_mission
     from ._sensor import FAULT_TYPES, ActiveFault, NormalStream, Sensor, SensorParams, build_sensors
     from ._sensor_messages import (
         SENSOR_MESSAGES,

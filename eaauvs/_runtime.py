@@ -18,9 +18,9 @@ import inspect
 import logging
 import signal
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Callable
 
 import numpy as np
 import zenoh
@@ -29,10 +29,11 @@ from ._agent import Agent, AgentContext, AgentStats, Vehicle
 from ._bus import Bus
 from ._chart import mission_chart
 from ._clock import NS_PER_S, Clock, SimClock, WallClock, to_ns
-from ._criteria import CriteriaEvaluator, CriterionResult
+from ._criteria import CriteriaEvaluator
 from ._errors import EaauvsError
 from ._keys import vehicle_root
 from ._messages import Event, Health
+from ._mission_result import AgentReport, MissionResult, MissionStatus
 from .operator_messages import ParamChange
 from ._inbound import InboundLimits, RemotePolicy
 from ._mission import DECISION_AGENT, INTERFACE_AGENT, SAFETY_AGENT, AgentSpec, Mission
@@ -47,49 +48,11 @@ __all__ = ["Runtime", "MissionResult", "AgentReport"]
 
 log = logging.getLogger("eaauvs.runtime")
 
-MissionStatus = Literal["succeeded", "failed", "aborted"]
-
 PLAN_ENDS = frozenset({"plan.completed", "plan.failed", "plan.aborted"})
 TEARDOWN_TIMEOUT_S = 0.5
 BACKOFF_INITIAL_S = 0.1
 BACKOFF_MAX_S = 5.0
 HEALTH_PERIOD_S = 1.0
-
-
-@dataclass
-class AgentReport:
-    name: str
-    type: str
-    state: str
-    steps: int
-    restarts: int
-    deadline_misses: int
-    error: str
-    stalls: int = 0
-
-
-@dataclass
-class MissionResult:
-    mission: str
-    status: MissionStatus
-    reasons: list[str]
-    sim_time: float
-    wall_time: float
-    agents: list[AgentReport]
-    events: dict[str, int]
-    criteria: list[CriterionResult]
-    record_path: Path | None = None
-    recorded: int | None = None
-    stalls: list[str] = field(default_factory=list)  # the watchdog's sentences, one per stall that ended
-    listen: list[str] | None = None  # the endpoints its session listened on; None when given a session
-
-    @property
-    def real_time_factor(self) -> float:
-        return self.sim_time / self.wall_time if self.wall_time > 0 else float("inf")
-
-    @property
-    def deadline_misses(self) -> int:
-        return sum(a.deadline_misses for a in self.agents)
 
 
 @dataclass(frozen=True)

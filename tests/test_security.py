@@ -84,11 +84,17 @@ class Attacker(threading.Thread):
         try:
             # a put goes only where this session knows a subscriber: wait until it knows the vehicle's guard
             # of every category attacked (one subscriber each, declared one after the other)
-            probes = [session.declare_publisher(key) for key, _ in ATTACKS
-                      if "*" not in key and key.split("/")[2] in DENIED]
-            deadline = time.monotonic() + 20
-            while not all(p.matching_status.matching for p in probes) and time.monotonic() < deadline:
-                time.sleep(0.01)
+            known = []
+            for key, _ in ATTACKS:
+                if "*" not in key and key.split("/")[2] in DENIED:
+                    matched = threading.Event()
+                    probe = session.declare_publisher(key)
+                    probe.declare_matching_listener(lambda st, ev=matched: st.matching and ev.set())
+                    if probe.matching_status.matching:
+                        matched.set()
+                    known.append((probe, matched))  # the publisher held, with its listener, until all match
+            for _, matched in known:
+                matched.wait(20)
             # one of each first, blocking until the transport takes it: the flood that follows is put with
             # Zenoh's default congestion control, which drops on a full queue, and the 1 MiB payloads keep the
             # queue full, so on a loaded machine a category might go unseen for seconds

@@ -59,6 +59,8 @@ thresholds (:class:`~agents.diagnostic.params.PhysicsParams`) in ``params.py``. 
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
+
 import math
 from bisect import bisect_right
 from collections import deque
@@ -262,7 +264,7 @@ def dvl_sigma(n: NoiseModel, v: Vec3) -> float:
     return math.hypot(n.dvl_m_s, n.dvl_fraction * math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
 
 
-class DvlIntervalCheck(ResidualCheck):
+class DvlIntervalCheck(ResidualCheck, ABC):
     """A check judged on each interval between two locked DVL samples, once its other inputs cover it."""
 
     def __init__(self, p: PhysicsParams, axes: int, threshold: float, inputs: Inputs) -> None:
@@ -277,11 +279,13 @@ class DvlIntervalCheck(ResidualCheck):
         self.cursor = t
         self.floor = t
 
+    @abstractmethod
     def covered_until(self) -> float:
-        raise NotImplementedError
+        """The time up to which this check's other inputs are in (an interval ending later waits)."""
 
+    @abstractmethod
     def interval(self, ta: float, va: Vec3, tb: float, vb: Vec3) -> bool:
-        raise NotImplementedError
+        """Judge the interval between the locked DVL samples ``(ta, va)`` and ``(tb, vb)``."""
 
     def tick(self, now: float) -> None:
         ins = self.inputs
